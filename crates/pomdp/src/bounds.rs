@@ -1,0 +1,240 @@
+//! Value bounds that need no search: the blind-policy lower bound, and the QMDP and FIB upper
+//! bounds (Hauskrecht 2000). Each is an [`AlphaVectorPolicy`] with one vector per action.
+//!
+//! Every iterate is a valid bound: the lower bound starts below the blind values
+//! (`min R / (1 − γ)`) and the upper bounds start above (`max R / (1 − γ)`, then QMDP for FIB),
+//! and the Bellman-type operators are monotone, so stopping early loosens a bound but never
+//! breaks it.
+
+use crate::error::{PomdpError, Result};
+use crate::policy::{AlphaVector, AlphaVectorPolicy};
+use crate::tabular::TabularPomdp;
+
+/// How a bound computation stopped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundResult {
+    /// The bound as alpha vectors (one per action).
+    pub policy: AlphaVectorPolicy,
+    /// Sweeps made.
+    pub iterations: usize,
+    /// The largest change in the last sweep.
+    pub residual: f64,
+    /// True when `residual` fell below the tolerance (rather than hitting the sweep cap).
+    pub converged: bool,
+}
+
+/// Options for the bound iterations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoundOptions {
+    /// Stop when no value changes by more than this.
+    pub tolerance: f64,
+    /// Stop after this many sweeps at the latest.
+    pub max_iterations: usize,
+}
+
+impl Default for BoundOptions {
+    /// Tolerance 1e-9, at most 100 000 sweeps.
+    fn default() -> Self {
+        BoundOptions {
+            tolerance: 1e-9,
+            max_iterations: 100_000,
+        }
+    }
+}
+
+fn check_discount(m: &TabularPomdp) -> Result<f64> {
+    let g = m.discount();
+    if g >= 1.0 {
+        return Err(PomdpError::invalid(
+            "discount",
+            format!("infinite-horizon bounds need a discount below 1, the model has {g}"),
+        ));
+    }
+    Ok(g)
+}
+
+fn into_policy(
+    m: &TabularPomdp,
+    alphas: Vec<Vec<f64>>,
+    iterations: usize,
+    residual: f64,
+    opts: &BoundOptions,
+) -> Result<BoundResult> {
+    let vectors = alphas
+        .into_iter()
+        .enumerate()
+        .map(|(action, values)| AlphaVector { action, values })
+        .collect();
+    Ok(BoundResult {
+        policy: AlphaVectorPolicy::new(m.n_states(), m.n_actions(), vectors)?,
+        iterations,
+        residual,
+        converged: residual <= opts.tolerance,
+    })
+}
+
+/// The blind-policy lower bound: for each action, the value of repeating it forever,
+/// `α_a = R_a + γ T_a α_a`.
+pub fn blind_lower_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundResult> {
+    let g = check_discount(m)?;
+    let (ns, na) = (m.n_states(), m.n_actions());
+    let mut alphas: Vec<Vec<f64>> = (0..na)
+        .map(|a| {
+            let lo = m
+                .reward_vector(a)
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min);
+            vec![lo / (1.0 - g); ns]
+        })
+        .collect();
+    let mut next = vec![0.0; ns];
+    let (mut it, mut residual) = (0, f64::INFINITY);
+    while it < opts.max_iterations && residual > opts.tolerance {
+        residual = 0.0;
+        for (a, alpha) in alphas.iter_mut().enumerate() {
+            m.transition(a).mul_vec(alpha, &mut next);
+            let r = m.reward_vector(a);
+            for s in 0..ns {
+                let v = r[s] + g * next[s];
+                residual = f64::max(residual, (v - alpha[s]).abs());
+                next[s] = v;
+            }
+            std::mem::swap(alpha, &mut next);
+        }
+        it += 1;
+    }
+    into_policy(m, alphas, it, residual, opts)
+}
+
+/// The MDP value function under full observability, by value iteration from above.
+fn mdp_values(m: &TabularPomdp, opts: &BoundOptions) -> Result<(Vec<f64>, usize, f64)> {
+    let g = check_discount(m)?;
+    let (ns, na) = (m.n_states(), m.n_actions());
+    let (_, hi) = m.reward_range();
+    let mut v = vec![hi / (1.0 - g); ns];
+    let mut q = vec![0.0; ns];
+    let (mut it, mut residual) = (0, f64::INFINITY);
+    while it < opts.max_iterations && residual > opts.tolerance {
+        let mut best = vec![f64::NEG_INFINITY; ns];
+        for a in 0..na {
+            m.transition(a).mul_vec(&v, &mut q);
+            for s in 0..ns {
+                best[s] = best[s].max(m.reward(s, a) + g * q[s]);
+            }
+        }
+        residual = best
+            .iter()
+            .zip(&v)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        v = best;
+        it += 1;
+    }
+    Ok((v, it, residual))
+}
+
+/// The QMDP upper bound: `α_a(s) = R(s, a) + γ Σ T(s' | s, a) V_MDP(s')`.
+pub fn qmdp_upper_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundResult> {
+    let g = check_discount(m)?;
+    let (v, it, residual) = mdp_values(m, opts)?;
+    let mut alphas = Vec::with_capacity(m.n_actions());
+    for a in 0..m.n_actions() {
+        let mut q = vec![0.0; m.n_states()];
+        m.transition(a).mul_vec(&v, &mut q);
+        for (s, x) in q.iter_mut().enumerate() {
+            *x = m.reward(s, a) + g * *x;
+        }
+        alphas.push(q);
+    }
+    into_policy(m, alphas, it, residual, opts)
+}
+
+/// The fast informed bound: `α_a(s) = R(s, a) + γ Σ_o max_a' Σ_s' T(s' | s, a) O(o | s', a) α_a'(s')`,
+/// iterated from the QMDP vectors. Never looser than QMDP.
+pub fn fib_upper_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundResult> {
+    let g = check_discount(m)?;
+    let (ns, na, no) = (m.n_states(), m.n_actions(), m.n_observations());
+    let mut alphas: Vec<Vec<f64>> = qmdp_upper_bound(m, opts)?
+        .policy
+        .vectors()
+        .iter()
+        .map(|v| v.values.clone())
+        .collect();
+    // w[o * na + a'] accumulates Σ_s' T O α_a'(s') for the observations touched
+    let mut w = vec![0.0; no * na];
+    let mut touched: Vec<usize> = Vec::new();
+    let mut seen = vec![false; no];
+    let (mut it, mut residual) = (0, f64::INFINITY);
+    while it < opts.max_iterations && residual > opts.tolerance {
+        residual = 0.0;
+        let mut next = vec![vec![0.0; ns]; na];
+        for (a, next_a) in next.iter_mut().enumerate() {
+            let (t, om) = (m.transition(a), m.observation(a));
+            for (s, out) in next_a.iter_mut().enumerate() {
+                for (s2, p) in t.row_iter(s) {
+                    for (o, q) in om.row_iter(s2) {
+                        if !seen[o] {
+                            seen[o] = true;
+                            touched.push(o);
+                        }
+                        let pq = p * q;
+                        let row = &mut w[o * na..(o + 1) * na];
+                        for (x, alpha) in row.iter_mut().zip(&alphas) {
+                            *x += pq * alpha[s2];
+                        }
+                    }
+                }
+                let mut future = 0.0;
+                for &o in &touched {
+                    let row = &mut w[o * na..(o + 1) * na];
+                    future += row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    row.iter_mut().for_each(|x| *x = 0.0);
+                    seen[o] = false;
+                }
+                touched.clear();
+                let v = m.reward(s, a) + g * future;
+                residual = f64::max(residual, (v - alphas[a][s]).abs());
+                *out = v;
+            }
+        }
+        alphas = next;
+        it += 1;
+    }
+    into_policy(m, alphas, it, residual, opts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gen::Builtin;
+
+    #[test]
+    fn tiger_bounds_bracket_the_optimum() {
+        let m = Builtin::Tiger.build().unwrap();
+        let b0 = m.initial_belief().to_vec();
+        let o = BoundOptions::default();
+        let blind = blind_lower_bound(&m, &o).unwrap();
+        let qmdp = qmdp_upper_bound(&m, &o).unwrap();
+        let fib = fib_upper_bound(&m, &o).unwrap();
+        let (lb, ub, fb) = (
+            blind.policy.value(&b0),
+            qmdp.policy.value(&b0),
+            fib.policy.value(&b0),
+        );
+        assert!(blind.converged && qmdp.converged && fib.converged);
+        assert!(lb <= 19.3711, "blind {lb}");
+        assert!(ub >= 19.3721, "qmdp {ub}");
+        assert!(fb >= 19.3721 && fb <= ub + 1e-9, "fib {fb} qmdp {ub}");
+        // the blind value of listening forever is -1 / (1 - 0.95) = -20
+        assert!((blind.policy.vectors()[0].values[0] + 20.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn undiscounted_models_are_refused() {
+        let mut t = crate::gen::Tiger::default();
+        t.discount = 1.0;
+        let m = TabularPomdp::from_explicit(&t).unwrap();
+        assert!(qmdp_upper_bound(&m, &BoundOptions::default()).is_err());
+    }
+}

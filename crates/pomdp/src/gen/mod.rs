@@ -1,0 +1,49 @@
+//! Generators of the classic benchmark models. Each is an [`ExplicitPomdp`](crate::ExplicitPomdp)
+//! that converts into a [`TabularPomdp`](crate::TabularPomdp) equal to the published file.
+
+mod rocksample;
+mod tag;
+mod tiger;
+
+pub use rocksample::RockSample;
+pub use tag::Tag;
+pub use tiger::Tiger;
+
+use crate::{Result, TabularPomdp};
+
+/// The models `barkeep gen` knows, by name: `tiger`, `tag`, `rocksample N K`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Builtin {
+    /// Tiger (Kaelbling, Littman & Cassandra 1998).
+    Tiger,
+    /// Tag (Pineau, Gordon & Thrun 2003), as APPL's `TagAvoid.pomdp`.
+    Tag,
+    /// RockSample(n, k) (Smith & Simmons 2004).
+    RockSample(usize, usize),
+}
+
+impl Builtin {
+    /// Builds the model.
+    pub fn build(&self) -> Result<TabularPomdp> {
+        match *self {
+            Builtin::Tiger => TabularPomdp::from_explicit(&Tiger::default()),
+            Builtin::Tag => TabularPomdp::from_explicit(&Tag::default()),
+            Builtin::RockSample(n, k) => TabularPomdp::from_explicit(&RockSample::new(n, k)?),
+        }
+    }
+
+    /// Parses a name such as `tiger`, `tag`, `rocksample_7_8` or `rocksample-4-4`.
+    pub fn from_name(name: &str) -> Option<Builtin> {
+        let lower = name.to_ascii_lowercase();
+        match lower.as_str() {
+            "tiger" => return Some(Builtin::Tiger),
+            "tag" | "tagavoid" => return Some(Builtin::Tag),
+            _ => {}
+        }
+        let rest = lower.strip_prefix("rocksample")?;
+        let mut it = rest.split(['_', '-', ':', ',']).filter(|p| !p.is_empty());
+        let n = it.next()?.parse().ok()?;
+        let k = it.next()?.parse().ok()?;
+        it.next().is_none().then_some(Builtin::RockSample(n, k))
+    }
+}

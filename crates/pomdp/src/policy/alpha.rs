@@ -1,0 +1,173 @@
+use super::Policy;
+use crate::error::{PomdpError, Result};
+use crate::rng::SimRng;
+
+/// A hyperplane over beliefs with the action that earns it: `V(b) ≥ α · b`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AlphaVector {
+    /// The action to take where this vector is the maximum.
+    pub action: usize,
+    /// One value per state.
+    pub values: Vec<f64>,
+}
+
+impl AlphaVector {
+    /// `α · b`, visiting only the belief's non-zero entries.
+    #[inline]
+    pub fn dot(&self, b: &[f64]) -> f64 {
+        self.values.iter().zip(b).map(|(v, p)| v * p).sum()
+    }
+}
+
+/// A value function as the upper surface of a set of alpha vectors, and the policy it implies:
+/// act as the maximising vector says.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AlphaVectorPolicy {
+    n_states: usize,
+    n_actions: usize,
+    vectors: Vec<AlphaVector>,
+}
+
+impl AlphaVectorPolicy {
+    /// Checks that every vector has `n_states` finite values and an action below `n_actions`.
+    pub fn new(n_states: usize, n_actions: usize, vectors: Vec<AlphaVector>) -> Result<Self> {
+        if vectors.is_empty() {
+            return Err(PomdpError::invalid("policy", "it has no alpha vectors"));
+        }
+        for (i, v) in vectors.iter().enumerate() {
+            if v.values.len() != n_states {
+                return Err(PomdpError::invalid(
+                    "policy",
+                    format!(
+                        "alpha vector {i} has {} values, the model has {n_states} states",
+                        v.values.len()
+                    ),
+                ));
+            }
+            if v.action >= n_actions {
+                return Err(PomdpError::invalid(
+                    "policy",
+                    format!(
+                        "alpha vector {i} names action {}, the model has {n_actions} actions",
+                        v.action
+                    ),
+                ));
+            }
+            if let Some(x) = v.values.iter().find(|x| !x.is_finite()) {
+                return Err(PomdpError::invalid(
+                    "policy",
+                    format!("alpha vector {i} holds {x}"),
+                ));
+            }
+        }
+        Ok(AlphaVectorPolicy {
+            n_states,
+            n_actions,
+            vectors,
+        })
+    }
+
+    /// The vectors.
+    pub fn vectors(&self) -> &[AlphaVector] {
+        &self.vectors
+    }
+    /// |S| of the vectors.
+    pub fn n_states(&self) -> usize {
+        self.n_states
+    }
+    /// |A| of the model the policy is for.
+    pub fn n_actions(&self) -> usize {
+        self.n_actions
+    }
+
+    /// The maximising vector's index and value at `b`.
+    pub fn best(&self, b: &[f64]) -> (usize, f64) {
+        let mut best = (0, f64::NEG_INFINITY);
+        for (i, v) in self.vectors.iter().enumerate() {
+            let x = v.dot(b);
+            if x > best.1 {
+                best = (i, x);
+            }
+        }
+        best
+    }
+
+    /// `V(b) = max_α α · b`.
+    pub fn value(&self, b: &[f64]) -> f64 {
+        self.best(b).1
+    }
+
+    /// The action of the maximising vector.
+    pub fn action(&self, b: &[f64]) -> usize {
+        self.vectors[self.best(b).0].action
+    }
+
+    /// For each action, the best value of its vectors at `b` (−∞ for an action with none).
+    pub fn action_values(&self, b: &[f64]) -> Vec<f64> {
+        let mut out = vec![f64::NEG_INFINITY; self.n_actions];
+        for v in &self.vectors {
+            let x = v.dot(b);
+            if x > out[v.action] {
+                out[v.action] = x;
+            }
+        }
+        out
+    }
+}
+
+impl Policy<Vec<f64>> for &AlphaVectorPolicy {
+    type Action = usize;
+    fn action(&mut self, belief: &Vec<f64>, _rng: &mut SimRng) -> usize {
+        AlphaVectorPolicy::action(self, belief)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn picks_the_upper_surface() {
+        let p = AlphaVectorPolicy::new(
+            2,
+            3,
+            vec![
+                AlphaVector {
+                    action: 1,
+                    values: vec![10.0, -100.0],
+                },
+                AlphaVector {
+                    action: 0,
+                    values: vec![1.0, 1.0],
+                },
+                AlphaVector {
+                    action: 2,
+                    values: vec![-100.0, 10.0],
+                },
+            ],
+        )
+        .unwrap();
+        assert_eq!(p.action(&[0.5, 0.5]), 0);
+        assert_eq!(p.action(&[1.0, 0.0]), 1);
+        assert_eq!(p.value(&[0.0, 1.0]), 10.0);
+        assert_eq!(p.action_values(&[0.5, 0.5]), vec![1.0, -45.0, -45.0]);
+        assert!(AlphaVectorPolicy::new(
+            2,
+            1,
+            vec![AlphaVector {
+                action: 1,
+                values: vec![0.0, 0.0]
+            }]
+        )
+        .is_err());
+        assert!(AlphaVectorPolicy::new(
+            3,
+            1,
+            vec![AlphaVector {
+                action: 0,
+                values: vec![0.0, 0.0]
+            }]
+        )
+        .is_err());
+    }
+}

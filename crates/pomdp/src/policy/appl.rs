@@ -1,0 +1,378 @@
+//! APPL's `.policy` XML, as `pomdpsol` writes it: dense `<Vector>` elements inside one
+//! `<AlphaVector>`, so that APPL's `pomdpsim`/`pomdpeval` and existing SARSOP wrappers read our
+//! policies. The reader also takes the sparse form (`<SparseVector>` with `<Entry>i v</Entry>`).
+
+use std::fmt::Write as _;
+
+use quick_xml::events::{BytesStart, Event};
+use quick_xml::Reader;
+
+use super::{AlphaVector, AlphaVectorPolicy};
+use crate::error::{Diagnostic, ParseError, PomdpError, Result};
+
+/// Writes `policy` as APPL policy XML. `model` is the model's file name, recorded as pomdpsol
+/// records it.
+pub fn write_policy(policy: &AlphaVectorPolicy, model: &str) -> String {
+    let mut out = String::new();
+    out.push_str("<?xml version=\"1.0\" encoding=\"ISO-8859-1\"?>\n\n");
+    let model = model
+        .replace('&', "&amp;")
+        .replace('"', "&quot;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;");
+    let _ = writeln!(
+        out,
+        "<Policy version=\"0.1\" type=\"value\" model=\"{model}\" xmlns:xsi=\"http://www.w3.org/2001/XMLSchema-instance\" xsi:noNamespaceSchemaLocation=\"policyx.xsd\">"
+    );
+    let _ = writeln!(
+        out,
+        "<AlphaVector vectorLength=\"{}\" numObsValue=\"1\" numVectors=\"{}\">",
+        policy.n_states(),
+        policy.vectors().len()
+    );
+    for v in policy.vectors() {
+        let _ = write!(out, "<Vector action=\"{}\" obsValue=\"0\">", v.action);
+        for x in &v.values {
+            let _ = write!(out, "{x:?} ");
+        }
+        out.push_str("</Vector>\n");
+    }
+    out.push_str("</AlphaVector> </Policy>\n");
+    out
+}
+
+/// Writes a policy file atomically.
+pub fn write_policy_file(
+    policy: &AlphaVectorPolicy,
+    model: &str,
+    path: impl AsRef<std::path::Path>,
+) -> Result<()> {
+    crate::io::write_atomic(path.as_ref(), write_policy(policy, model).as_bytes())
+}
+
+fn line_col(text: &str, pos: usize) -> (u32, u32) {
+    let pos = pos.min(text.len());
+    let before = &text.as_bytes()[..pos];
+    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+    let start = before
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map_or(0, |i| i + 1);
+    (line as u32, (pos - start + 1) as u32)
+}
+
+struct Ctx<'t> {
+    file: &'t str,
+    text: &'t str,
+}
+
+impl Ctx<'_> {
+    fn err(&self, pos: u64, message: impl Into<String>) -> PomdpError {
+        let (line, column) = line_col(self.text, usize::try_from(pos).unwrap_or(usize::MAX));
+        PomdpError::Parse(ParseError {
+            file: self.file.to_string(),
+            diagnostics: vec![Diagnostic {
+                line,
+                column,
+                message: message.into(),
+            }],
+        })
+    }
+}
+
+fn attr_usize(ctx: &Ctx<'_>, pos: u64, e: &BytesStart<'_>, name: &str) -> Result<Option<usize>> {
+    let tag = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+    let attr = e
+        .try_get_attribute(name)
+        .map_err(|err| ctx.err(pos, format!("bad attribute in <{tag}>: {err}")))?;
+    let Some(attr) = attr else { return Ok(None) };
+    let value = attr
+        .unescape_value()
+        .map_err(|err| ctx.err(pos, format!("bad attribute `{name}` in <{tag}>: {err}")))?;
+    value.trim().parse::<usize>().map(Some).map_err(|_| {
+        ctx.err(
+            pos,
+            format!(
+                "attribute `{name}` of <{tag}> must be a non-negative integer, found {value:?}"
+            ),
+        )
+    })
+}
+
+fn numbers(ctx: &Ctx<'_>, pos: u64, text: &str, what: &str) -> Result<Vec<f64>> {
+    text.split_ascii_whitespace()
+        .map(|t| {
+            t.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| ctx.err(pos, format!("{what}: `{t}` is not a finite number")))
+        })
+        .collect()
+}
+
+enum Open {
+    Dense {
+        action: usize,
+        pos: u64,
+        text: String,
+    },
+    Sparse {
+        action: usize,
+        entries: Vec<(usize, f64)>,
+    },
+}
+
+/// Reads APPL policy XML (dense or sparse vectors). `n_actions` bounds the actions named; the
+/// vector length comes from the file's `vectorLength`.
+pub fn read_policy(text: &str, file: &str, n_actions: usize) -> Result<AlphaVectorPolicy> {
+    let ctx = Ctx { file, text };
+    let mut reader = Reader::from_str(text);
+    reader.config_mut().trim_text(true);
+    let mut length: Option<usize> = None;
+    let mut declared: Option<usize> = None;
+    let mut seen_policy = false;
+    let mut vectors: Vec<AlphaVector> = Vec::new();
+    let mut open: Option<Open> = None;
+    let mut in_entry: Option<u64> = None;
+    loop {
+        // where the next event starts: past the white space that trimming drops
+        let pos = {
+            let p = usize::try_from(reader.buffer_position())
+                .unwrap_or(text.len())
+                .min(text.len());
+            (p + text[p..].len() - text[p..].trim_start().len()) as u64
+        };
+        let ev = reader
+            .read_event()
+            .map_err(|e| ctx.err(reader.error_position(), format!("not well-formed XML: {e}")))?;
+        match ev {
+            Event::Eof => break,
+            Event::Start(_) | Event::Empty(_) => {
+                let (e, self_closing) = match ev {
+                    Event::Start(e) => (e, false),
+                    Event::Empty(e) => (e, true),
+                    _ => unreachable!(),
+                };
+                match e.name().as_ref() {
+                    b"Policy" => seen_policy = true,
+                    b"AlphaVector" => {
+                        let n = attr_usize(&ctx, pos, &e, "vectorLength")?.ok_or_else(|| {
+                            ctx.err(pos, "<AlphaVector> needs a `vectorLength` attribute")
+                        })?;
+                        if let Some(k) = attr_usize(&ctx, pos, &e, "numObsValue")? {
+                            if k > 1 {
+                                return Err(ctx.err(pos, format!("numObsValue={k}: policies of factored (MOMDP) models with observed variables are not supported; expected 1")));
+                            }
+                        }
+                        length = Some(n);
+                        declared = attr_usize(&ctx, pos, &e, "numVectors")?;
+                    }
+                    name @ (b"Vector" | b"SparseVector") => {
+                        let Some(n) = length else {
+                            return Err(
+                                ctx.err(pos, "a vector outside <AlphaVector vectorLength=…>")
+                            );
+                        };
+                        let action = attr_usize(&ctx, pos, &e, "action")?
+                            .ok_or_else(|| ctx.err(pos, "a vector needs an `action` attribute"))?;
+                        if action >= n_actions {
+                            return Err(ctx.err(pos, format!("action {action} is out of range: the model has {n_actions} actions")));
+                        }
+                        if let Some(x) = attr_usize(&ctx, pos, &e, "obsValue")? {
+                            if x != 0 {
+                                return Err(ctx.err(pos, format!("obsValue={x}: only plain POMDP policies (obsValue 0) are supported")));
+                            }
+                        }
+                        let dense = name == b"Vector";
+                        let o = if dense {
+                            Open::Dense {
+                                action,
+                                pos,
+                                text: String::new(),
+                            }
+                        } else {
+                            Open::Sparse {
+                                action,
+                                entries: Vec::new(),
+                            }
+                        };
+                        if self_closing {
+                            vectors.push(finish(&ctx, o, n)?);
+                        } else {
+                            open = Some(o);
+                        }
+                    }
+                    b"Entry" => {
+                        if !matches!(open, Some(Open::Sparse { .. })) {
+                            return Err(ctx.err(pos, "<Entry> outside <SparseVector>"));
+                        }
+                        if !self_closing {
+                            in_entry = Some(pos);
+                        }
+                    }
+                    other => {
+                        let name = String::from_utf8_lossy(other);
+                        return Err(ctx.err(pos, format!("unexpected element <{name}>; expected <Policy>, <AlphaVector>, <Vector>, <SparseVector> or <Entry>")));
+                    }
+                }
+            }
+            Event::Text(t) => {
+                let s = t
+                    .unescape()
+                    .map_err(|e| ctx.err(pos, format!("bad text: {e}")))?;
+                match (&mut open, in_entry) {
+                    (Some(Open::Dense { text, .. }), _) => {
+                        text.push(' ');
+                        text.push_str(&s);
+                    }
+                    (Some(Open::Sparse { entries, .. }), Some(epos)) => {
+                        let v = numbers(&ctx, epos, &s, "an <Entry>")?;
+                        let n = length.unwrap_or(0);
+                        match v[..] {
+                            [i, x] if i >= 0.0 && i.fract() == 0.0 && (i as usize) < n => entries.push((i as usize, x)),
+                            _ => return Err(ctx.err(epos, format!("an <Entry> holds `index value` with 0 ≤ index < {n}, found {:?}", s.trim()))),
+                        }
+                    }
+                    _ => {
+                        return Err(ctx.err(
+                            pos,
+                            format!(
+                                "unexpected text {:?}",
+                                s.chars().take(40).collect::<String>()
+                            ),
+                        ))
+                    }
+                }
+            }
+            Event::End(e) => match e.name().as_ref() {
+                b"Vector" | b"SparseVector" => {
+                    if let Some(o) = open.take() {
+                        vectors.push(finish(&ctx, o, length.unwrap_or(0))?);
+                    }
+                }
+                b"Entry" => in_entry = None,
+                _ => {}
+            },
+            _ => {}
+        }
+    }
+    let end = text.len() as u64;
+    if !seen_policy {
+        return Err(ctx.err(0, "no <Policy> element: this is not an APPL policy file"));
+    }
+    let n = length.ok_or_else(|| ctx.err(end, "no <AlphaVector> element"))?;
+    if let Some(d) = declared {
+        if d != vectors.len() {
+            return Err(ctx.err(
+                end,
+                format!("numVectors says {d}, the file holds {}", vectors.len()),
+            ));
+        }
+    }
+    AlphaVectorPolicy::new(n, n_actions, vectors).map_err(|e| ctx.err(end, e.to_string()))
+}
+
+fn finish(ctx: &Ctx<'_>, o: Open, n: usize) -> Result<AlphaVector> {
+    match o {
+        Open::Dense { action, pos, text } => {
+            let values = numbers(ctx, pos, &text, "a <Vector>")?;
+            if values.len() != n {
+                return Err(ctx.err(
+                    pos,
+                    format!(
+                        "a <Vector> holds {} values, vectorLength is {n}",
+                        values.len()
+                    ),
+                ));
+            }
+            Ok(AlphaVector { action, values })
+        }
+        Open::Sparse {
+            action, entries, ..
+        } => {
+            let mut values = vec![0.0; n];
+            for (i, x) in entries {
+                values[i] = x;
+            }
+            Ok(AlphaVector { action, values })
+        }
+    }
+}
+
+/// Reads a policy file from disk.
+pub fn read_policy_file(
+    path: impl AsRef<std::path::Path>,
+    n_actions: usize,
+) -> Result<AlphaVectorPolicy> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|source| PomdpError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    read_policy(&text, &path.display().to_string(), n_actions)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiger_like() -> AlphaVectorPolicy {
+        AlphaVectorPolicy::new(
+            2,
+            3,
+            vec![
+                AlphaVector {
+                    action: 0,
+                    values: vec![19.37, 19.37],
+                },
+                AlphaVector {
+                    action: 1,
+                    values: vec![-81.5975, 28.4025],
+                },
+                AlphaVector {
+                    action: 2,
+                    values: vec![1e-7, -3.0],
+                },
+            ],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn dense_round_trip() {
+        let p = tiger_like();
+        let text = write_policy(&p, "tiger.pomdp");
+        assert!(text.contains("<Vector action=\"1\" obsValue=\"0\">-81.5975 28.4025 </Vector>"));
+        assert_eq!(read_policy(&text, "x.policy", 3).unwrap(), p);
+    }
+
+    #[test]
+    fn sparse_vectors_are_read() {
+        let text = r#"<?xml version="1.0"?><Policy version="0.1" type="value"><AlphaVector vectorLength="3" numObsValue="1" numVectors="2">
+<SparseVector action="1" obsValue="0"><Entry>2 -4.5</Entry><Entry>0 1</Entry></SparseVector>
+<SparseVector action="0" obsValue="0"></SparseVector>
+</AlphaVector></Policy>"#;
+        let p = read_policy(text, "s.policy", 2).unwrap();
+        assert_eq!(p.vectors()[0].values, vec![1.0, 0.0, -4.5]);
+        assert_eq!(p.vectors()[1].values, vec![0.0; 3]);
+    }
+
+    #[test]
+    fn errors_are_located() {
+        let bad = "<Policy>\n<AlphaVector vectorLength=\"2\">\n<Vector action=\"0\">1 x</Vector></AlphaVector></Policy>";
+        let e = read_policy(bad, "b.policy", 1).unwrap_err().to_string();
+        assert!(e.starts_with("b.policy:3:") && e.contains("`x`"), "{e}");
+        let short = "<Policy><AlphaVector vectorLength=\"3\"><Vector action=\"0\">1 2</Vector></AlphaVector></Policy>";
+        assert!(read_policy(short, "s", 1)
+            .unwrap_err()
+            .to_string()
+            .contains("2 values"));
+        let act = "<Policy><AlphaVector vectorLength=\"1\"><Vector action=\"5\">1</Vector></AlphaVector></Policy>";
+        assert!(read_policy(act, "a", 2)
+            .unwrap_err()
+            .to_string()
+            .contains("out of range"));
+        assert!(read_policy("<Policy><AlphaVector", "t", 2).is_err());
+        assert!(read_policy("hello", "h", 2).is_err());
+    }
+}

@@ -1,0 +1,20 @@
+//! Policies: alpha-vector value functions and the files they are stored in (APPL's `.policy`
+//! XML, pomdp-solve's `.alpha`).
+
+mod alpha;
+mod alpha_file;
+mod appl;
+
+pub use alpha::{AlphaVector, AlphaVectorPolicy};
+pub use alpha_file::{read_alpha, write_alpha};
+pub use appl::{read_policy, read_policy_file, write_policy, write_policy_file};
+
+use crate::rng::SimRng;
+
+/// Chooses an action from a belief.
+pub trait Policy<B> {
+    /// The action type.
+    type Action;
+    /// The action to take in `belief`. Randomised policies draw from `rng`.
+    fn action(&mut self, belief: &B, rng: &mut SimRng) -> Self::Action;
+}

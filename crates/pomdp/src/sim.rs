@@ -1,0 +1,219 @@
+//! One simulation standard, written once, and seeded evaluation over many episodes.
+//!
+//! Each step checks for a terminal state before acting, then adds `γ^t · r` to the return.
+//! Episode `i` of an evaluation draws its generator from `(seed, i)` and the returns are summed in
+//! episode order, so the figures are the same at any thread count.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::belief::Updater;
+use crate::error::{PomdpError, Result};
+use crate::model::Generative;
+use crate::policy::Policy;
+use crate::rng::{rng_for, SimRng};
+
+/// What one episode gave.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Episode {
+    /// `Σ γ^t r_t`.
+    pub discounted_return: f64,
+    /// `Σ r_t`.
+    pub undiscounted_return: f64,
+    /// Steps taken.
+    pub steps: usize,
+}
+
+/// Runs one episode of at most `max_steps` steps.
+pub fn simulate<M, P, U>(
+    model: &M,
+    policy: &mut P,
+    updater: &U,
+    max_steps: usize,
+    rng: &mut SimRng,
+) -> Result<Episode>
+where
+    M: Generative,
+    U: Updater<Action = M::Action, Observation = M::Observation>,
+    P: Policy<U::Belief, Action = M::Action>,
+{
+    let gamma = model.discount();
+    let mut state = model.initial_state(rng);
+    let mut belief = updater.initial_belief(rng)?;
+    let mut ep = Episode {
+        discounted_return: 0.0,
+        undiscounted_return: 0.0,
+        steps: 0,
+    };
+    let mut weight = 1.0;
+    while ep.steps < max_steps {
+        if model.is_terminal(&state) {
+            break;
+        }
+        let action = policy.action(&belief, rng);
+        let step = model.step(&state, &action, rng);
+        ep.discounted_return += weight * step.reward;
+        ep.undiscounted_return += step.reward;
+        weight *= gamma;
+        ep.steps += 1;
+        if step.terminal {
+            break;
+        }
+        belief = updater.update(&belief, &action, &step.observation, rng)?;
+        state = step.next_state;
+    }
+    Ok(ep)
+}
+
+/// How to evaluate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EvalConfig {
+    /// Number of episodes.
+    pub episodes: usize,
+    /// Steps per episode at most.
+    pub max_steps: usize,
+    /// The seed; episode `i` uses stream `i` of it.
+    pub seed: u64,
+}
+
+/// Mean discounted return with its standard error and 95 % confidence interval.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalResult {
+    /// Mean discounted return.
+    pub mean: f64,
+    /// Standard error of the mean.
+    pub std_error: f64,
+    /// Student-t 95 % confidence interval of the mean.
+    pub ci95: [f64; 2],
+    /// Episodes run.
+    pub episodes: usize,
+    /// Steps run over all episodes.
+    pub steps: usize,
+    /// Mean undiscounted return.
+    pub mean_undiscounted: f64,
+}
+
+/// The two-sided 97.5 % quantile of Student's t with `dof` degrees of freedom.
+pub fn t_quantile_975(dof: usize) -> f64 {
+    const TABLE: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    match dof {
+        0 => f64::INFINITY,
+        d if d <= 30 => TABLE[d - 1],
+        d => {
+            // Cornish–Fisher expansion around the normal quantile
+            let z: f64 = 1.959_963_984_540_054;
+            let n = d as f64;
+            z + (z.powi(3) + z) / (4.0 * n)
+                + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * n * n)
+        }
+    }
+}
+
+/// Summarises episode returns.
+pub fn summarise(episodes: &[Episode]) -> Result<EvalResult> {
+    let n = episodes.len();
+    if n == 0 {
+        return Err(PomdpError::invalid("evaluation", "no episodes"));
+    }
+    let mean = episodes.iter().map(|e| e.discounted_return).sum::<f64>() / n as f64;
+    let var = if n > 1 {
+        episodes
+            .iter()
+            .map(|e| (e.discounted_return - mean).powi(2))
+            .sum::<f64>()
+            / (n - 1) as f64
+    } else {
+        0.0
+    };
+    let se = (var / n as f64).sqrt();
+    let h = if n > 1 {
+        t_quantile_975(n - 1) * se
+    } else {
+        f64::INFINITY
+    };
+    Ok(EvalResult {
+        mean,
+        std_error: se,
+        ci95: [mean - h, mean + h],
+        episodes: n,
+        steps: episodes.iter().map(|e| e.steps).sum(),
+        mean_undiscounted: episodes.iter().map(|e| e.undiscounted_return).sum::<f64>() / n as f64,
+    })
+}
+
+/// Runs `cfg.episodes` episodes in parallel; `make_policy(i)` gives episode `i` its policy.
+/// `progress` is called once per finished episode (from any thread).
+pub fn evaluate<M, P, U, F>(
+    model: &M,
+    make_policy: F,
+    updater: &U,
+    cfg: &EvalConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Result<EvalResult>
+where
+    M: Generative + Sync,
+    U: Updater<Action = M::Action, Observation = M::Observation> + Sync,
+    P: Policy<U::Belief, Action = M::Action>,
+    F: Fn(usize) -> P + Sync,
+{
+    if cfg.episodes == 0 {
+        return Err(PomdpError::invalid("episode count", "must be at least 1"));
+    }
+    let episodes: Vec<Episode> = (0..cfg.episodes)
+        .into_par_iter()
+        .map(|i| {
+            let mut rng = rng_for(cfg.seed, i as u64);
+            let mut policy = make_policy(i);
+            let ep = simulate(model, &mut policy, updater, cfg.max_steps, &mut rng);
+            progress();
+            ep
+        })
+        .collect::<Result<_>>()?;
+    summarise(&episodes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::belief::ExactUpdater;
+    use crate::bounds::{qmdp_upper_bound, BoundOptions};
+    use crate::gen::Builtin;
+
+    #[test]
+    fn evaluation_is_thread_count_independent() {
+        let m = Builtin::Tiger.build().unwrap();
+        let pol = qmdp_upper_bound(&m, &BoundOptions::default())
+            .unwrap()
+            .policy;
+        let up = ExactUpdater::new(&m);
+        let cfg = EvalConfig {
+            episodes: 200,
+            max_steps: 60,
+            seed: 11,
+        };
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| evaluate(&m, |_| &pol, &up, &cfg, &|| {}).unwrap())
+        };
+        let (a, b) = (run(1), run(2));
+        assert_eq!(a, b);
+        assert_eq!(a.steps, 200 * 60);
+        assert!(a.ci95[0] < a.mean && a.mean < a.ci95[1]);
+        // QMDP on Tiger listens and opens: its return is well above the blind policy's -20
+        assert!(a.mean > 0.0, "{a:?}");
+    }
+
+    #[test]
+    fn t_quantiles() {
+        assert_eq!(t_quantile_975(1), 12.706);
+        assert!((t_quantile_975(1000) - 1.962).abs() < 1e-3);
+        assert!((t_quantile_975(31) - 2.040).abs() < 2e-3);
+    }
+}

@@ -1,0 +1,200 @@
+//! Compressed sparse rows: the storage of transition and observation matrices.
+
+/// A sparse matrix in compressed-row form, with sorted column indices in every row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SparseMatrix {
+    n_rows: usize,
+    n_cols: usize,
+    row_ptr: Vec<usize>,
+    cols: Vec<u32>,
+    vals: Vec<f64>,
+}
+
+impl SparseMatrix {
+    /// Builds a matrix from rows of `(column, value)` pairs. Columns are sorted and zero values
+    /// dropped; duplicate columns keep the last value given.
+    ///
+    /// # Panics
+    /// When a column is `>= n_cols` (callers validate user data first).
+    pub fn from_rows<R>(n_cols: usize, rows: impl IntoIterator<Item = R>) -> Self
+    where
+        R: IntoIterator<Item = (usize, f64)>,
+    {
+        let mut row_ptr = vec![0];
+        let mut cols = Vec::new();
+        let mut vals = Vec::new();
+        let mut scratch: Vec<(usize, f64)> = Vec::new();
+        for row in rows {
+            scratch.clear();
+            scratch.extend(row);
+            // stable sort keeps the order of duplicates, so `dedup` below can keep the last one
+            scratch.sort_by_key(|&(c, _)| c);
+            let mut i = 0;
+            while i < scratch.len() {
+                let mut j = i;
+                while j + 1 < scratch.len() && scratch[j + 1].0 == scratch[i].0 {
+                    j += 1;
+                }
+                let (c, v) = scratch[j];
+                assert!(c < n_cols, "column {c} out of range {n_cols}");
+                if v != 0.0 {
+                    cols.push(c as u32);
+                    vals.push(v);
+                }
+                i = j + 1;
+            }
+            row_ptr.push(cols.len());
+        }
+        SparseMatrix {
+            n_rows: row_ptr.len() - 1,
+            n_cols,
+            row_ptr,
+            cols,
+            vals,
+        }
+    }
+
+    /// The number of rows.
+    pub fn n_rows(&self) -> usize {
+        self.n_rows
+    }
+
+    /// The number of columns.
+    pub fn n_cols(&self) -> usize {
+        self.n_cols
+    }
+
+    /// The number of stored (non-zero) entries.
+    pub fn nnz(&self) -> usize {
+        self.vals.len()
+    }
+
+    /// Row `i` as parallel slices of column indices and values.
+    #[inline]
+    pub fn row(&self, i: usize) -> (&[u32], &[f64]) {
+        let (a, b) = (self.row_ptr[i], self.row_ptr[i + 1]);
+        (&self.cols[a..b], &self.vals[a..b])
+    }
+
+    /// The index range of row `i` in the entry arrays.
+    #[inline]
+    pub fn row_range(&self, i: usize) -> std::ops::Range<usize> {
+        self.row_ptr[i]..self.row_ptr[i + 1]
+    }
+
+    /// Entry `(i, j)`, zero when not stored.
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        let (c, v) = self.row(i);
+        match c.binary_search(&(j as u32)) {
+            Ok(k) => v[k],
+            Err(_) => 0.0,
+        }
+    }
+
+    /// The position of entry `(i, j)` in the entry arrays, if it is stored.
+    pub fn position(&self, i: usize, j: usize) -> Option<usize> {
+        let r = self.row_range(i);
+        self.cols[r.clone()]
+            .binary_search(&(j as u32))
+            .ok()
+            .map(|k| r.start + k)
+    }
+
+    /// The sum of row `i`.
+    pub fn row_sum(&self, i: usize) -> f64 {
+        self.row(i).1.iter().sum()
+    }
+
+    /// Iterates `(column, value)` over row `i`.
+    pub fn row_iter(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let (c, v) = self.row(i);
+        c.iter().zip(v).map(|(&c, &v)| (c as usize, v))
+    }
+
+    /// The transpose, in compressed-row form.
+    pub fn transpose(&self) -> SparseMatrix {
+        let mut counts = vec![0usize; self.n_cols + 1];
+        for &c in &self.cols {
+            counts[c as usize + 1] += 1;
+        }
+        for j in 0..self.n_cols {
+            counts[j + 1] += counts[j];
+        }
+        let row_ptr = counts.clone();
+        let mut next = counts;
+        let mut cols = vec![0u32; self.nnz()];
+        let mut vals = vec![0.0; self.nnz()];
+        for i in 0..self.n_rows {
+            for k in self.row_range(i) {
+                let j = self.cols[k] as usize;
+                let dst = next[j];
+                next[j] += 1;
+                cols[dst] = i as u32;
+                vals[dst] = self.vals[k];
+            }
+        }
+        SparseMatrix {
+            n_rows: self.n_cols,
+            n_cols: self.n_rows,
+            row_ptr,
+            cols,
+            vals,
+        }
+    }
+
+    /// `out = self · x` (rows dotted with a dense vector).
+    pub fn mul_vec(&self, x: &[f64], out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate().take(self.n_rows) {
+            let (c, v) = self.row(i);
+            *o = c.iter().zip(v).map(|(&c, &v)| v * x[c as usize]).sum();
+        }
+    }
+
+    /// Samples a column of row `i` with probability proportional to its value, from a uniform
+    /// draw `u` in `[0, 1)`. Returns `None` for an empty row.
+    #[inline]
+    pub fn sample_row(&self, i: usize, u: f64) -> Option<usize> {
+        let (c, v) = self.row(i);
+        let total: f64 = if c.len() == 1 { v[0] } else { v.iter().sum() };
+        let mut target = u * total;
+        for (&c, &p) in c.iter().zip(v) {
+            if target < p {
+                return Some(c as usize);
+            }
+            target -= p;
+        }
+        c.last().map(|&c| c as usize)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builds_sorted_rows_and_transposes() {
+        let m = SparseMatrix::from_rows(3, vec![vec![(2, 0.5), (0, 0.5)], vec![], vec![(1, 1.0)]]);
+        assert_eq!(m.row(0), (&[0u32, 2][..], &[0.5, 0.5][..]));
+        assert_eq!(m.nnz(), 3);
+        assert_eq!(m.get(2, 1), 1.0);
+        assert_eq!(m.get(1, 1), 0.0);
+        let t = m.transpose();
+        assert_eq!(t.get(2, 0), 0.5);
+        assert_eq!(t.get(1, 2), 1.0);
+        assert_eq!(t.transpose(), m);
+    }
+
+    #[test]
+    fn duplicates_keep_the_last_value_and_zeros_vanish() {
+        let m = SparseMatrix::from_rows(2, vec![vec![(1, 0.3), (1, 0.7), (0, 0.0)]]);
+        assert_eq!(m.row(0), (&[1u32][..], &[0.7][..]));
+    }
+
+    #[test]
+    fn samples_by_weight() {
+        let m = SparseMatrix::from_rows(3, vec![vec![(0, 0.25), (2, 0.75)]]);
+        assert_eq!(m.sample_row(0, 0.1), Some(0));
+        assert_eq!(m.sample_row(0, 0.3), Some(2));
+        assert_eq!(m.sample_row(0, 0.999_999), Some(2));
+    }
+}

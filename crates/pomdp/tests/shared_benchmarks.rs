@@ -1,0 +1,160 @@
+//! Tests against the benchmark files in `../shared/benchmarks`. Each test says SKIPPED on stderr
+//! and passes when the folder is absent (a user's fresh clone); CI has the folder.
+
+mod common;
+
+use barkeep_pomdp::format::read_pomdp_file;
+use barkeep_pomdp::gen::Builtin;
+use barkeep_pomdp::TabularPomdp;
+
+fn load(name: &str, test: &str) -> Option<TabularPomdp> {
+    let dir = common::shared_benchmarks(test)?;
+    Some(read_pomdp_file(dir.join(name)).unwrap_or_else(|e| panic!("{e}")))
+}
+
+/// Maps states by name when both models name them, else keeps the index order.
+fn same_model(generated: &TabularPomdp, file: &TabularPomdp) -> Option<String> {
+    let aligned = match (generated.state_names(), file.state_names()) {
+        (Some(g), Some(f)) => {
+            let index: std::collections::HashMap<&str, usize> =
+                g.iter().enumerate().map(|(i, n)| (n.as_str(), i)).collect();
+            let order: Vec<usize> = f.iter().map(|n| index[n.as_str()]).collect();
+            generated.permute_states(&order).unwrap()
+        }
+        _ => generated.clone(),
+    };
+    let d = aligned.difference(file, 1e-9);
+    if d.is_some() {
+        return d;
+    }
+    let init = aligned
+        .initial_belief()
+        .iter()
+        .zip(file.initial_belief())
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    (init > 1e-6).then(|| format!("initial beliefs differ by {init}"))
+}
+
+#[test]
+fn generators_match_the_published_files() {
+    let cases = [
+        ("Tiger.pomdp", Builtin::Tiger),
+        ("TagAvoid.pomdp", Builtin::Tag),
+        ("RockSample_4_4.pomdp", Builtin::RockSample(4, 4)),
+        ("RockSample_5_5.pomdp", Builtin::RockSample(5, 5)),
+        ("RockSample_5_7.pomdp", Builtin::RockSample(5, 7)),
+        ("RockSample_7_8.pomdp", Builtin::RockSample(7, 8)),
+    ];
+    for (file, builtin) in cases {
+        let Some(m) = load(file, "generators_match_the_published_files") else {
+            return;
+        };
+        let g = builtin.build().unwrap();
+        assert_eq!(same_model(&g, &m), None, "{file}");
+    }
+}
+
+#[test]
+fn every_shared_file_loads_or_is_refused_with_a_place() {
+    let Some(dir) = common::shared_benchmarks("every_shared_file_loads_or_is_refused_with_a_place")
+    else {
+        return;
+    };
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .chain(std::fs::read_dir(dir.join("cassandra")).unwrap())
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            p.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("pomdp"))
+        })
+        .collect();
+    files.sort();
+    assert!(files.len() >= 25, "{} files", files.len());
+    let mut refused = Vec::new();
+    for f in &files {
+        match read_pomdp_file(f) {
+            Ok(m) => {
+                let text = std::fs::read_to_string(f).unwrap();
+                // the sizes agree with the header's declarations
+                for (key, n) in [
+                    ("states:", m.n_states()),
+                    ("actions:", m.n_actions()),
+                    ("observations:", m.n_observations()),
+                ] {
+                    let decl = header_count(&text, key);
+                    assert_eq!(decl, n, "{} {key}", f.display());
+                }
+            }
+            Err(e) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.starts_with(&f.display().to_string()) && msg.contains(':'),
+                    "{msg}"
+                );
+                refused.push((f.file_name().unwrap().to_string_lossy().into_owned(), msg));
+            }
+        }
+    }
+    // exactly the pomdp-solve examples that leave the grammar: `values: rewards`, no `discount:`
+    let names: Vec<&str> = refused.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        ["ejs4.POMDP", "ejs5.POMDP", "ejs6.POMDP", "ejs7.POMDP"],
+        "{refused:#?}"
+    );
+    for (_, msg) in &refused {
+        assert!(
+            msg.contains("`reward` or `cost`") && msg.contains("lacks `discount:`"),
+            "{msg}"
+        );
+    }
+}
+
+/// The count a header declares: a number, or the number of names up to the next keyword.
+fn header_count(text: &str, key: &str) -> usize {
+    let no_comments: String = text
+        .lines()
+        .map(|l| l.split('#').next().unwrap_or(""))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let at = no_comments.find(key).unwrap() + key.len();
+    let mut n = 0;
+    for tok in no_comments[at..].split_whitespace() {
+        if let Ok(k) = tok.parse::<usize>() {
+            return if n == 0 { k } else { n };
+        }
+        if tok.contains(':')
+            || [
+                "discount",
+                "values",
+                "states",
+                "actions",
+                "observations",
+                "start",
+                "T",
+                "O",
+                "R",
+            ]
+            .contains(&tok)
+        {
+            break;
+        }
+        n += 1;
+    }
+    n
+}
+
+#[test]
+fn tiger_file_bounds() {
+    let Some(m) = load("Tiger.pomdp", "tiger_file_bounds") else {
+        return;
+    };
+    use barkeep_pomdp::bounds::*;
+    let o = BoundOptions::default();
+    let b0 = m.initial_belief();
+    assert!(qmdp_upper_bound(&m, &o).unwrap().policy.value(b0) >= 19.3721);
+    assert!(fib_upper_bound(&m, &o).unwrap().policy.value(b0) >= 19.3721);
+    assert!(blind_lower_bound(&m, &o).unwrap().policy.value(b0) <= 19.3711);
+}
