@@ -1,1 +1,48 @@
-fn main() {}
+//! `barkeep`: read, generate, solve and evaluate POMDPs from the command line.
+//!
+//! Exit codes: 0 on success, 2 on bad input (with one clear message on stderr), 1 otherwise.
+
+mod cmd;
+mod fail;
+mod progress;
+
+use clap::{Parser, Subcommand};
+
+use crate::fail::Fail;
+
+/// barkeep — deciding under a hidden variable.
+#[derive(Parser, Debug)]
+#[command(name = "barkeep", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Print a model's sizes, discount and value convention.
+    Info(cmd::info::Args),
+    /// Write a built-in model (tiger, tag, rocksample N K) as a .pomdp file.
+    Gen(cmd::gen::Args),
+    /// Compute a policy and its bounds.
+    Solve(cmd::solve::Args),
+    /// Simulate a policy and report its mean discounted return with a 95 % confidence interval.
+    Eval(cmd::eval::Args),
+}
+
+fn run(cli: Cli) -> Result<(), Fail> {
+    match cli.command {
+        Command::Info(a) => cmd::info::run(a),
+        Command::Gen(a) => cmd::gen::run(a),
+        Command::Solve(a) => cmd::solve::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
+    }
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(f) = run(cli) {
+        eprintln!("barkeep: {}", f.message);
+        std::process::exit(f.code);
+    }
+}

@@ -232,8 +232,10 @@ mod tests {
 
     #[test]
     fn undiscounted_models_are_refused() {
-        let mut t = crate::gen::Tiger::default();
-        t.discount = 1.0;
+        let t = crate::gen::Tiger {
+            discount: 1.0,
+            ..Default::default()
+        };
         let m = TabularPomdp::from_explicit(&t).unwrap();
         assert!(qmdp_upper_bound(&m, &BoundOptions::default()).is_err());
     }

@@ -19,6 +19,9 @@ pub struct OutcomeRewards {
     values: Vec<Vec<f64>>,
 }
 
+/// Per-outcome rewards as `(offsets, values)` per action, laid out as [`OutcomeRewards`] says.
+pub type OutcomeTable = (Vec<Vec<usize>>, Vec<Vec<f64>>);
+
 /// The parts of a [`TabularPomdp`], for building one from data. [`TabularPomdp::new`] checks them.
 #[derive(Debug, Clone)]
 pub struct TabularParts {
@@ -34,7 +37,7 @@ pub struct TabularParts {
     pub reward_sa: Vec<f64>,
     /// Per-outcome rewards as written, aligned as [`OutcomeRewards`] describes; `None` when the
     /// reward depends on `(s, a)` only.
-    pub outcome_rewards: Option<(Vec<Vec<usize>>, Vec<Vec<f64>>)>,
+    pub outcome_rewards: Option<OutcomeTable>,
     /// The initial belief, dense.
     pub initial: Vec<f64>,
     /// State names, if the model has them.
@@ -84,7 +87,7 @@ fn check_names(what: &str, names: &Option<Vec<String>>, n: usize) -> Result<()> 
 fn check_prob_entries(what: &str, m: &SparseMatrix) -> Result<()> {
     for i in 0..m.n_rows() {
         for (j, p) in m.row_iter(i) {
-            if !p.is_finite() || p < 0.0 || p > 1.0 + ROW_SUM_TOLERANCE {
+            if !p.is_finite() || !(0.0..=1.0 + ROW_SUM_TOLERANCE).contains(&p) {
                 return Err(PomdpError::invalid(
                     format!("{what} entry ({i}, {j})"),
                     format!("{p} is not a probability"),

@@ -154,6 +154,9 @@ enum Which {
     O,
 }
 
+/// Sparse rows under construction, one per (action, state).
+type Rows = Vec<Vec<(u32, f64)>>;
+
 /// Exact zero as pomdp-solve's `IS_ZERO` sees it: such an entry erases what was there.
 const ZERO: f64 = 1e-10;
 
@@ -300,10 +303,8 @@ impl<'a> Parser<'a> {
         }
         let rows = rows as usize;
         self.start = vec![1.0 / self.ns as f64; self.ns];
-        if self.lx.peek().tok == Tok::Kw(Kw::Start) {
-            if self.start_state().is_err() {
-                self.recover();
-            }
+        if self.lx.peek().tok == Tok::Kw(Kw::Start) && self.start_state().is_err() {
+            self.recover();
         }
         self.t_rows = vec![Vec::new(); rows];
         self.t_line = vec![0; rows];
@@ -749,7 +750,7 @@ impl<'a> Parser<'a> {
         Ok(())
     }
 
-    fn rows_of(&mut self, which: Which) -> (&mut Vec<Vec<(u32, f64)>>, &mut Vec<u32>) {
+    fn rows_of(&mut self, which: Which) -> (&mut Rows, &mut Vec<u32>) {
         match which {
             Which::T => (&mut self.t_rows, &mut self.t_line),
             Which::O => (&mut self.o_rows, &mut self.o_line),

@@ -29,9 +29,12 @@ pub struct RockSample {
     pub discount: f64,
 }
 
+/// A published instance: `(n, k, rocks, d0)`.
+type Instance = (usize, usize, &'static [(usize, usize)], f64);
+
 /// The instances published with ZMDP: `(n, k, rocks, d0)`. ZMDP's 4×4 generator uses `e^-d`, i.e.
 /// `d0 = ln 2`; its 5×5 one `d0 = 4`; the larger ones `d0 = 20`.
-const PUBLISHED: &[(usize, usize, &[(usize, usize)], f64)] = &[
+const PUBLISHED: &[Instance] = &[
     (
         4,
         4,
@@ -128,7 +131,7 @@ impl RockSample {
     }
 
     fn terminal(&self) -> usize {
-        self.n * self.n << self.k()
+        (self.n * self.n) << self.k()
     }
 
     fn decode(&self, s: usize) -> (usize, usize, usize) {

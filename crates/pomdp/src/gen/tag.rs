@@ -37,9 +37,12 @@ impl Default for Tag {
     }
 }
 
+/// A (robot cell, target cell, target distribution) departure.
+type Quirk = (usize, usize, &'static [(usize, f64)]);
+
 /// The four (robot cell, target cell) configurations where `TagAvoid.pomdp` departs from the rule,
 /// with its target distributions (cells as numbered above).
-const APPL_QUIRKS: [(usize, usize, &[(usize, f64)]); 4] = [
+const APPL_QUIRKS: [Quirk; 4] = [
     (19, 19, &[(9, 0.25), (18, 0.25), (19, 0.5)]),
     (25, 23, &[(20, 0.2), (23, 0.6), (25, 0.2)]),
     (27, 24, &[(21, 0.2), (23, 0.2), (24, 0.4), (25, 0.2)]),

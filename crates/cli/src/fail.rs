@@ -1,0 +1,46 @@
+//! How the CLI fails: one message and an exit code (2 for bad input, 1 for anything else).
+
+use barkeep_pomdp::PomdpError;
+
+/// A failure to report.
+#[derive(Debug)]
+pub struct Fail {
+    /// The exit code.
+    pub code: i32,
+    /// The message, printed after `barkeep: `.
+    pub message: String,
+}
+
+impl Fail {
+    /// The user's input is wrong (exit 2).
+    pub fn input(message: impl std::fmt::Display) -> Self {
+        Fail {
+            code: 2,
+            message: message.to_string(),
+        }
+    }
+    /// Something else went wrong (exit 1).
+    pub fn other(message: impl std::fmt::Display) -> Self {
+        Fail {
+            code: 1,
+            message: message.to_string(),
+        }
+    }
+}
+
+/// Errors met while reading the user's files and parameters are bad input.
+pub trait InputContext<T> {
+    /// Maps the error to exit code 2.
+    fn input(self) -> Result<T, Fail>;
+    /// Maps the error to exit code 1 (an output could not be written, …).
+    fn output(self) -> Result<T, Fail>;
+}
+
+impl<T> InputContext<T> for Result<T, PomdpError> {
+    fn input(self) -> Result<T, Fail> {
+        self.map_err(Fail::input)
+    }
+    fn output(self) -> Result<T, Fail> {
+        self.map_err(Fail::other)
+    }
+}

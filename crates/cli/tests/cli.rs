@@ -1,0 +1,226 @@
+//! The `barkeep` binary as users' scripts call it: output forms and exit codes.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn barkeep(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_barkeep"))
+        .args(args)
+        .output()
+        .expect("run barkeep")
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = barkeep(args);
+    assert!(
+        o.status.success(),
+        "{args:?} failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
+
+/// Runs a failing command; returns its stderr after checking the exit code.
+fn fails(args: &[&str], code: i32) -> String {
+    let o = barkeep(args);
+    assert_eq!(
+        o.status.code(),
+        Some(code),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert!(!err.trim().is_empty());
+    err
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("barkeep-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn json(text: &str) -> serde_json::Value {
+    serde_json::from_str(text).unwrap_or_else(|e| panic!("{e}: {text}"))
+}
+
+#[test]
+fn info_json_keys() {
+    let v = json(&ok(&["info", "tag", "--json"]));
+    assert_eq!(v["states"], 870);
+    assert_eq!(v["actions"], 5);
+    assert_eq!(v["observations"], 30);
+    assert_eq!(v["discount"], 0.95);
+    assert_eq!(v["values"], "reward");
+}
+
+#[test]
+fn gen_writes_a_readable_file() {
+    let f = tmp("rs.pomdp");
+    ok(&["gen", "rocksample", "4", "4", "-o", f.to_str().unwrap()]);
+    let v = json(&ok(&["info", f.to_str().unwrap(), "--json"]));
+    assert_eq!(v["states"], 257);
+    assert_eq!(v["actions"], 9);
+    let text = ok(&["gen", "tiger"]);
+    assert!(text.contains("states: tiger-left tiger-right"));
+    fails(&["gen", "rocksample", "4"], 2);
+    fails(&["gen", "tiger", "3"], 2);
+    fails(&["gen", "chess"], 2);
+}
+
+#[test]
+fn solve_then_eval() {
+    let policy = tmp("tiger.policy");
+    let report = tmp("tiger.json");
+    ok(&[
+        "solve",
+        "tiger",
+        "--algo",
+        "blind",
+        "--output",
+        policy.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let r = json(&std::fs::read_to_string(&report).unwrap());
+    for key in [
+        "lower_bound",
+        "upper_bound",
+        "cpu_s",
+        "wall_s",
+        "termination",
+    ] {
+        assert!(r.get(key).is_some(), "{key} missing in {r}");
+    }
+    assert!(r["upper_bound"].is_null());
+    assert!(r["lower_bound"].as_f64().unwrap() <= 19.3711);
+    assert_eq!(r["termination"], "precision");
+    ok(&[
+        "solve",
+        "tiger",
+        "--algo",
+        "qmdp",
+        "--report",
+        report.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let r = json(&std::fs::read_to_string(&report).unwrap());
+    assert!(r["upper_bound"].as_f64().unwrap() >= 19.3721);
+    assert!(r["lower_bound"].is_null());
+
+    let p = policy.to_str().unwrap();
+    let e = json(&ok(&[
+        "eval",
+        "tiger",
+        "--policy",
+        p,
+        "--sim-num",
+        "300",
+        "--sim-len",
+        "40",
+        "--seed",
+        "3",
+        "--json",
+    ]));
+    for key in ["mean", "std_error", "ci95", "episodes", "steps"] {
+        assert!(e.get(key).is_some(), "{key} missing in {e}");
+    }
+    assert_eq!(e["episodes"], 300);
+    assert_eq!(e["steps"], 300 * 40);
+    let (lo, hi) = (
+        e["ci95"][0].as_f64().unwrap(),
+        e["ci95"][1].as_f64().unwrap(),
+    );
+    let mean = e["mean"].as_f64().unwrap();
+    assert!(lo < mean && mean < hi);
+    // the blind policy listens forever: exactly -1 per step
+    let expected = -(1.0 - 0.95f64.powi(40)) / 0.05;
+    assert!((mean - expected).abs() < 1e-9, "{mean} vs {expected}");
+    // the same seed gives the same figures
+    let again = json(&ok(&[
+        "eval",
+        "tiger",
+        "--policy",
+        p,
+        "--sim-num",
+        "300",
+        "--sim-len",
+        "40",
+        "--seed",
+        "3",
+        "--json",
+    ]));
+    assert_eq!(e, again);
+}
+
+#[test]
+fn bad_input_exits_2_with_a_located_message() {
+    let f = tmp("bad.pomdp");
+    std::fs::write(
+        &f,
+        "discount: 0.9\nvalues: reward\nstates: 2\nactions: 1\nobservations: 1\nT: 0 : 0 : 7 1\n",
+    )
+    .unwrap();
+    let err = fails(&["info", f.to_str().unwrap()], 2);
+    assert!(
+        err.contains("bad.pomdp:6:") && err.contains("out of range"),
+        "{err}"
+    );
+    fails(&["info", "/no/such/file.pomdp"], 2);
+    let p = tmp("bad.policy");
+    std::fs::write(&p, "<Policy><AlphaVector vectorLength=\"2\"><Vector action=\"9\">1 2</Vector></AlphaVector></Policy>").unwrap();
+    let err = fails(&["eval", "tiger", "--policy", p.to_str().unwrap()], 2);
+    assert!(
+        err.contains("bad.policy:1:") && err.contains("out of range"),
+        "{err}"
+    );
+    std::fs::write(&p, "<Policy><AlphaVector vectorLength=\"3\"><Vector action=\"0\">1 2 3</Vector></AlphaVector></Policy>").unwrap();
+    assert!(fails(&["eval", "tiger", "--policy", p.to_str().unwrap()], 2).contains("2 states"));
+    fails(&["eval", "tiger", "--policy", "/no/such.policy"], 2);
+    fails(&["solve", "tiger"], 2);
+    fails(
+        &["solve", "tiger", "--algo", "qmdp", "--precision", "-1"],
+        2,
+    );
+    // a model with discount 1 has no infinite-horizon bound
+    let g = tmp("undiscounted.pomdp");
+    std::fs::write(&g, "discount: 1.0\nvalues: reward\nstates: 1\nactions: 1\nobservations: 1\nT: 0 identity\nO: 0 uniform\n").unwrap();
+    assert!(
+        fails(&["solve", g.to_str().unwrap(), "--algo", "qmdp"], 2).contains("discount below 1")
+    );
+    // an output that cannot be written is not the input's fault
+    fails(&["gen", "tiger", "-o", "/no/such/dir/t.pomdp"], 1);
+}
+
+#[test]
+fn shared_files_load_or_are_refused_with_exit_2() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/benchmarks");
+    if !dir.is_dir() {
+        eprintln!(
+            "SKIPPED shared_files_load_or_are_refused_with_exit_2: {} is absent",
+            dir.display()
+        );
+        return;
+    }
+    for name in [
+        "Tiger.pomdp",
+        "Hallway2.pomdp",
+        "cassandra/bridge-repair.POMDP",
+        "cassandra/parr95.95.POMDP",
+    ] {
+        let v = json(&ok(&["info", dir.join(name).to_str().unwrap(), "--json"]));
+        assert!(v["states"].as_u64().unwrap() > 0, "{name}");
+    }
+    let v = json(&ok(&[
+        "info",
+        dir.join("cassandra/bridge-repair.POMDP").to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(v["values"], "cost");
+    let err = fails(
+        &["info", dir.join("cassandra/ejs5.POMDP").to_str().unwrap()],
+        2,
+    );
+    assert!(err.contains("ejs5.POMDP:3:"), "{err}");
+}
