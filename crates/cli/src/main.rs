@@ -28,6 +28,8 @@ enum Command {
     Solve(cmd::solve::Args),
     /// Simulate a policy and report its mean discounted return with a 95 % confidence interval.
     Eval(cmd::eval::Args),
+    /// Reproduce the seed paper: its experiment, Table 1, the accuracy figure and Figures 1–2.
+    Reproduce(cmd::reproduce::Args),
 }
 
 fn run(cli: Cli) -> Result<(), Fail> {
@@ -36,6 +38,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
         Command::Gen(a) => cmd::gen::run(a),
         Command::Solve(a) => cmd::solve::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::Reproduce(a) => cmd::reproduce::run_cmd(a),
     }
 }
 

@@ -195,7 +195,11 @@ fn bad_input_exits_2_with_a_located_message() {
 
 #[test]
 fn shared_files_load_or_are_refused_with_exit_2() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/benchmarks");
+    let dir = std::env::var_os("BARKEEP_BENCHMARKS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/benchmarks")
+        });
     if !dir.is_dir() {
         eprintln!(
             "SKIPPED shared_files_load_or_are_refused_with_exit_2: {} is absent",

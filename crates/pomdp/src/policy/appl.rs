@@ -137,9 +137,13 @@ pub fn read_policy(text: &str, file: &str, n_actions: usize) -> Result<AlphaVect
     loop {
         // where the next event starts: past the white space that trimming drops
         let pos = {
-            let p = usize::try_from(reader.buffer_position())
+            let mut p = usize::try_from(reader.buffer_position())
                 .unwrap_or(text.len())
                 .min(text.len());
+            // the reader's offset may fall inside a multi-byte character (after a byte-order mark)
+            while !text.is_char_boundary(p) {
+                p += 1;
+            }
             (p + text[p..].len() - text[p..].trim_start().len()) as u64
         };
         let ev = reader
@@ -374,5 +378,7 @@ mod tests {
             .contains("out of range"));
         assert!(read_policy("<Policy><AlphaVector", "t", 2).is_err());
         assert!(read_policy("hello", "h", 2).is_err());
+        // found by fuzzing: a byte-order mark and multi-byte text must not split a character
+        assert!(read_policy("\u{feff}<?x j'?><?'e {\u{1a7}\u{700}?><Policy>", "bom", 2).is_err());
     }
 }

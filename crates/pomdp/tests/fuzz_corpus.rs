@@ -1,0 +1,81 @@
+//! Replays the fuzz corpora in `fuzz/corpus` with the fuzz targets' checks, so every CI run
+//! re-tests what fuzzing found (and the seeds) without needing cargo-fuzz.
+
+use std::path::PathBuf;
+
+use barkeep_pomdp::format::{read_pomdp_with, write_pomdp, Limits, ReadOptions};
+use barkeep_pomdp::policy::{read_policy, write_policy};
+
+fn corpus(name: &str) -> Vec<(PathBuf, Vec<u8>)> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fuzz/corpus")
+        .join(name);
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    files
+        .into_iter()
+        .map(|p| (p.clone(), std::fs::read(&p).unwrap()))
+        .collect()
+}
+
+#[test]
+fn pomdp_reader_corpus() {
+    let opts = ReadOptions {
+        limits: Limits {
+            max_states: 4096,
+            max_actions: 256,
+            max_observations: 4096,
+            max_rows: 1 << 16,
+            max_entries: 1 << 18,
+        },
+        ..ReadOptions::default()
+    };
+    let files = corpus("pomdp_reader");
+    assert!(!files.is_empty());
+    let mut accepted = 0;
+    for (path, data) in &files {
+        match read_pomdp_with(data, "fuzz.pomdp", &opts) {
+            Ok(m) => {
+                accepted += 1;
+                let again = read_pomdp_with(
+                    write_pomdp(&m).as_bytes(),
+                    "again.pomdp",
+                    &ReadOptions::default(),
+                )
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                assert_eq!(m.difference(&again, 0.0), None, "{}", path.display());
+            }
+            Err(e) => assert!(
+                e.to_string().starts_with("fuzz.pomdp:"),
+                "{}: {e}",
+                path.display()
+            ),
+        }
+    }
+    assert!(accepted > 0);
+}
+
+#[test]
+fn policy_reader_corpus() {
+    for (path, data) in corpus("policy_reader") {
+        let Ok(text) = std::str::from_utf8(&data) else {
+            continue;
+        };
+        match read_policy(text, "fuzz.policy", 8) {
+            Ok(p) => assert_eq!(
+                read_policy(&write_policy(&p, "m"), "again", 8).unwrap(),
+                p,
+                "{}",
+                path.display()
+            ),
+            Err(e) => assert!(
+                e.to_string().starts_with("fuzz.policy:"),
+                "{}: {e}",
+                path.display()
+            ),
+        }
+    }
+}

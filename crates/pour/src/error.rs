@@ -1,0 +1,52 @@
+//! The pouring crate's error type.
+
+use std::path::PathBuf;
+
+use barkeep_pomdp::PomdpError;
+
+/// Errors of the pouring domain.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PourError {
+    /// A parameter is out of range.
+    #[error("invalid {what}: {message}")]
+    Invalid {
+        /// The parameter.
+        what: String,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// The POMDP kernel refused something.
+    #[error(transparent)]
+    Pomdp(#[from] PomdpError),
+    /// A file could not be written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the system said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A figure could not be drawn.
+    #[error("drawing {file}: {message}")]
+    Plot {
+        /// The figure's file.
+        file: String,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+impl PourError {
+    /// Shorthand for [`PourError::Invalid`].
+    pub fn invalid(what: impl Into<String>, message: impl Into<String>) -> Self {
+        PourError::Invalid {
+            what: what.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// The crate's result type.
+pub type Result<T, E = PourError> = std::result::Result<T, E>;

@@ -1,0 +1,201 @@
+//! The figures, drawn with plotters into PNG files in software (no system fonts needed: DejaVu
+//! Sans is embedded).
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+use crate::error::{PourError, Result};
+use crate::paper::pouring::PouringFunction;
+
+static FONT: Once = Once::new();
+
+/// Registers the embedded font under the family name plotters uses by default.
+fn ensure_font() {
+    FONT.call_once(|| {
+        // the bytes are valid TrueType fonts shipped by the `dejavu` crate
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Bold, dejavu::sans::bold());
+    });
+}
+
+fn plot_err(file: &Path, e: impl std::fmt::Display) -> PourError {
+    PourError::Plot {
+        file: file.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+const COLOURS: [RGBColor; 3] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+];
+
+/// Figure 1: the three pouring functions over 0–90°, poured percentage clipped at 100 %.
+pub fn figure1(path: &Path, functions: &[PouringFunction]) -> Result<()> {
+    ensure_font();
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Fig. 1: pouring functions of Definition 1",
+            ("sans-serif", 26),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..90.0, 0.0..100.0)
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("tilt angle x (degrees)")
+        .y_desc("water poured (% of the glass)")
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    for (i, f) in functions.iter().enumerate() {
+        let c = COLOURS[i % COLOURS.len()];
+        let pts = (0..=900)
+            .map(|k| k as f64 / 10.0)
+            .map(|x| (x, f.poured(x)))
+            .take_while(|&(_, y)| y <= 100.0);
+        let range = if f.level_max >= 100.0 {
+            format!("[{}, {}]", f.level_min, f.level_max)
+        } else {
+            format!("[{}, {})", f.level_min, f.level_max)
+        };
+        chart
+            .draw_series(LineSeries::new(pts, c.stroke_width(3)))
+            .map_err(|e| plot_err(path, e))?
+            .label(format!(
+                "{}(x) = {:.5e} · {}^x, level in {range} %",
+                f.name, f.a, f.b
+            ))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    root.present().map_err(|e| plot_err(path, e))
+}
+
+/// One panel of Figure 2.
+pub struct Panel<'a> {
+    /// Title of the panel.
+    pub title: String,
+    /// The model curve.
+    pub model: PouringFunction,
+    /// The fitted `(a, b)`.
+    pub fit: (f64, f64),
+    /// The data: (estimated second angle, first pour).
+    pub data: &'a [(f64, f64)],
+}
+
+/// Figure 2: for each level, the data (second angle, amount) with the fitted curve and the
+/// model curve, in side-by-side panels.
+pub fn figure2(path: &Path, panels: &[Panel<'_>]) -> Result<()> {
+    ensure_font();
+    let root = BitMapBackend::new(path, (1500, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let (title, body) = root.split_vertically(40);
+    title
+        .draw_text(
+            "Fig. 2: estimated second angles against each curve",
+            &("sans-serif", 24).into_text_style(&title),
+            (450, 8),
+        )
+        .map_err(|e| plot_err(path, e))?;
+    let areas = body.split_evenly((1, panels.len().max(1)));
+    for (area, p) in areas.iter().zip(panels) {
+        let x_lo = p
+            .data
+            .iter()
+            .map(|d| d.0)
+            .fold(f64::INFINITY, f64::min)
+            .floor()
+            - 1.0;
+        let x_hi = p
+            .data
+            .iter()
+            .map(|d| d.0)
+            .fold(f64::NEG_INFINITY, f64::max)
+            .ceil()
+            + 1.0;
+        let y_hi = p.data.iter().map(|d| d.1).fold(0.0, f64::max) * 1.1 + 0.5;
+        let mut chart = ChartBuilder::on(area)
+            .caption(&p.title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(x_lo.max(0.0)..x_hi.min(90.0), 0.0..y_hi)
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("second tilt angle (degrees)")
+            .y_desc("water poured (%)")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        let xs: Vec<f64> = (0..=400)
+            .map(|k| x_lo.max(0.0) + (x_hi.min(90.0) - x_lo.max(0.0)) * k as f64 / 400.0)
+            .collect();
+        let model = p.model;
+        chart
+            .draw_series(LineSeries::new(
+                xs.iter()
+                    .map(|&x| (x, model.poured(x)))
+                    .take_while(|p| p.1 <= y_hi),
+                COLOURS[0].stroke_width(4),
+            ))
+            .map_err(|e| plot_err(path, e))?
+            .label(format!("model {}(x)", model.name))
+            .legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], COLOURS[0].stroke_width(4))
+            });
+        let (a, b) = p.fit;
+        chart
+            .draw_series(DashedLineSeries::new(
+                xs.iter()
+                    .map(|&x| (x, a * b.powf(x)))
+                    .take_while(|p| p.1 <= y_hi),
+                10,
+                6,
+                COLOURS[1].stroke_width(2),
+            ))
+            .map_err(|e| plot_err(path, e))?
+            .label(format!("fit {a:.5e} · {b:.5}^x"))
+            .legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], COLOURS[1].stroke_width(2))
+            });
+        chart
+            .draw_series(
+                p.data
+                    .iter()
+                    .map(|&(x, y)| Circle::new((x, y), 3, BLACK.filled())),
+            )
+            .map_err(|e| plot_err(path, e))?
+            .label("estimated second pours")
+            .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.filled()));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+    }
+    root.present().map_err(|e| plot_err(path, e))
+}

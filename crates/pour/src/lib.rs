@@ -1,0 +1,13 @@
+//! # barkeep-pour
+//!
+//! The pouring domain: the seed paper's pouring model, POMDP and Algorithms 1–4 ([`paper`]),
+//! its experiment and Table 1 ([`reproduce`]), curve fitting ([`fit`]) and figures ([`figures`]).
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod figures;
+pub mod fit;
+pub mod paper;
+pub mod reproduce;
+
+pub use error::{PourError, Result};
