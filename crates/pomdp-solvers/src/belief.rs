@@ -1,0 +1,189 @@
+//! Sparse beliefs and the successor computations the point-based solvers share.
+
+use barkeep_pomdp::TabularPomdp;
+
+/// A belief as sorted `(state, probability)` pairs with positive probabilities.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SparseBelief {
+    /// The support, sorted by state.
+    pub entries: Vec<(u32, f64)>,
+}
+
+impl SparseBelief {
+    /// From a dense vector.
+    pub fn from_dense(b: &[f64]) -> Self {
+        SparseBelief {
+            entries: b.iter().enumerate().filter(|(_, &p)| p > 0.0).map(|(s, &p)| (s as u32, p)).collect(),
+        }
+    }
+
+    /// The dense vector of `n` states.
+    pub fn to_dense(&self, n: usize) -> Vec<f64> {
+        let mut v = vec![0.0; n];
+        for &(s, p) in &self.entries {
+            v[s as usize] = p;
+        }
+        v
+    }
+
+    /// `Σ b(s) v(s)`.
+    #[inline]
+    pub fn dot(&self, v: &[f64]) -> f64 {
+        self.entries.iter().map(|&(s, p)| p * v[s as usize]).sum()
+    }
+
+    /// The L1 distance to another belief.
+    pub fn l1(&self, other: &SparseBelief) -> f64 {
+        let (mut i, mut j, mut d) = (0, 0, 0.0);
+        let (a, b) = (&self.entries, &other.entries);
+        while i < a.len() || j < b.len() {
+            match (a.get(i), b.get(j)) {
+                (Some(&(s, p)), Some(&(t, q))) if s == t => {
+                    d += (p - q).abs();
+                    i += 1;
+                    j += 1;
+                }
+                (Some(&(s, p)), Some(&(t, _))) if s < t => {
+                    d += p;
+                    i += 1;
+                }
+                (Some(_), Some(&(_, q))) => {
+                    d += q;
+                    j += 1;
+                }
+                (Some(&(_, p)), None) => {
+                    d += p;
+                    i += 1;
+                }
+                (None, Some(&(_, q))) => {
+                    d += q;
+                    j += 1;
+                }
+                (None, None) => break,
+            }
+        }
+        d
+    }
+
+    /// A hashable key: the support and the probabilities rounded to 1e-9.
+    pub fn key(&self) -> Vec<(u32, i64)> {
+        self.entries.iter().map(|&(s, p)| (s, (p * 1e9).round() as i64)).collect()
+    }
+}
+
+/// Scratch space for successor computations over a model with `n` states.
+pub struct Workspace {
+    pred: Vec<f64>,
+    touched: Vec<u32>,
+    obs_mass: Vec<f64>,
+    obs_touched: Vec<u32>,
+    post: Vec<Vec<(u32, f64)>>,
+}
+
+/// The successors of `(b, a)`: for each observation with positive probability, its probability
+/// and the posterior belief.
+pub struct Successors {
+    /// `(o, P(o | b, a), b')`.
+    pub items: Vec<(usize, f64, SparseBelief)>,
+}
+
+impl Workspace {
+    /// Scratch for a model.
+    pub fn new(m: &TabularPomdp) -> Self {
+        Workspace {
+            pred: vec![0.0; m.n_states()],
+            touched: Vec::new(),
+            obs_mass: vec![0.0; m.n_observations()],
+            obs_touched: Vec::new(),
+            post: vec![Vec::new(); m.n_observations()],
+        }
+    }
+
+    /// `pred = b T_a` into the scratch vector; returns the touched states (sorted).
+    fn predict(&mut self, m: &TabularPomdp, b: &SparseBelief, a: usize) {
+        let t = m.transition(a);
+        for &(s, p) in &b.entries {
+            let (cols, vals) = t.row(s as usize);
+            for (&s2, &q) in cols.iter().zip(vals) {
+                if self.pred[s2 as usize] == 0.0 {
+                    self.touched.push(s2);
+                }
+                self.pred[s2 as usize] += p * q;
+            }
+        }
+        self.touched.sort_unstable();
+    }
+
+    /// The observation distribution and posteriors of `(b, a)`.
+    pub fn successors(&mut self, m: &TabularPomdp, b: &SparseBelief, a: usize) -> Successors {
+        self.predict(m, b, a);
+        let om = m.observation(a);
+        for &s2 in &self.touched {
+            let p = self.pred[s2 as usize];
+            if p <= 0.0 {
+                continue;
+            }
+            let (cols, vals) = om.row(s2 as usize);
+            for (&o, &q) in cols.iter().zip(vals) {
+                let w = p * q;
+                if w <= 0.0 {
+                    continue;
+                }
+                if self.obs_mass[o as usize] == 0.0 {
+                    self.obs_touched.push(o);
+                }
+                self.obs_mass[o as usize] += w;
+                self.post[o as usize].push((s2, w));
+            }
+        }
+        self.obs_touched.sort_unstable();
+        let mut items = Vec::with_capacity(self.obs_touched.len());
+        for &o in &self.obs_touched {
+            let mass = self.obs_mass[o as usize];
+            let inv = 1.0 / mass;
+            let entries: Vec<(u32, f64)> = self.post[o as usize].drain(..).map(|(s, w)| (s, w * inv)).collect();
+            items.push((o as usize, mass, SparseBelief { entries }));
+            self.obs_mass[o as usize] = 0.0;
+        }
+        self.obs_touched.clear();
+        for &s2 in &self.touched {
+            self.pred[s2 as usize] = 0.0;
+        }
+        self.touched.clear();
+        Successors { items }
+    }
+
+    /// `R(b, a) = Σ b(s) R(s, a)`.
+    pub fn reward(m: &TabularPomdp, b: &SparseBelief, a: usize) -> f64 {
+        b.dot(m.reward_vector(a))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use barkeep_pomdp::gen::Builtin;
+
+    #[test]
+    fn tiger_successors() {
+        let m = Builtin::Tiger.build().unwrap();
+        let mut ws = Workspace::new(&m);
+        let b = SparseBelief::from_dense(&[0.5, 0.5]);
+        let s = ws.successors(&m, &b, 0);
+        assert_eq!(s.items.len(), 2);
+        assert!((s.items[0].1 - 0.5).abs() < 1e-12);
+        assert!((s.items[0].2.entries[0].1 - 0.85).abs() < 1e-12);
+        // the workspace is clean for the next call
+        let s2 = ws.successors(&m, &b, 0);
+        assert_eq!(s2.items.len(), 2);
+        assert!((s2.items[1].1 - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn l1_distance() {
+        let a = SparseBelief { entries: vec![(0, 0.5), (2, 0.5)] };
+        let b = SparseBelief { entries: vec![(1, 0.5), (2, 0.5)] };
+        assert!((a.l1(&b) - 1.0).abs() < 1e-12);
+        assert_eq!(a.l1(&a), 0.0);
+    }
+}

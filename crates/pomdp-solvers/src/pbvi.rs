@@ -1,0 +1,149 @@
+//! PBVI (Pineau, Gordon & Thrun 2003): value backups over a belief set that grows by stochastic
+//! simulation with exploratory action (SSEA): each belief adds the successor, over its actions,
+//! farthest (L1) from the set.
+
+use barkeep_pomdp::policy::AlphaVectorPolicy;
+use barkeep_pomdp::rng::{rng_for, SimRng};
+use barkeep_pomdp::TabularPomdp;
+use rand::Rng;
+
+use crate::belief::{SparseBelief, Workspace};
+use crate::error::{Result, SolverError};
+use crate::lower::LowerBound;
+use crate::solver::{Solver, Stats};
+use crate::upper::UpperBound;
+
+/// Parameters of [`Pbvi`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PbviConfig {
+    /// Backup sweeps over the set between expansions (PBVI's horizon per expansion).
+    pub sweeps_per_expansion: usize,
+    /// The largest belief set.
+    pub max_beliefs: usize,
+    /// The seed of the expansion's sampling.
+    pub seed: u64,
+}
+
+impl Default for PbviConfig {
+    /// 10 sweeps per expansion, at most 100 000 beliefs, seed 0.
+    fn default() -> Self {
+        PbviConfig { sweeps_per_expansion: 10, max_beliefs: 100_000, seed: 0 }
+    }
+}
+
+/// The solver's state.
+pub struct Pbvi<'m> {
+    m: &'m TabularPomdp,
+    cfg: PbviConfig,
+    lower: LowerBound,
+    upper_at_b0: f64,
+    ws: Workspace,
+    beliefs: Vec<SparseBelief>,
+    rng: SimRng,
+    sweeps: u64,
+    backups: u64,
+}
+
+impl<'m> Pbvi<'m> {
+    /// Starts from the initial belief, the blind lower bound and the FIB upper bound (which PBVI
+    /// does not improve).
+    pub fn new(m: &'m TabularPomdp, cfg: PbviConfig) -> Result<Self> {
+        if cfg.sweeps_per_expansion == 0 || cfg.max_beliefs == 0 {
+            return Err(SolverError::invalid("PBVI parameters", "sweeps per expansion and the belief cap must be at least 1"));
+        }
+        let b0 = SparseBelief::from_dense(m.initial_belief());
+        let upper_at_b0 = UpperBound::from_fib(m)?.value(&b0);
+        Ok(Pbvi {
+            m,
+            cfg,
+            lower: LowerBound::from_blind(m)?,
+            upper_at_b0,
+            ws: Workspace::new(m),
+            beliefs: vec![b0],
+            rng: rng_for(cfg.seed, 0),
+            sweeps: 0,
+            backups: 0,
+        })
+    }
+
+    fn expand(&mut self) {
+        let mut added = Vec::new();
+        for b in &self.beliefs {
+            if self.beliefs.len() + added.len() >= self.cfg.max_beliefs {
+                break;
+            }
+            let mut best: Option<(f64, SparseBelief)> = None;
+            for a in 0..self.m.n_actions() {
+                let succ = self.ws.successors(self.m, b, a);
+                if succ.items.is_empty() {
+                    continue;
+                }
+                // sample an observation
+                let mut u: f64 = self.rng.random();
+                let mut pick = succ.items.len() - 1;
+                for (k, (_, p, _)) in succ.items.iter().enumerate() {
+                    if u < *p {
+                        pick = k;
+                        break;
+                    }
+                    u -= p;
+                }
+                let cand = succ.items.into_iter().nth(pick).map(|x| x.2);
+                if let Some(c) = cand {
+                    let d = self.beliefs.iter().chain(&added).map(|x| x.l1(&c)).fold(f64::INFINITY, f64::min);
+                    if d > 1e-9 && best.as_ref().is_none_or(|(bd, _)| d > *bd) {
+                        best = Some((d, c));
+                    }
+                }
+            }
+            if let Some((_, c)) = best {
+                added.push(c);
+            }
+        }
+        self.beliefs.extend(added);
+    }
+}
+
+impl Solver for Pbvi<'_> {
+    fn name(&self) -> &'static str {
+        "pbvi"
+    }
+    fn next_iter(&mut self) -> Result<()> {
+        // one synchronous sweep: every belief backed up against the current set
+        let mut next = LowerBound::clone(&self.lower);
+        let mut fresh = Vec::with_capacity(self.beliefs.len());
+        for b in &self.beliefs {
+            let succ: Vec<_> = (0..self.m.n_actions()).map(|a| self.ws.successors(self.m, b, a)).collect();
+            let bk = self.lower.backup(self.m, b, &succ);
+            self.backups += 1;
+            fresh.push(bk.alpha);
+        }
+        next.replace(fresh);
+        // keep the old vectors where they are still better (the bound never decreases)
+        for a in self.lower.alphas() {
+            next.add(a.clone());
+        }
+        next.prune(&self.beliefs);
+        self.lower = next;
+        self.sweeps += 1;
+        if self.sweeps % self.cfg.sweeps_per_expansion as u64 == 0 {
+            self.expand();
+        }
+        Ok(())
+    }
+    fn stats(&self) -> Stats {
+        let lower = self.lower.value(&self.beliefs[0]);
+        Stats {
+            trials: self.sweeps,
+            backups: self.backups,
+            lower,
+            upper: self.upper_at_b0.max(lower),
+            alphas: self.lower.alphas().len(),
+            beliefs: self.beliefs.len(),
+            memory_bytes: self.lower.memory_bytes() + self.beliefs.iter().map(|b| b.entries.len() * 16 + 32).sum::<usize>(),
+        }
+    }
+    fn policy(&self) -> AlphaVectorPolicy {
+        self.lower.policy()
+    }
+}

@@ -1,0 +1,147 @@
+//! Perseus (Spaan & Vlassis 2005): randomized point-based value iteration over a fixed belief set
+//! gathered by random exploration; each iteration backs up beliefs in random order until every
+//! belief's value has improved or held.
+
+use barkeep_pomdp::policy::AlphaVectorPolicy;
+use barkeep_pomdp::rng::{rng_for, SimRng};
+use barkeep_pomdp::TabularPomdp;
+use rand::Rng;
+
+use crate::belief::{SparseBelief, Workspace};
+use crate::error::{Result, SolverError};
+use crate::lower::{Alpha, LowerBound};
+use crate::solver::{Solver, Stats};
+use crate::upper::UpperBound;
+
+/// Parameters of [`Perseus`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PerseusConfig {
+    /// Beliefs to gather.
+    pub beliefs: usize,
+    /// Steps of each random-exploration trajectory.
+    pub trajectory_len: usize,
+    /// The seed of exploration and of the backup order.
+    pub seed: u64,
+}
+
+impl Default for PerseusConfig {
+    /// 1000 beliefs from trajectories of 30 steps, seed 0.
+    fn default() -> Self {
+        PerseusConfig { beliefs: 1000, trajectory_len: 30, seed: 0 }
+    }
+}
+
+/// The solver's state.
+pub struct Perseus<'m> {
+    m: &'m TabularPomdp,
+    lower: LowerBound,
+    upper_at_b0: f64,
+    ws: Workspace,
+    beliefs: Vec<SparseBelief>,
+    rng: SimRng,
+    iterations: u64,
+    backups: u64,
+}
+
+fn sample(items: &[(usize, f64, SparseBelief)], mut u: f64) -> usize {
+    for (k, (_, p, _)) in items.iter().enumerate() {
+        if u < *p {
+            return k;
+        }
+        u -= p;
+    }
+    items.len() - 1
+}
+
+impl<'m> Perseus<'m> {
+    /// Gathers the belief set by random exploration from the initial belief.
+    pub fn new(m: &'m TabularPomdp, cfg: PerseusConfig) -> Result<Self> {
+        if cfg.beliefs == 0 || cfg.trajectory_len == 0 {
+            return Err(SolverError::invalid("Perseus parameters", "the belief count and trajectory length must be at least 1"));
+        }
+        let b0 = SparseBelief::from_dense(m.initial_belief());
+        let upper_at_b0 = UpperBound::from_fib(m)?.value(&b0);
+        let mut ws = Workspace::new(m);
+        let mut rng = rng_for(cfg.seed, 0);
+        let mut beliefs = vec![b0.clone()];
+        let mut keys = std::collections::HashSet::new();
+        keys.insert(b0.key());
+        let mut attempts = 0;
+        while beliefs.len() < cfg.beliefs && attempts < cfg.beliefs * 4 {
+            attempts += 1;
+            let mut b = b0.clone();
+            for _ in 0..cfg.trajectory_len {
+                let a = rng.random_range(0..m.n_actions());
+                let succ = ws.successors(m, &b, a);
+                if succ.items.is_empty() {
+                    break;
+                }
+                let k = sample(&succ.items, rng.random());
+                b = succ.items.into_iter().nth(k).map(|x| x.2).unwrap_or(b);
+                if keys.insert(b.key()) {
+                    beliefs.push(b.clone());
+                    if beliefs.len() >= cfg.beliefs {
+                        break;
+                    }
+                }
+            }
+        }
+        Ok(Perseus {
+            m,
+            lower: LowerBound::from_blind(m)?,
+            upper_at_b0,
+            ws,
+            beliefs,
+            rng: rng_for(cfg.seed, 1),
+            iterations: 0,
+            backups: 0,
+        })
+    }
+}
+
+impl Solver for Perseus<'_> {
+    fn name(&self) -> &'static str {
+        "perseus"
+    }
+    fn next_iter(&mut self) -> Result<()> {
+        let old: Vec<f64> = self.beliefs.iter().map(|b| self.lower.value(b)).collect();
+        let mut next: Vec<Alpha> = Vec::new();
+        let value_in = |set: &[Alpha], b: &SparseBelief| set.iter().map(|a| b.dot(&a.values)).fold(f64::NEG_INFINITY, f64::max);
+        let mut todo: Vec<usize> = (0..self.beliefs.len()).collect();
+        while !todo.is_empty() {
+            let pick = self.rng.random_range(0..todo.len());
+            let i = todo[pick];
+            let b = &self.beliefs[i];
+            let succ: Vec<_> = (0..self.m.n_actions()).map(|a| self.ws.successors(self.m, b, a)).collect();
+            let bk = self.lower.backup(self.m, b, &succ);
+            self.backups += 1;
+            let alpha = if bk.value >= old[i] {
+                bk.alpha
+            } else {
+                self.lower.alphas()[self.lower.best(b).0].clone()
+            };
+            if !next.contains(&alpha) {
+                next.push(alpha);
+            }
+            todo.retain(|&j| value_in(&next, &self.beliefs[j]) < old[j]);
+        }
+        self.lower.replace(next);
+        self.iterations += 1;
+        Ok(())
+    }
+    fn stats(&self) -> Stats {
+        let lower = self.lower.value(&self.beliefs[0]);
+        Stats {
+            trials: self.iterations,
+            backups: self.backups,
+            lower,
+            upper: self.upper_at_b0.max(lower),
+            alphas: self.lower.alphas().len(),
+            beliefs: self.beliefs.len(),
+            memory_bytes: self.lower.memory_bytes() + self.beliefs.iter().map(|b| b.entries.len() * 16 + 32).sum::<usize>(),
+        }
+    }
+    fn policy(&self) -> AlphaVectorPolicy {
+        self.lower.policy()
+    }
+}

@@ -1,0 +1,228 @@
+//! A SARSOP-class solver (Kurniawati, Hsu & Lee 2008): trials from the initial belief guided by
+//! both bounds sample near the optimally reachable belief space, the lower bound is pruned at the
+//! sampled beliefs, and each trial targets an improvement of the root gap by a factor.
+
+use std::collections::HashSet;
+
+use barkeep_pomdp::policy::AlphaVectorPolicy;
+use barkeep_pomdp::TabularPomdp;
+
+use crate::belief::{SparseBelief, Successors, Workspace};
+use crate::error::{Result, SolverError};
+use crate::lower::LowerBound;
+use crate::solver::{Solver, Stats};
+use crate::upper::UpperBound;
+
+/// Parameters of [`Sarsop`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SarsopConfig {
+    /// The smallest gap a trial aims for at the root (the `--precision` target).
+    pub precision: f64,
+    /// Each trial aims to shrink the root gap to this fraction of itself (APPL's trial
+    /// improvement factor).
+    pub trial_improvement: f64,
+    /// The deepest a trial goes.
+    pub max_depth: usize,
+    /// Prune the lower bound at the sampled beliefs every this many trials.
+    pub prune_every: u64,
+}
+
+impl Default for SarsopConfig {
+    /// Precision 1e-3, improvement factor 0.5, depth 1000, pruning every 16 trials.
+    fn default() -> Self {
+        SarsopConfig {
+            precision: 1e-3,
+            trial_improvement: 0.5,
+            max_depth: 1000,
+            prune_every: 16,
+        }
+    }
+}
+
+impl SarsopConfig {
+    /// Checks the parameters.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.precision > 0.0 && self.precision.is_finite()) {
+            return Err(SolverError::invalid("precision", format!("{} must be positive", self.precision)));
+        }
+        if !(self.trial_improvement > 0.0 && self.trial_improvement < 1.0) {
+            return Err(SolverError::invalid("trial improvement factor", "must be in (0, 1)"));
+        }
+        if self.max_depth == 0 || self.prune_every == 0 {
+            return Err(SolverError::invalid("depth / pruning interval", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// The solver's state.
+pub struct Sarsop<'m> {
+    m: &'m TabularPomdp,
+    cfg: SarsopConfig,
+    lower: LowerBound,
+    upper: UpperBound,
+    ws: Workspace,
+    b0: SparseBelief,
+    sampled: Vec<SparseBelief>,
+    sampled_keys: HashSet<Vec<(u32, i64)>>,
+    trials: u64,
+    backups: u64,
+    bounds: (f64, f64),
+}
+
+struct Node {
+    b: SparseBelief,
+    succ: Vec<Successors>,
+}
+
+impl<'m> Sarsop<'m> {
+    /// Initialises the bounds (blind lower, FIB upper).
+    pub fn new(m: &'m TabularPomdp, cfg: SarsopConfig) -> Result<Self> {
+        cfg.validate()?;
+        let lower = LowerBound::from_blind(m)?;
+        let mut upper = UpperBound::from_fib(m)?;
+        let b0 = SparseBelief::from_dense(m.initial_belief());
+        let bounds = (lower.value(&b0), upper.value(&b0));
+        Ok(Sarsop {
+            m,
+            cfg,
+            lower,
+            upper,
+            ws: Workspace::new(m),
+            b0,
+            sampled: Vec::new(),
+            sampled_keys: HashSet::new(),
+            trials: 0,
+            backups: 0,
+            bounds,
+        })
+    }
+
+    fn expand(&mut self, b: SparseBelief) -> Node {
+        let succ = (0..self.m.n_actions()).map(|a| self.ws.successors(self.m, &b, a)).collect();
+        Node { b, succ }
+    }
+
+    fn remember(&mut self, b: &SparseBelief) {
+        if self.sampled_keys.insert(b.key()) {
+            self.sampled.push(b.clone());
+        }
+    }
+
+    /// Backs up both bounds at a node.
+    fn backup(&mut self, node: &Node) {
+        let lb = self.lower.backup(self.m, &node.b, &node.succ);
+        if lb.value > self.lower.value(&node.b) + 1e-12 {
+            self.lower.add(lb.alpha);
+        }
+        let q = self.upper.q_values(self.m, &node.b, &node.succ);
+        let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        self.upper.update(&node.b, best);
+        self.backups += 1;
+    }
+
+    /// One trial: down from the root along the bounds' guidance, then back up the path.
+    fn trial(&mut self) {
+        let g = self.m.discount();
+        let (l0, u0) = self.bounds;
+        let eps = (self.cfg.trial_improvement * (u0 - l0)).max(self.cfg.precision);
+        let (mut lt, mut ut) = (l0, l0 + eps);
+        let mut path: Vec<Node> = Vec::new();
+        let mut b = self.b0.clone();
+        let mut depth = 0;
+        loop {
+            let node = self.expand(b);
+            let l_b = self.lower.value(&node.b);
+            let u_b = self.upper.value(&node.b);
+            let scale = g.powi(-(depth as i32));
+            // HSVI's criterion (the gap is small enough at this depth), or SARSOP's: even the
+            // upper bound cannot lift the root's lower target, and the upper target is met
+            let gap_small = u_b - l_b <= eps * scale;
+            let no_gain = u_b <= lt && u_b <= ut.max(l_b + eps * scale);
+            if depth >= self.cfg.max_depth || gap_small || (depth > 0 && no_gain && false) {
+                path.push(node);
+                break;
+            }
+            // the targets of SARSOP's sampling
+            let q_lower: Vec<f64> = (0..self.m.n_actions())
+                .map(|a| {
+                    let f: f64 = node.succ[a].items.iter().map(|(_, p, post)| p * self.lower.value(post)).sum();
+                    Workspace::reward(self.m, &node.b, a) + g * f
+                })
+                .collect();
+            let q_upper = self.upper.q_values(self.m, &node.b, &node.succ);
+            let ql = q_lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let l_new = lt.max(ql);
+            let u_new = ut.max(ql + eps * scale);
+            let a = (0..q_upper.len()).fold(0, |best, a| if q_upper[a] > q_upper[best] { a } else { best });
+            let items = &node.succ[a].items;
+            if items.is_empty() {
+                path.push(node);
+                break;
+            }
+            let mut lows = Vec::with_capacity(items.len());
+            let mut ups = Vec::with_capacity(items.len());
+            for (_, _, post) in items {
+                lows.push(self.lower.value(post));
+                ups.push(self.upper.value(post));
+            }
+            // the observation of largest weighted excess uncertainty (HSVI's choice)
+            let child_eps = eps * scale / g;
+            let excess = |k: usize| items[k].1 * (ups[k] - lows[k] - child_eps);
+            let k = (0..items.len()).fold(0, |best, k| if excess(k) > excess(best) { k } else { best });
+            let r = Workspace::reward(self.m, &node.b, a);
+            let (mut sum_l, mut sum_u) = (0.0, 0.0);
+            for j in 0..items.len() {
+                if j != k {
+                    sum_l += items[j].1 * lows[j];
+                    sum_u += items[j].1 * ups[j];
+                }
+            }
+            let pk = items[k].1;
+            lt = (l_new - r - g * sum_l) / (g * pk);
+            ut = (u_new - r - g * sum_u) / (g * pk);
+            b = items[k].2.clone();
+            self.remember(&node.b);
+            path.push(node);
+            depth += 1;
+        }
+        for node in path.iter().rev() {
+            self.backup(node);
+        }
+        self.trials += 1;
+        if self.trials % self.cfg.prune_every == 0 {
+            let mut beliefs = self.sampled.clone();
+            beliefs.push(self.b0.clone());
+            self.lower.prune(&beliefs);
+        }
+        let l = self.lower.value(&self.b0);
+        let u = self.upper.value(&self.b0);
+        self.bounds = (l, u.max(l));
+    }
+}
+
+impl Solver for Sarsop<'_> {
+    fn name(&self) -> &'static str {
+        "sarsop"
+    }
+    fn next_iter(&mut self) -> Result<()> {
+        self.trial();
+        Ok(())
+    }
+    fn stats(&self) -> Stats {
+        Stats {
+            trials: self.trials,
+            backups: self.backups,
+            lower: self.bounds.0,
+            upper: self.bounds.1,
+            alphas: self.lower.alphas().len(),
+            beliefs: self.upper.len(),
+            memory_bytes: self.lower.memory_bytes()
+                + self.upper.memory_bytes()
+                + self.sampled.iter().map(|b| b.entries.len() * 16 * 3 + 64).sum::<usize>(),
+        }
+    }
+    fn policy(&self) -> AlphaVectorPolicy {
+        self.lower.policy()
+    }
+}

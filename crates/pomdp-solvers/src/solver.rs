@@ -1,0 +1,37 @@
+//! What every offline solver is to the executor: an anytime iteration with bounds and a policy.
+
+use barkeep_pomdp::policy::AlphaVectorPolicy;
+
+use crate::error::Result;
+
+/// Counters and bounds after an iteration.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Stats {
+    /// Trials (SARSOP), sweeps (PBVI, Perseus).
+    pub trials: u64,
+    /// Point-based backups made.
+    pub backups: u64,
+    /// Lower bound at the initial belief.
+    pub lower: f64,
+    /// Upper bound at the initial belief.
+    pub upper: f64,
+    /// Vectors in the lower bound.
+    pub alphas: usize,
+    /// Beliefs held (sampled beliefs; upper-bound points for SARSOP).
+    pub beliefs: usize,
+    /// Bytes held by the solver's own structures.
+    pub memory_bytes: usize,
+}
+
+/// An offline solver as an anytime iteration (the shape of argmin's solvers): the executor calls
+/// [`Solver::next_iter`] until a stopping condition holds; the best policy so far is always there.
+pub trait Solver {
+    /// The algorithm's name.
+    fn name(&self) -> &'static str;
+    /// One iteration.
+    fn next_iter(&mut self) -> Result<()>;
+    /// The counters and bounds now.
+    fn stats(&self) -> Stats;
+    /// The lower bound's policy now.
+    fn policy(&self) -> AlphaVectorPolicy;
+}

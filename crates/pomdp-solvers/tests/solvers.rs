@@ -1,0 +1,179 @@
+//! Every solver on small models with fixed seeds, against reference values and each other.
+
+use barkeep_pomdp::gen::Builtin;
+use barkeep_pomdp::{ExplicitPomdp, TabularPomdp};
+use barkeep_pomdp_solvers::executor::{run, Observer, Progress, StopConditions, Termination};
+use barkeep_pomdp_solvers::pbvi::{Pbvi, PbviConfig};
+use barkeep_pomdp_solvers::perseus::{Perseus, PerseusConfig};
+use barkeep_pomdp_solvers::sarsop::{Sarsop, SarsopConfig};
+use barkeep_pomdp_solvers::{Result, Solver};
+
+/// Checks lower ≤ upper after every iteration.
+struct Ordered(u64);
+impl Observer for Ordered {
+    fn observe(&mut self, p: &Progress, _: &dyn Solver, _: bool) -> Result<()> {
+        assert!(p.stats.lower <= p.stats.upper + 1e-9, "iteration {}: {} > {}", p.iteration, p.stats.lower, p.stats.upper);
+        self.0 += 1;
+        Ok(())
+    }
+}
+
+fn solve(solver: &mut dyn Solver, precision: f64, iterations: u64) -> (Termination, f64, f64) {
+    let mut check = Ordered(0);
+    let stop = StopConditions { precision, max_iterations: Some(iterations), ..Default::default() };
+    let out = run(solver, &stop, &mut [&mut check]).unwrap();
+    assert!(check.0 > 0);
+    (out.termination, out.progress.stats.lower, out.progress.stats.upper)
+}
+
+#[test]
+fn sarsop_tiger_reaches_the_optimum() {
+    let m = Builtin::Tiger.build().unwrap();
+    let mut s = Sarsop::new(&m, SarsopConfig::default()).unwrap();
+    let (t, lo, up) = solve(&mut s, 1e-3, 100_000);
+    assert_eq!(t, Termination::Precision);
+    assert!(lo <= 19.3721 && up >= 19.3711, "[{lo}, {up}]");
+    assert!(up - lo <= 1e-3);
+}
+
+#[test]
+fn sarsop_rocksample_4_4_reaches_the_optimum() {
+    let m = Builtin::RockSample(4, 4).build().unwrap();
+    let mut s = Sarsop::new(&m, SarsopConfig::default()).unwrap();
+    let (_, lo, up) = solve(&mut s, 1e-2, 20_000);
+    assert!(lo <= 17.9245 + 1e-3 && up >= 17.9245 - 1e-3, "[{lo}, {up}]");
+    assert!(up - lo <= 0.05, "[{lo}, {up}]");
+}
+
+#[test]
+fn pbvi_and_perseus_approach_tiger_from_below() {
+    let m = Builtin::Tiger.build().unwrap();
+    let mut p = Pbvi::new(&m, PbviConfig { sweeps_per_expansion: 40, ..PbviConfig::default() }).unwrap();
+    let (_, lo, up) = solve(&mut p, 1e-3, 320);
+    assert!(lo <= 19.3721 && lo > 19.0, "PBVI lower {lo}");
+    assert!(up >= 19.3711);
+    let mut q = Perseus::new(&m, PerseusConfig::default()).unwrap();
+    let (_, lo, _) = solve(&mut q, 1e-3, 100);
+    assert!(lo <= 19.3721 && lo > 19.0, "Perseus lower {lo}");
+}
+
+/// A small two-state model of our own with a low discount.
+struct Door;
+impl ExplicitPomdp for Door {
+    fn n_states(&self) -> usize { 2 }
+    fn n_actions(&self) -> usize { 3 }
+    fn n_observations(&self) -> usize { 2 }
+    fn discount(&self) -> f64 { 0.6 }
+    fn transition(&self, s: usize, a: usize) -> Vec<(usize, f64)> {
+        match a {
+            0 => vec![(s, 0.9), (1 - s, 0.1)],
+            _ => vec![(0, 0.5), (1, 0.5)],
+        }
+    }
+    fn observation(&self, a: usize, s2: usize) -> Vec<(usize, f64)> {
+        if a == 0 { vec![(s2, 0.75), (1 - s2, 0.25)] } else { vec![(0, 0.5), (1, 0.5)] }
+    }
+    fn reward(&self, s: usize, a: usize, _: usize, _: usize) -> f64 {
+        match (a, s) {
+            (0, _) => -0.5,
+            (1, 0) | (2, 1) => 4.0,
+            _ => -6.0,
+        }
+    }
+    fn reward_depends_on_outcome(&self) -> bool { false }
+    fn initial_belief(&self) -> Vec<(usize, f64)> { vec![(0, 0.3), (1, 0.7)] }
+}
+
+/// The vectors of a two-state value function that are the maximum somewhere in [0, 1]: the upper
+/// envelope of the lines `p ↦ α0·p + α1·(1 − p)`, computed exactly.
+fn envelope(mut v: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    // slope m = α0 − α1, intercept c = α1
+    v.sort_by(|x, y| (x[0] - x[1]).total_cmp(&(y[0] - y[1])).then(x[1].total_cmp(&y[1])));
+    let mut lines: Vec<[f64; 2]> = Vec::new();
+    for x in v {
+        if let Some(last) = lines.last() {
+            if ((last[0] - last[1]) - (x[0] - x[1])).abs() < 1e-12 {
+                lines.pop();
+            }
+        }
+        lines.push(x);
+    }
+    let (m, c) = (|l: &[f64; 2]| l[0] - l[1], |l: &[f64; 2]| l[1]);
+    let cross = |a: &[f64; 2], b: &[f64; 2]| (c(a) - c(b)) / (m(b) - m(a));
+    let mut hull: Vec<[f64; 2]> = Vec::new();
+    for l in lines {
+        while hull.len() >= 2 && cross(&hull[hull.len() - 2], &l) <= cross(&hull[hull.len() - 2], &hull[hull.len() - 1]) {
+            hull.pop();
+        }
+        hull.push(l);
+    }
+    // keep the pieces that meet [0, 1]
+    let n = hull.len();
+    (0..n)
+        .filter(|&i| {
+            let left = if i == 0 { f64::NEG_INFINITY } else { cross(&hull[i - 1], &hull[i]) };
+            let right = if i + 1 == n { f64::INFINITY } else { cross(&hull[i], &hull[i + 1]) };
+            right >= 0.0 && left <= 1.0
+        })
+        .map(|i| hull[i])
+        .collect()
+}
+
+/// Exact finite-horizon value iteration for two-state models: every backed-up vector, pruned to
+/// the exact upper envelope.
+fn exact_value(m: &TabularPomdp, horizon: usize, b0: f64) -> f64 {
+    let mut set: Vec<[f64; 2]> = vec![[0.0, 0.0]];
+    let g = m.discount();
+    for _ in 0..horizon {
+        let mut cand = Vec::new();
+        for a in 0..m.n_actions() {
+            // g_{a,o,α}(s) = Σ_s' T(s' | s, a) O(o | s', a) α(s')
+            let proj = |o: usize, al: &[f64; 2]| -> [f64; 2] {
+                let mut v = [0.0; 2];
+                for (s, vs) in v.iter_mut().enumerate() {
+                    for (s2, p) in m.transition(a).row_iter(s) {
+                        *vs += p * m.observation(a).get(s2, o) * al[s2];
+                    }
+                }
+                v
+            };
+            for al0 in &set {
+                for al1 in &set {
+                    let (p0, p1) = (proj(0, al0), proj(1, al1));
+                    cand.push([m.reward(0, a) + g * (p0[0] + p1[0]), m.reward(1, a) + g * (p0[1] + p1[1])]);
+                }
+            }
+        }
+        set = envelope(cand);
+    }
+    set.iter().map(|a| a[0] * b0 + a[1] * (1.0 - b0)).fold(f64::NEG_INFINITY, f64::max)
+}
+
+#[test]
+fn solvers_agree_with_exact_value_iteration() {
+    let m = TabularPomdp::from_explicit(&Door).unwrap();
+    // 0.6^60 · 10 / 0.4 < 1e-12: horizon 60 is the infinite-horizon value to that precision
+    let exact = exact_value(&m, 60, 0.3);
+    let mut s = Sarsop::new(&m, SarsopConfig { precision: 1e-6, ..SarsopConfig::default() }).unwrap();
+    let (t, lo, up) = solve(&mut s, 1e-6, 100_000);
+    assert_eq!(t, Termination::Precision);
+    assert!(lo <= exact + 1e-6 && up >= exact - 1e-6, "exact {exact}, sarsop [{lo}, {up}]");
+    let mut p = Pbvi::new(&m, PbviConfig { sweeps_per_expansion: 20, ..PbviConfig::default() }).unwrap();
+    let (_, plo, _) = solve(&mut p, 1e-6, 160);
+    assert!(plo <= exact + 1e-6 && plo >= exact - 1e-3, "exact {exact}, pbvi {plo}");
+    let mut q = Perseus::new(&m, PerseusConfig::default()).unwrap();
+    let (_, qlo, _) = solve(&mut q, 1e-6, 100);
+    assert!(qlo <= exact + 1e-6 && qlo >= exact - 1e-3, "exact {exact}, perseus {qlo}");
+}
+
+#[test]
+fn bad_parameters_are_refused() {
+    let m = Builtin::Tiger.build().unwrap();
+    assert!(Sarsop::new(&m, SarsopConfig { precision: -1.0, ..SarsopConfig::default() }).is_err());
+    assert!(Sarsop::new(&m, SarsopConfig { trial_improvement: 1.5, ..SarsopConfig::default() }).is_err());
+    assert!(Pbvi::new(&m, PbviConfig { sweeps_per_expansion: 0, ..PbviConfig::default() }).is_err());
+    assert!(Perseus::new(&m, PerseusConfig { beliefs: 0, ..PerseusConfig::default() }).is_err());
+    let mut s = Sarsop::new(&m, SarsopConfig::default()).unwrap();
+    let stop = StopConditions { precision: 0.0, ..Default::default() };
+    assert!(run(&mut s, &stop, &mut []).is_err());
+}
