@@ -36,7 +36,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
     match cli.command {
         Command::Info(a) => cmd::info::run(a),
         Command::Gen(a) => cmd::gen::run(a),
-        Command::Solve(a) => cmd::solve::run(a),
+        Command::Solve(a) => cmd::solve::run_cmd(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Reproduce(a) => cmd::reproduce::run_cmd(a),
     }

@@ -9,12 +9,24 @@ use barkeep_pomdp_solvers::Solver;
 
 struct Table(f64);
 impl Observer for Table {
-    fn observe(&mut self, p: &Progress, _: &dyn Solver, last: bool) -> barkeep_pomdp_solvers::Result<()> {
+    fn observe(
+        &mut self,
+        p: &Progress,
+        _: &dyn Solver,
+        last: bool,
+    ) -> barkeep_pomdp_solvers::Result<()> {
         if last || p.cpu_s >= self.0 {
             self.0 = p.cpu_s + 1.0;
             println!(
                 "{:>8.2} {:>8} {:>9} {:>12.6} {:>12.6} {:>10.6} {:>7} {:>8}",
-                p.cpu_s, p.stats.trials, p.stats.backups, p.stats.lower, p.stats.upper, p.gap, p.stats.alphas, p.stats.beliefs
+                p.cpu_s,
+                p.stats.trials,
+                p.stats.backups,
+                p.stats.lower,
+                p.stats.upper,
+                p.gap,
+                p.stats.alphas,
+                p.stats.beliefs
             );
         }
         Ok(())
@@ -30,9 +42,23 @@ fn main() {
         Some(b) => b.build().expect("model"),
         None => read_pomdp_file(name).expect("model"),
     };
-    let mut s = Sarsop::new(&m, SarsopConfig { precision, ..SarsopConfig::default() }).expect("solver");
-    println!("{:>8} {:>8} {:>9} {:>12} {:>12} {:>10} {:>7} {:>8}", "time", "trials", "backups", "lower", "upper", "gap", "alphas", "beliefs");
-    let stop = StopConditions { precision, timeout_cpu_s: Some(secs), ..Default::default() };
+    let mut s = Sarsop::new(
+        &m,
+        SarsopConfig {
+            precision,
+            ..SarsopConfig::default()
+        },
+    )
+    .expect("solver");
+    println!(
+        "{:>8} {:>8} {:>9} {:>12} {:>12} {:>10} {:>7} {:>8}",
+        "time", "trials", "backups", "lower", "upper", "gap", "alphas", "beliefs"
+    );
+    let stop = StopConditions {
+        precision,
+        timeout_cpu_s: Some(secs),
+        ..Default::default()
+    };
     let out = run(&mut s, &stop, &mut [&mut Table(0.0)]).expect("run");
     println!("termination: {:?}", out.termination);
 }

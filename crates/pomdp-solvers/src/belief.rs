@@ -13,7 +13,12 @@ impl SparseBelief {
     /// From a dense vector.
     pub fn from_dense(b: &[f64]) -> Self {
         SparseBelief {
-            entries: b.iter().enumerate().filter(|(_, &p)| p > 0.0).map(|(s, &p)| (s as u32, p)).collect(),
+            entries: b
+                .iter()
+                .enumerate()
+                .filter(|(_, &p)| p > 0.0)
+                .map(|(s, &p)| (s as u32, p))
+                .collect(),
         }
     }
 
@@ -67,7 +72,10 @@ impl SparseBelief {
 
     /// A hashable key: the support and the probabilities rounded to 1e-9.
     pub fn key(&self) -> Vec<(u32, i64)> {
-        self.entries.iter().map(|&(s, p)| (s, (p * 1e9).round() as i64)).collect()
+        self.entries
+            .iter()
+            .map(|&(s, p)| (s, (p * 1e9).round() as i64))
+            .collect()
     }
 }
 
@@ -141,7 +149,10 @@ impl Workspace {
         for &o in &self.obs_touched {
             let mass = self.obs_mass[o as usize];
             let inv = 1.0 / mass;
-            let entries: Vec<(u32, f64)> = self.post[o as usize].drain(..).map(|(s, w)| (s, w * inv)).collect();
+            let entries: Vec<(u32, f64)> = self.post[o as usize]
+                .drain(..)
+                .map(|(s, w)| (s, w * inv))
+                .collect();
             items.push((o as usize, mass, SparseBelief { entries }));
             self.obs_mass[o as usize] = 0.0;
         }
@@ -181,8 +192,12 @@ mod tests {
 
     #[test]
     fn l1_distance() {
-        let a = SparseBelief { entries: vec![(0, 0.5), (2, 0.5)] };
-        let b = SparseBelief { entries: vec![(1, 0.5), (2, 0.5)] };
+        let a = SparseBelief {
+            entries: vec![(0, 0.5), (2, 0.5)],
+        };
+        let b = SparseBelief {
+            entries: vec![(1, 0.5), (2, 0.5)],
+        };
         assert!((a.l1(&b) - 1.0).abs() < 1e-12);
         assert_eq!(a.l1(&a), 0.0);
     }

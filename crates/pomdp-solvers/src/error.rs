@@ -22,7 +22,10 @@ pub enum SolverError {
 impl SolverError {
     /// Shorthand for [`SolverError::Invalid`].
     pub fn invalid(what: impl Into<String>, message: impl Into<String>) -> Self {
-        SolverError::Invalid { what: what.into(), message: message.into() }
+        SolverError::Invalid {
+            what: what.into(),
+            message: message.into(),
+        }
     }
 }
 

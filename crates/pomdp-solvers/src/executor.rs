@@ -39,22 +39,35 @@ pub struct StopConditions {
     pub max_iterations: Option<u64>,
     /// Set from another thread (a Ctrl-C handler) to stop after the current iteration.
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// Count CPU time from the start of the process (reading the model and initialising the
+    /// bounds included), not from the start of the run. The CLI sets this, so that `--timeout`
+    /// is a budget for the whole solve.
+    pub cpu_from_process_start: bool,
 }
 
 impl StopConditions {
     /// Checks the limits.
     pub fn validate(&self) -> Result<()> {
         if !(self.precision > 0.0 && self.precision.is_finite()) {
-            return Err(SolverError::invalid("precision", format!("{} must be a positive number", self.precision)));
+            return Err(SolverError::invalid(
+                "precision",
+                format!("{} must be a positive number", self.precision),
+            ));
         }
         if let Some(t) = self.timeout_cpu_s {
             if !(t > 0.0 && t.is_finite()) {
-                return Err(SolverError::invalid("timeout", format!("{t} must be a positive number of seconds")));
+                return Err(SolverError::invalid(
+                    "timeout",
+                    format!("{t} must be a positive number of seconds"),
+                ));
             }
         }
         if let Some(m) = self.memory_mb {
             if !(m > 0.0 && m.is_finite()) {
-                return Err(SolverError::invalid("memory budget", format!("{m} must be a positive number of MB")));
+                return Err(SolverError::invalid(
+                    "memory budget",
+                    format!("{m} must be a positive number of MB"),
+                ));
             }
         }
         Ok(())
@@ -66,7 +79,8 @@ impl StopConditions {
 pub struct Progress {
     /// Iterations so far.
     pub iteration: u64,
-    /// CPU seconds of the process since the run started.
+    /// CPU seconds of the process since the run started (or since the process started, see
+    /// [`StopConditions::cpu_from_process_start`]).
     pub cpu_s: f64,
     /// Wall seconds since the run started.
     pub wall_s: f64,
@@ -102,10 +116,19 @@ pub fn rss_mb() -> Option<f64> {
 }
 
 /// Runs `solver` until a condition in `stop` holds.
-pub fn run(solver: &mut dyn Solver, stop: &StopConditions, observers: &mut [&mut dyn Observer]) -> Result<Outcome> {
+pub fn run(
+    solver: &mut dyn Solver,
+    stop: &StopConditions,
+    observers: &mut [&mut dyn Observer],
+) -> Result<Outcome> {
     stop.validate()?;
     let wall = Instant::now();
     let cpu = cpu_time::ProcessTime::now();
+    let cpu_origin = if stop.cpu_from_process_start {
+        0.0
+    } else {
+        cpu.as_duration().as_secs_f64()
+    };
     let mut iteration = 0;
     let mut last_growth = 0.0f64;
     let mut prev_rss = rss_mb();
@@ -113,7 +136,7 @@ pub fn run(solver: &mut dyn Solver, stop: &StopConditions, observers: &mut [&mut
         let stats = solver.stats();
         Progress {
             iteration,
-            cpu_s: cpu.elapsed().as_secs_f64(),
+            cpu_s: cpu_time::ProcessTime::now().as_duration().as_secs_f64() - cpu_origin,
             wall_s: wall.elapsed().as_secs_f64(),
             stats,
             gap: stats.upper - stats.lower,
@@ -125,7 +148,11 @@ pub fn run(solver: &mut dyn Solver, stop: &StopConditions, observers: &mut [&mut
         if p.gap <= stop.precision {
             break Termination::Precision;
         }
-        if stop.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+        if stop
+            .interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+        {
             break Termination::Interrupt;
         }
         if stop.timeout_cpu_s.is_some_and(|t| p.cpu_s >= t) {
@@ -155,5 +182,8 @@ pub fn run(solver: &mut dyn Solver, stop: &StopConditions, observers: &mut [&mut
     for o in observers.iter_mut() {
         o.observe(&p, &*solver, true)?;
     }
-    Ok(Outcome { termination, progress: p })
+    Ok(Outcome {
+        termination,
+        progress: p,
+    })
 }

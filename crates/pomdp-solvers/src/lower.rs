@@ -39,11 +39,25 @@ impl LowerBound {
     /// The blind-policy vectors (one per action), iterated to a loose tolerance: every iterate is a
     /// lower bound.
     pub fn from_blind(m: &TabularPomdp) -> Result<Self> {
-        let blind = blind_lower_bound(m, &BoundOptions { tolerance: 1e-6, max_iterations: 10_000 })?;
+        let blind = blind_lower_bound(
+            m,
+            &BoundOptions {
+                tolerance: 1e-6,
+                max_iterations: 10_000,
+            },
+        )?;
         Ok(LowerBound {
             n_states: m.n_states(),
             n_actions: m.n_actions(),
-            alphas: blind.policy.vectors().iter().map(|v| Alpha { action: v.action, values: v.values.clone() }).collect(),
+            alphas: blind
+                .policy
+                .vectors()
+                .iter()
+                .map(|v| Alpha {
+                    action: v.action,
+                    values: v.values.clone(),
+                })
+                .collect(),
         })
     }
 
@@ -99,7 +113,11 @@ impl LowerBound {
         let mut u = vec![0.0; self.n_states];
         for (s2, x) in u.iter_mut().enumerate() {
             let (cols, vals) = om.row(s2);
-            *x = cols.iter().zip(vals).map(|(&o, &p)| p * self.alphas[choice[o as usize]].values[s2]).sum();
+            *x = cols
+                .iter()
+                .zip(vals)
+                .map(|(&o, &p)| p * self.alphas[choice[o as usize]].values[s2])
+                .sum();
         }
         let mut values = vec![0.0; self.n_states];
         m.transition(a).mul_vec(&u, &mut values);
@@ -119,7 +137,11 @@ impl LowerBound {
     /// Returns whether it was added.
     pub fn add(&mut self, alpha: Alpha) -> bool {
         let dominates = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(a, b)| a >= b);
-        if self.alphas.iter().any(|e| dominates(&e.values, &alpha.values)) {
+        if self
+            .alphas
+            .iter()
+            .any(|e| dominates(&e.values, &alpha.values))
+        {
             return false;
         }
         self.alphas.retain(|e| !dominates(&alpha.values, &e.values));
@@ -153,9 +175,17 @@ impl LowerBound {
 
     /// The bound as a policy.
     pub fn policy(&self) -> AlphaVectorPolicy {
-        let vectors = self.alphas.iter().map(|a| AlphaVector { action: a.action, values: a.values.clone() }).collect();
+        let vectors = self
+            .alphas
+            .iter()
+            .map(|a| AlphaVector {
+                action: a.action,
+                values: a.values.clone(),
+            })
+            .collect();
         // the vectors come from the model, so they have its sizes and finite values
-        AlphaVectorPolicy::new(self.n_states, self.n_actions, vectors).expect("lower-bound vectors match the model")
+        AlphaVectorPolicy::new(self.n_states, self.n_actions, vectors)
+            .expect("lower-bound vectors match the model")
     }
 
     /// Bytes held by the vectors.

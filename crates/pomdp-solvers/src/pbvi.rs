@@ -27,7 +27,11 @@ pub struct PbviConfig {
 impl Default for PbviConfig {
     /// 10 sweeps per expansion, at most 100 000 beliefs, seed 0.
     fn default() -> Self {
-        PbviConfig { sweeps_per_expansion: 10, max_beliefs: 100_000, seed: 0 }
+        PbviConfig {
+            sweeps_per_expansion: 10,
+            max_beliefs: 100_000,
+            seed: 0,
+        }
     }
 }
 
@@ -49,7 +53,10 @@ impl<'m> Pbvi<'m> {
     /// does not improve).
     pub fn new(m: &'m TabularPomdp, cfg: PbviConfig) -> Result<Self> {
         if cfg.sweeps_per_expansion == 0 || cfg.max_beliefs == 0 {
-            return Err(SolverError::invalid("PBVI parameters", "sweeps per expansion and the belief cap must be at least 1"));
+            return Err(SolverError::invalid(
+                "PBVI parameters",
+                "sweeps per expansion and the belief cap must be at least 1",
+            ));
         }
         let b0 = SparseBelief::from_dense(m.initial_belief());
         let upper_at_b0 = UpperBound::from_fib(m)?.value(&b0);
@@ -90,7 +97,12 @@ impl<'m> Pbvi<'m> {
                 }
                 let cand = succ.items.into_iter().nth(pick).map(|x| x.2);
                 if let Some(c) = cand {
-                    let d = self.beliefs.iter().chain(&added).map(|x| x.l1(&c)).fold(f64::INFINITY, f64::min);
+                    let d = self
+                        .beliefs
+                        .iter()
+                        .chain(&added)
+                        .map(|x| x.l1(&c))
+                        .fold(f64::INFINITY, f64::min);
                     if d > 1e-9 && best.as_ref().is_none_or(|(bd, _)| d > *bd) {
                         best = Some((d, c));
                     }
@@ -113,7 +125,9 @@ impl Solver for Pbvi<'_> {
         let mut next = LowerBound::clone(&self.lower);
         let mut fresh = Vec::with_capacity(self.beliefs.len());
         for b in &self.beliefs {
-            let succ: Vec<_> = (0..self.m.n_actions()).map(|a| self.ws.successors(self.m, b, a)).collect();
+            let succ: Vec<_> = (0..self.m.n_actions())
+                .map(|a| self.ws.successors(self.m, b, a))
+                .collect();
             let bk = self.lower.backup(self.m, b, &succ);
             self.backups += 1;
             fresh.push(bk.alpha);
@@ -140,7 +154,12 @@ impl Solver for Pbvi<'_> {
             upper: self.upper_at_b0.max(lower),
             alphas: self.lower.alphas().len(),
             beliefs: self.beliefs.len(),
-            memory_bytes: self.lower.memory_bytes() + self.beliefs.iter().map(|b| b.entries.len() * 16 + 32).sum::<usize>(),
+            memory_bytes: self.lower.memory_bytes()
+                + self
+                    .beliefs
+                    .iter()
+                    .map(|b| b.entries.len() * 16 + 32)
+                    .sum::<usize>(),
         }
     }
     fn policy(&self) -> AlphaVectorPolicy {

@@ -27,7 +27,11 @@ pub struct PerseusConfig {
 impl Default for PerseusConfig {
     /// 1000 beliefs from trajectories of 30 steps, seed 0.
     fn default() -> Self {
-        PerseusConfig { beliefs: 1000, trajectory_len: 30, seed: 0 }
+        PerseusConfig {
+            beliefs: 1000,
+            trajectory_len: 30,
+            seed: 0,
+        }
     }
 }
 
@@ -57,7 +61,10 @@ impl<'m> Perseus<'m> {
     /// Gathers the belief set by random exploration from the initial belief.
     pub fn new(m: &'m TabularPomdp, cfg: PerseusConfig) -> Result<Self> {
         if cfg.beliefs == 0 || cfg.trajectory_len == 0 {
-            return Err(SolverError::invalid("Perseus parameters", "the belief count and trajectory length must be at least 1"));
+            return Err(SolverError::invalid(
+                "Perseus parameters",
+                "the belief count and trajectory length must be at least 1",
+            ));
         }
         let b0 = SparseBelief::from_dense(m.initial_belief());
         let upper_at_b0 = UpperBound::from_fib(m)?.value(&b0);
@@ -106,13 +113,19 @@ impl Solver for Perseus<'_> {
     fn next_iter(&mut self) -> Result<()> {
         let old: Vec<f64> = self.beliefs.iter().map(|b| self.lower.value(b)).collect();
         let mut next: Vec<Alpha> = Vec::new();
-        let value_in = |set: &[Alpha], b: &SparseBelief| set.iter().map(|a| b.dot(&a.values)).fold(f64::NEG_INFINITY, f64::max);
+        let value_in = |set: &[Alpha], b: &SparseBelief| {
+            set.iter()
+                .map(|a| b.dot(&a.values))
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
         let mut todo: Vec<usize> = (0..self.beliefs.len()).collect();
         while !todo.is_empty() {
             let pick = self.rng.random_range(0..todo.len());
             let i = todo[pick];
             let b = &self.beliefs[i];
-            let succ: Vec<_> = (0..self.m.n_actions()).map(|a| self.ws.successors(self.m, b, a)).collect();
+            let succ: Vec<_> = (0..self.m.n_actions())
+                .map(|a| self.ws.successors(self.m, b, a))
+                .collect();
             let bk = self.lower.backup(self.m, b, &succ);
             self.backups += 1;
             let alpha = if bk.value >= old[i] {
@@ -138,7 +151,12 @@ impl Solver for Perseus<'_> {
             upper: self.upper_at_b0.max(lower),
             alphas: self.lower.alphas().len(),
             beliefs: self.beliefs.len(),
-            memory_bytes: self.lower.memory_bytes() + self.beliefs.iter().map(|b| b.entries.len() * 16 + 32).sum::<usize>(),
+            memory_bytes: self.lower.memory_bytes()
+                + self
+                    .beliefs
+                    .iter()
+                    .map(|b| b.entries.len() * 16 + 32)
+                    .sum::<usize>(),
         }
     }
     fn policy(&self) -> AlphaVectorPolicy {

@@ -43,13 +43,22 @@ impl SarsopConfig {
     /// Checks the parameters.
     pub fn validate(&self) -> Result<()> {
         if !(self.precision > 0.0 && self.precision.is_finite()) {
-            return Err(SolverError::invalid("precision", format!("{} must be positive", self.precision)));
+            return Err(SolverError::invalid(
+                "precision",
+                format!("{} must be positive", self.precision),
+            ));
         }
         if !(self.trial_improvement > 0.0 && self.trial_improvement < 1.0) {
-            return Err(SolverError::invalid("trial improvement factor", "must be in (0, 1)"));
+            return Err(SolverError::invalid(
+                "trial improvement factor",
+                "must be in (0, 1)",
+            ));
         }
         if self.max_depth == 0 || self.prune_every == 0 {
-            return Err(SolverError::invalid("depth / pruning interval", "must be at least 1"));
+            return Err(SolverError::invalid(
+                "depth / pruning interval",
+                "must be at least 1",
+            ));
         }
         Ok(())
     }
@@ -73,6 +82,10 @@ pub struct Sarsop<'m> {
 struct Node {
     b: SparseBelief,
     succ: Vec<Successors>,
+    /// Upper-bound values of the posteriors, per action, from the descent (empty at the leaf).
+    up: Vec<Vec<f64>>,
+    /// The (action, observation item) the trial followed from here.
+    next: Option<(usize, usize)>,
 }
 
 impl<'m> Sarsop<'m> {
@@ -99,8 +112,15 @@ impl<'m> Sarsop<'m> {
     }
 
     fn expand(&mut self, b: SparseBelief) -> Node {
-        let succ = (0..self.m.n_actions()).map(|a| self.ws.successors(self.m, &b, a)).collect();
-        Node { b, succ }
+        let succ = (0..self.m.n_actions())
+            .map(|a| self.ws.successors(self.m, &b, a))
+            .collect();
+        Node {
+            b,
+            succ,
+            up: Vec::new(),
+            next: None,
+        }
     }
 
     fn remember(&mut self, b: &SparseBelief) {
@@ -109,13 +129,19 @@ impl<'m> Sarsop<'m> {
         }
     }
 
-    /// Backs up both bounds at a node.
-    fn backup(&mut self, node: &Node) {
+    /// Backs up both bounds at a node. The posteriors' upper values from the descent are reused
+    /// (upper values only fall, so they are still bounds), except the one the trial went on to.
+    fn backup(&mut self, node: &mut Node) {
         let lb = self.lower.backup(self.m, &node.b, &node.succ);
         if lb.value > self.lower.value(&node.b) + 1e-12 {
             self.lower.add(lb.alpha);
         }
-        let q = self.upper.q_values(self.m, &node.b, &node.succ);
+        if node.up.is_empty() {
+            node.up = self.upper.child_values(&node.succ);
+        } else if let Some((a, k)) = node.next {
+            node.up[a][k] = self.upper.value(&node.succ[a].items[k].2);
+        }
+        let q = UpperBound::q_from(self.m, &node.b, &node.succ, &node.up);
         let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         self.upper.update(&node.b, best);
         self.backups += 1;
@@ -139,37 +165,46 @@ impl<'m> Sarsop<'m> {
             // upper bound cannot lift the root's lower target, and the upper target is met
             let gap_small = u_b - l_b <= eps * scale;
             let no_gain = u_b <= lt && u_b <= ut.max(l_b + eps * scale);
-            if depth >= self.cfg.max_depth || gap_small || (depth > 0 && no_gain && false) {
+            if depth >= self.cfg.max_depth || gap_small || (depth > 0 && no_gain) {
                 path.push(node);
                 break;
             }
             // the targets of SARSOP's sampling
             let q_lower: Vec<f64> = (0..self.m.n_actions())
                 .map(|a| {
-                    let f: f64 = node.succ[a].items.iter().map(|(_, p, post)| p * self.lower.value(post)).sum();
+                    let f: f64 = node.succ[a]
+                        .items
+                        .iter()
+                        .map(|(_, p, post)| p * self.lower.value(post))
+                        .sum();
                     Workspace::reward(self.m, &node.b, a) + g * f
                 })
                 .collect();
-            let q_upper = self.upper.q_values(self.m, &node.b, &node.succ);
+            let mut node = node;
+            node.up = self.upper.child_values(&node.succ);
+            let q_upper = UpperBound::q_from(self.m, &node.b, &node.succ, &node.up);
             let ql = q_lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             let l_new = lt.max(ql);
             let u_new = ut.max(ql + eps * scale);
-            let a = (0..q_upper.len()).fold(0, |best, a| if q_upper[a] > q_upper[best] { a } else { best });
+            let a = (0..q_upper.len()).fold(
+                0,
+                |best, a| if q_upper[a] > q_upper[best] { a } else { best },
+            );
             let items = &node.succ[a].items;
             if items.is_empty() {
                 path.push(node);
                 break;
             }
-            let mut lows = Vec::with_capacity(items.len());
-            let mut ups = Vec::with_capacity(items.len());
-            for (_, _, post) in items {
-                lows.push(self.lower.value(post));
-                ups.push(self.upper.value(post));
-            }
+            let lows: Vec<f64> = items
+                .iter()
+                .map(|(_, _, post)| self.lower.value(post))
+                .collect();
+            let ups = &node.up[a];
             // the observation of largest weighted excess uncertainty (HSVI's choice)
             let child_eps = eps * scale / g;
             let excess = |k: usize| items[k].1 * (ups[k] - lows[k] - child_eps);
-            let k = (0..items.len()).fold(0, |best, k| if excess(k) > excess(best) { k } else { best });
+            let k =
+                (0..items.len()).fold(0, |best, k| if excess(k) > excess(best) { k } else { best });
             let r = Workspace::reward(self.m, &node.b, a);
             let (mut sum_l, mut sum_u) = (0.0, 0.0);
             for j in 0..items.len() {
@@ -182,11 +217,12 @@ impl<'m> Sarsop<'m> {
             lt = (l_new - r - g * sum_l) / (g * pk);
             ut = (u_new - r - g * sum_u) / (g * pk);
             b = items[k].2.clone();
+            node.next = Some((a, k));
             self.remember(&node.b);
             path.push(node);
             depth += 1;
         }
-        for node in path.iter().rev() {
+        for node in path.iter_mut().rev() {
             self.backup(node);
         }
         self.trials += 1;
@@ -219,7 +255,11 @@ impl Solver for Sarsop<'_> {
             beliefs: self.upper.len(),
             memory_bytes: self.lower.memory_bytes()
                 + self.upper.memory_bytes()
-                + self.sampled.iter().map(|b| b.entries.len() * 16 * 3 + 64).sum::<usize>(),
+                + self
+                    .sampled
+                    .iter()
+                    .map(|b| b.entries.len() * 16 * 3 + 64)
+                    .sum::<usize>(),
         }
     }
     fn policy(&self) -> AlphaVectorPolicy {

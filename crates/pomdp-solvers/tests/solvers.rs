@@ -12,7 +12,13 @@ use barkeep_pomdp_solvers::{Result, Solver};
 struct Ordered(u64);
 impl Observer for Ordered {
     fn observe(&mut self, p: &Progress, _: &dyn Solver, _: bool) -> Result<()> {
-        assert!(p.stats.lower <= p.stats.upper + 1e-9, "iteration {}: {} > {}", p.iteration, p.stats.lower, p.stats.upper);
+        assert!(
+            p.stats.lower <= p.stats.upper + 1e-9,
+            "iteration {}: {} > {}",
+            p.iteration,
+            p.stats.lower,
+            p.stats.upper
+        );
         self.0 += 1;
         Ok(())
     }
@@ -20,10 +26,18 @@ impl Observer for Ordered {
 
 fn solve(solver: &mut dyn Solver, precision: f64, iterations: u64) -> (Termination, f64, f64) {
     let mut check = Ordered(0);
-    let stop = StopConditions { precision, max_iterations: Some(iterations), ..Default::default() };
+    let stop = StopConditions {
+        precision,
+        max_iterations: Some(iterations),
+        ..Default::default()
+    };
     let out = run(solver, &stop, &mut [&mut check]).unwrap();
     assert!(check.0 > 0);
-    (out.termination, out.progress.stats.lower, out.progress.stats.upper)
+    (
+        out.termination,
+        out.progress.stats.lower,
+        out.progress.stats.upper,
+    )
 }
 
 #[test]
@@ -48,7 +62,14 @@ fn sarsop_rocksample_4_4_reaches_the_optimum() {
 #[test]
 fn pbvi_and_perseus_approach_tiger_from_below() {
     let m = Builtin::Tiger.build().unwrap();
-    let mut p = Pbvi::new(&m, PbviConfig { sweeps_per_expansion: 40, ..PbviConfig::default() }).unwrap();
+    let mut p = Pbvi::new(
+        &m,
+        PbviConfig {
+            sweeps_per_expansion: 40,
+            ..PbviConfig::default()
+        },
+    )
+    .unwrap();
     let (_, lo, up) = solve(&mut p, 1e-3, 320);
     assert!(lo <= 19.3721 && lo > 19.0, "PBVI lower {lo}");
     assert!(up >= 19.3711);
@@ -60,10 +81,18 @@ fn pbvi_and_perseus_approach_tiger_from_below() {
 /// A small two-state model of our own with a low discount.
 struct Door;
 impl ExplicitPomdp for Door {
-    fn n_states(&self) -> usize { 2 }
-    fn n_actions(&self) -> usize { 3 }
-    fn n_observations(&self) -> usize { 2 }
-    fn discount(&self) -> f64 { 0.6 }
+    fn n_states(&self) -> usize {
+        2
+    }
+    fn n_actions(&self) -> usize {
+        3
+    }
+    fn n_observations(&self) -> usize {
+        2
+    }
+    fn discount(&self) -> f64 {
+        0.6
+    }
     fn transition(&self, s: usize, a: usize) -> Vec<(usize, f64)> {
         match a {
             0 => vec![(s, 0.9), (1 - s, 0.1)],
@@ -71,7 +100,11 @@ impl ExplicitPomdp for Door {
         }
     }
     fn observation(&self, a: usize, s2: usize) -> Vec<(usize, f64)> {
-        if a == 0 { vec![(s2, 0.75), (1 - s2, 0.25)] } else { vec![(0, 0.5), (1, 0.5)] }
+        if a == 0 {
+            vec![(s2, 0.75), (1 - s2, 0.25)]
+        } else {
+            vec![(0, 0.5), (1, 0.5)]
+        }
     }
     fn reward(&self, s: usize, a: usize, _: usize, _: usize) -> f64 {
         match (a, s) {
@@ -80,15 +113,23 @@ impl ExplicitPomdp for Door {
             _ => -6.0,
         }
     }
-    fn reward_depends_on_outcome(&self) -> bool { false }
-    fn initial_belief(&self) -> Vec<(usize, f64)> { vec![(0, 0.3), (1, 0.7)] }
+    fn reward_depends_on_outcome(&self) -> bool {
+        false
+    }
+    fn initial_belief(&self) -> Vec<(usize, f64)> {
+        vec![(0, 0.3), (1, 0.7)]
+    }
 }
 
 /// The vectors of a two-state value function that are the maximum somewhere in [0, 1]: the upper
 /// envelope of the lines `p ↦ α0·p + α1·(1 − p)`, computed exactly.
 fn envelope(mut v: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
     // slope m = α0 − α1, intercept c = α1
-    v.sort_by(|x, y| (x[0] - x[1]).total_cmp(&(y[0] - y[1])).then(x[1].total_cmp(&y[1])));
+    v.sort_by(|x, y| {
+        (x[0] - x[1])
+            .total_cmp(&(y[0] - y[1]))
+            .then(x[1].total_cmp(&y[1]))
+    });
     let mut lines: Vec<[f64; 2]> = Vec::new();
     for x in v {
         if let Some(last) = lines.last() {
@@ -102,7 +143,10 @@ fn envelope(mut v: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
     let cross = |a: &[f64; 2], b: &[f64; 2]| (c(a) - c(b)) / (m(b) - m(a));
     let mut hull: Vec<[f64; 2]> = Vec::new();
     for l in lines {
-        while hull.len() >= 2 && cross(&hull[hull.len() - 2], &l) <= cross(&hull[hull.len() - 2], &hull[hull.len() - 1]) {
+        while hull.len() >= 2
+            && cross(&hull[hull.len() - 2], &l)
+                <= cross(&hull[hull.len() - 2], &hull[hull.len() - 1])
+        {
             hull.pop();
         }
         hull.push(l);
@@ -111,8 +155,16 @@ fn envelope(mut v: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
     let n = hull.len();
     (0..n)
         .filter(|&i| {
-            let left = if i == 0 { f64::NEG_INFINITY } else { cross(&hull[i - 1], &hull[i]) };
-            let right = if i + 1 == n { f64::INFINITY } else { cross(&hull[i], &hull[i + 1]) };
+            let left = if i == 0 {
+                f64::NEG_INFINITY
+            } else {
+                cross(&hull[i - 1], &hull[i])
+            };
+            let right = if i + 1 == n {
+                f64::INFINITY
+            } else {
+                cross(&hull[i], &hull[i + 1])
+            };
             right >= 0.0 && left <= 1.0
         })
         .map(|i| hull[i])
@@ -140,13 +192,18 @@ fn exact_value(m: &TabularPomdp, horizon: usize, b0: f64) -> f64 {
             for al0 in &set {
                 for al1 in &set {
                     let (p0, p1) = (proj(0, al0), proj(1, al1));
-                    cand.push([m.reward(0, a) + g * (p0[0] + p1[0]), m.reward(1, a) + g * (p0[1] + p1[1])]);
+                    cand.push([
+                        m.reward(0, a) + g * (p0[0] + p1[0]),
+                        m.reward(1, a) + g * (p0[1] + p1[1]),
+                    ]);
                 }
             }
         }
         set = envelope(cand);
     }
-    set.iter().map(|a| a[0] * b0 + a[1] * (1.0 - b0)).fold(f64::NEG_INFINITY, f64::max)
+    set.iter()
+        .map(|a| a[0] * b0 + a[1] * (1.0 - b0))
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 #[test]
@@ -154,26 +211,80 @@ fn solvers_agree_with_exact_value_iteration() {
     let m = TabularPomdp::from_explicit(&Door).unwrap();
     // 0.6^60 · 10 / 0.4 < 1e-12: horizon 60 is the infinite-horizon value to that precision
     let exact = exact_value(&m, 60, 0.3);
-    let mut s = Sarsop::new(&m, SarsopConfig { precision: 1e-6, ..SarsopConfig::default() }).unwrap();
+    let mut s = Sarsop::new(
+        &m,
+        SarsopConfig {
+            precision: 1e-6,
+            ..SarsopConfig::default()
+        },
+    )
+    .unwrap();
     let (t, lo, up) = solve(&mut s, 1e-6, 100_000);
     assert_eq!(t, Termination::Precision);
-    assert!(lo <= exact + 1e-6 && up >= exact - 1e-6, "exact {exact}, sarsop [{lo}, {up}]");
-    let mut p = Pbvi::new(&m, PbviConfig { sweeps_per_expansion: 20, ..PbviConfig::default() }).unwrap();
+    assert!(
+        lo <= exact + 1e-6 && up >= exact - 1e-6,
+        "exact {exact}, sarsop [{lo}, {up}]"
+    );
+    let mut p = Pbvi::new(
+        &m,
+        PbviConfig {
+            sweeps_per_expansion: 20,
+            ..PbviConfig::default()
+        },
+    )
+    .unwrap();
     let (_, plo, _) = solve(&mut p, 1e-6, 160);
-    assert!(plo <= exact + 1e-6 && plo >= exact - 1e-3, "exact {exact}, pbvi {plo}");
+    assert!(
+        plo <= exact + 1e-6 && plo >= exact - 1e-3,
+        "exact {exact}, pbvi {plo}"
+    );
     let mut q = Perseus::new(&m, PerseusConfig::default()).unwrap();
     let (_, qlo, _) = solve(&mut q, 1e-6, 100);
-    assert!(qlo <= exact + 1e-6 && qlo >= exact - 1e-3, "exact {exact}, perseus {qlo}");
+    assert!(
+        qlo <= exact + 1e-6 && qlo >= exact - 1e-3,
+        "exact {exact}, perseus {qlo}"
+    );
 }
 
 #[test]
 fn bad_parameters_are_refused() {
     let m = Builtin::Tiger.build().unwrap();
-    assert!(Sarsop::new(&m, SarsopConfig { precision: -1.0, ..SarsopConfig::default() }).is_err());
-    assert!(Sarsop::new(&m, SarsopConfig { trial_improvement: 1.5, ..SarsopConfig::default() }).is_err());
-    assert!(Pbvi::new(&m, PbviConfig { sweeps_per_expansion: 0, ..PbviConfig::default() }).is_err());
-    assert!(Perseus::new(&m, PerseusConfig { beliefs: 0, ..PerseusConfig::default() }).is_err());
+    assert!(Sarsop::new(
+        &m,
+        SarsopConfig {
+            precision: -1.0,
+            ..SarsopConfig::default()
+        }
+    )
+    .is_err());
+    assert!(Sarsop::new(
+        &m,
+        SarsopConfig {
+            trial_improvement: 1.5,
+            ..SarsopConfig::default()
+        }
+    )
+    .is_err());
+    assert!(Pbvi::new(
+        &m,
+        PbviConfig {
+            sweeps_per_expansion: 0,
+            ..PbviConfig::default()
+        }
+    )
+    .is_err());
+    assert!(Perseus::new(
+        &m,
+        PerseusConfig {
+            beliefs: 0,
+            ..PerseusConfig::default()
+        }
+    )
+    .is_err());
     let mut s = Sarsop::new(&m, SarsopConfig::default()).unwrap();
-    let stop = StopConditions { precision: 0.0, ..Default::default() };
+    let stop = StopConditions {
+        precision: 0.0,
+        ..Default::default()
+    };
     assert!(run(&mut s, &stop, &mut []).is_err());
 }
