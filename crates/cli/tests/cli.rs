@@ -228,3 +228,176 @@ fn shared_files_load_or_are_refused_with_exit_2() {
     );
     assert!(err.contains("ejs5.POMDP:3:"), "{err}");
 }
+
+#[test]
+fn point_based_solvers_report_and_write_policies() {
+    for algo in ["sarsop", "perseus", "pbvi"] {
+        let policy = tmp(&format!("tiger-{algo}.policy"));
+        let report = tmp(&format!("tiger-{algo}.json"));
+        ok(&[
+            "solve",
+            "tiger",
+            "--algo",
+            algo,
+            "--iterations",
+            "400",
+            "--output",
+            policy.to_str().unwrap(),
+            "--report",
+            report.to_str().unwrap(),
+            "--quiet",
+        ]);
+        let r = json(&std::fs::read_to_string(&report).unwrap());
+        for key in [
+            "lower_bound",
+            "upper_bound",
+            "gap",
+            "cpu_s",
+            "wall_s",
+            "alphas",
+            "beliefs",
+            "backups",
+            "termination",
+        ] {
+            assert!(r.get(key).is_some(), "{algo}: {key} missing in {r}");
+        }
+        let (lo, up) = (
+            r["lower_bound"].as_f64().unwrap(),
+            r["upper_bound"].as_f64().unwrap(),
+        );
+        assert!(
+            lo <= 19.3721 && up >= 19.3711 && lo <= up,
+            "{algo}: [{lo}, {up}]"
+        );
+        assert!(
+            ["precision", "iterations"].contains(&r["termination"].as_str().unwrap()),
+            "{r}"
+        );
+        let e = json(&ok(&[
+            "eval",
+            "tiger",
+            "--policy",
+            policy.to_str().unwrap(),
+            "--sim-num",
+            "200",
+            "--json",
+        ]));
+        assert!(e["mean"].as_f64().unwrap() > 10.0, "{algo}: {e}");
+    }
+    let r = tmp("tiger-sarsop.json");
+    let v = json(&std::fs::read_to_string(r).unwrap());
+    assert_eq!(v["termination"], "precision");
+    assert!(v["gap"].as_f64().unwrap() <= 1e-3);
+}
+
+#[test]
+fn progress_as_json_lines() {
+    let out = ok(&[
+        "solve",
+        "tiger",
+        "--algo",
+        "sarsop",
+        "--progress",
+        "jsonl",
+        "--iterations",
+        "5",
+    ]);
+    let rows: Vec<serde_json::Value> = out
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(json)
+        .collect();
+    assert!(!rows.is_empty());
+    for key in [
+        "cpu_s", "trials", "backups", "lower", "upper", "gap", "alphas", "beliefs",
+    ] {
+        assert!(rows[0].get(key).is_some(), "{key} missing in {}", rows[0]);
+    }
+}
+
+#[test]
+fn interrupt_leaves_a_valid_policy_and_says_so() {
+    let policy = tmp("interrupt.policy");
+    let report = tmp("interrupt.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_barkeep"))
+        .args([
+            "solve",
+            "rocksample_7_8",
+            "--algo",
+            "sarsop",
+            "--timeout",
+            "120",
+            "--quiet",
+        ])
+        .args([
+            "--output",
+            policy.to_str().unwrap(),
+            "--report",
+            report.to_str().unwrap(),
+        ])
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let exit = child.wait().unwrap();
+    assert!(exit.success(), "{exit:?}");
+    let r = json(&std::fs::read_to_string(&report).unwrap());
+    assert_eq!(r["termination"], "interrupt", "{r}");
+    let e = json(&ok(&[
+        "eval",
+        "rocksample_7_8",
+        "--policy",
+        policy.to_str().unwrap(),
+        "--sim-num",
+        "20",
+        "--json",
+    ]));
+    assert!(e["mean"].as_f64().unwrap() > 0.0, "{e}");
+}
+
+#[test]
+fn solve_limits_and_flags_are_checked() {
+    fails(&["solve", "tiger", "--algo", "sarsop", "--timeout", "0"], 2);
+    fails(&["solve", "tiger", "--algo", "sarsop", "--memory", "-5"], 2);
+    fails(
+        &[
+            "solve",
+            "tiger",
+            "--algo",
+            "sarsop",
+            "--policy-interval",
+            "1",
+        ],
+        2,
+    );
+    fails(
+        &[
+            "solve",
+            "tiger",
+            "--algo",
+            "sarsop",
+            "--trial-improvement-factor",
+            "2",
+        ],
+        2,
+    );
+    // a memory budget below what the process already holds stops at once, cleanly
+    let report = tmp("memory.json");
+    ok(&[
+        "solve",
+        "tag",
+        "--algo",
+        "sarsop",
+        "--memory",
+        "1",
+        "--quiet",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let r = json(&std::fs::read_to_string(&report).unwrap());
+    assert_eq!(r["termination"], "memory", "{r}");
+}

@@ -23,6 +23,7 @@ pub struct LowerBound {
     n_states: usize,
     n_actions: usize,
     alphas: Vec<Alpha>,
+    work: std::cell::Cell<u64>,
 }
 
 /// The result of backing up the lower bound at a belief.
@@ -58,6 +59,7 @@ impl LowerBound {
                     values: v.values.clone(),
                 })
                 .collect(),
+            work: std::cell::Cell::new(0),
         })
     }
 
@@ -66,9 +68,16 @@ impl LowerBound {
         &self.alphas
     }
 
+    /// Work done so far by [`LowerBound::best`]: vectors times support entries.
+    pub fn work(&self) -> u64 {
+        self.work.get()
+    }
+
     /// The best vector's index and value at `b`.
     #[inline]
     pub fn best(&self, b: &SparseBelief) -> (usize, f64) {
+        self.work
+            .set(self.work.get() + (self.alphas.len() * b.entries.len()) as u64);
         let mut best = (0, f64::NEG_INFINITY);
         for (i, a) in self.alphas.iter().enumerate() {
             let v = b.dot(&a.values);

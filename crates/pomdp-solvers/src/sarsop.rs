@@ -25,16 +25,27 @@ pub struct SarsopConfig {
     pub max_depth: usize,
     /// Prune the lower bound at the sampled beliefs every this many trials.
     pub prune_every: u64,
+    /// After each trial, extra lower-bound backups at sampled beliefs drawn at random, until
+    /// their work (vector–belief products) reaches this fraction of the work the trial spent on
+    /// the upper bound (0 for plain trials; at most 5 per trial node). They spread the lower
+    /// bound's improvement over the sampled belief space, as Perseus does, where trials are
+    /// expensive; the rule counts work, not time, so runs stay reproducible.
+    pub extra_backup_work: f64,
+    /// The seed of those draws.
+    pub seed: u64,
 }
 
 impl Default for SarsopConfig {
-    /// Precision 1e-3, improvement factor 0.5, depth 1000, pruning every 16 trials.
+    /// Precision 1e-3, improvement factor 0.5, depth 1000, pruning every 16 trials, no extra
+    /// backups (they help Hallway2's lower bound and cost RockSample's; see BENCHMARKS.md), seed 0.
     fn default() -> Self {
         SarsopConfig {
             precision: 1e-3,
             trial_improvement: 0.5,
             max_depth: 1000,
             prune_every: 16,
+            extra_backup_work: 0.0,
+            seed: 0,
         }
     }
 }
@@ -77,6 +88,13 @@ pub struct Sarsop<'m> {
     trials: u64,
     backups: u64,
     bounds: (f64, f64),
+    rng: barkeep_pomdp::rng::SimRng,
+    /// The improvement factor in force: halved after a trial that left the root's bounds as they
+    /// were (so the next goes deeper), back to the configured one after progress.
+    kappa: f64,
+    /// The last trial left the root's bounds as they were: the next one drops SARSOP's early stop
+    /// and runs to HSVI's gap criterion, which always makes progress.
+    stalled: bool,
 }
 
 struct Node {
@@ -108,6 +126,9 @@ impl<'m> Sarsop<'m> {
             trials: 0,
             backups: 0,
             bounds,
+            rng: barkeep_pomdp::rng::rng_for(cfg.seed, 0),
+            kappa: cfg.trial_improvement,
+            stalled: false,
         })
     }
 
@@ -151,8 +172,9 @@ impl<'m> Sarsop<'m> {
     fn trial(&mut self) {
         let g = self.m.discount();
         let (l0, u0) = self.bounds;
-        let eps = (self.cfg.trial_improvement * (u0 - l0)).max(self.cfg.precision);
+        let eps = (self.kappa * (u0 - l0)).max(self.cfg.precision);
         let (mut lt, mut ut) = (l0, l0 + eps);
+        let upper_work0 = self.upper.work();
         let mut path: Vec<Node> = Vec::new();
         let mut b = self.b0.clone();
         let mut depth = 0;
@@ -165,7 +187,7 @@ impl<'m> Sarsop<'m> {
             // upper bound cannot lift the root's lower target, and the upper target is met
             let gap_small = u_b - l_b <= eps * scale;
             let no_gain = u_b <= lt && u_b <= ut.max(l_b + eps * scale);
-            if depth >= self.cfg.max_depth || gap_small || (depth > 0 && no_gain) {
+            if depth >= self.cfg.max_depth || gap_small || (depth > 0 && no_gain && !self.stalled) {
                 path.push(node);
                 break;
             }
@@ -225,6 +247,23 @@ impl<'m> Sarsop<'m> {
         for node in path.iter_mut().rev() {
             self.backup(node);
         }
+        let budget = self.cfg.extra_backup_work * (self.upper.work() - upper_work0) as f64;
+        let lower_work0 = self.lower.work();
+        for _ in 0..5 * path.len() {
+            if self.sampled.is_empty() || (self.lower.work() - lower_work0) as f64 >= budget {
+                break;
+            }
+            let i = rand::Rng::random_range(&mut self.rng, 0..self.sampled.len());
+            let b = self.sampled[i].clone();
+            let succ: Vec<Successors> = (0..self.m.n_actions())
+                .map(|a| self.ws.successors(self.m, &b, a))
+                .collect();
+            let lb = self.lower.backup(self.m, &b, &succ);
+            if lb.value > self.lower.value(&b) + 1e-12 {
+                self.lower.add(lb.alpha);
+            }
+            self.backups += 1;
+        }
         self.trials += 1;
         if self.trials % self.cfg.prune_every == 0 {
             let mut beliefs = self.sampled.clone();
@@ -233,6 +272,13 @@ impl<'m> Sarsop<'m> {
         }
         let l = self.lower.value(&self.b0);
         let u = self.upper.value(&self.b0);
+        let progressed = l > l0 + 1e-12 || u < u0 - 1e-12;
+        self.kappa = if progressed {
+            self.cfg.trial_improvement
+        } else {
+            (self.kappa * 0.5).max(1e-6)
+        };
+        self.stalled = !progressed;
         self.bounds = (l, u.max(l));
     }
 }

@@ -23,6 +23,7 @@ pub struct UpperBound {
     signatures: Vec<u128>,
     index: HashMap<Vec<(u32, i64)>, usize>,
     scratch: Vec<f64>,
+    work: u64,
 }
 
 impl UpperBound {
@@ -52,7 +53,13 @@ impl UpperBound {
             signatures: Vec::new(),
             index: HashMap::new(),
             scratch: vec![0.0; n],
+            work: 0,
         })
+    }
+
+    /// Work done so far by [`UpperBound::value`]: points examined plus support entries read.
+    pub fn work(&self) -> u64 {
+        self.work
     }
 
     /// Number of interior points.
@@ -77,6 +84,7 @@ impl UpperBound {
             sig |= 1u128 << (s % 128);
         }
         let mut best = 0.0f64;
+        self.work += self.points.len() as u64;
         for (((_, vi, ci), inv), &psig) in
             self.points.iter().zip(&self.inverse).zip(&self.signatures)
         {
@@ -85,6 +93,7 @@ impl UpperBound {
                 continue;
             }
             let mut phi = f64::INFINITY;
+            self.work += inv.len() as u64;
             for &(s, q) in inv {
                 let r = self.scratch[s as usize] * q;
                 if r < phi {

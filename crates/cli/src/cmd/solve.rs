@@ -261,6 +261,8 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                         &m,
                         SarsopConfig {
                             precision: a.precision,
+                            trial_improvement: a.trial_improvement_factor,
+                            seed: a.seed,
                             ..SarsopConfig::default()
                         },
                     )
