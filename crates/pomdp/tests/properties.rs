@@ -1,0 +1,136 @@
+//! Property tests: beliefs stay normalised, random valid models and policies survive a
+//! write→read round trip, and the particle filter approaches the exact belief.
+
+use barkeep_pomdp::belief::{update_belief, ParticleFilter, Updater};
+use barkeep_pomdp::format::{read_pomdp, write_pomdp};
+use barkeep_pomdp::policy::{
+    read_alpha, read_policy, write_alpha, write_policy, AlphaVector, AlphaVectorPolicy,
+};
+use barkeep_pomdp::rng::rng_for;
+use barkeep_pomdp::{SparseMatrix, TabularParts, TabularPomdp, ValueKind};
+use proptest::prelude::*;
+
+/// A random row-stochastic row of `n` entries from raw weights (some zero).
+fn row(weights: &[u8]) -> Vec<(usize, f64)> {
+    let total: f64 = weights.iter().map(|&w| f64::from(w)).sum();
+    if total == 0.0 {
+        return vec![(0, 1.0)];
+    }
+    weights
+        .iter()
+        .enumerate()
+        .filter(|(_, &w)| w > 0)
+        .map(|(i, &w)| (i, f64::from(w) / total))
+        .collect()
+}
+
+fn model_strategy() -> impl Strategy<Value = TabularPomdp> {
+    (1usize..5, 1usize..4, 1usize..4, any::<bool>(), 0.0f64..0.99).prop_flat_map(
+        |(ns, na, no, cost, discount)| {
+            (
+                proptest::collection::vec(proptest::collection::vec(0u8..4, ns), ns * na),
+                proptest::collection::vec(proptest::collection::vec(0u8..4, no), ns * na),
+                proptest::collection::vec(-100.0f64..100.0, ns * na),
+                proptest::collection::vec(0u8..4, ns),
+            )
+                .prop_map(move |(t, o, r, init)| {
+                    let transitions = (0..na)
+                        .map(|a| SparseMatrix::from_rows(ns, (0..ns).map(|s| row(&t[a * ns + s]))))
+                        .collect();
+                    let observations = (0..na)
+                        .map(|a| SparseMatrix::from_rows(no, (0..ns).map(|s| row(&o[a * ns + s]))))
+                        .collect();
+                    let mut initial = vec![0.0; ns];
+                    for (s, p) in row(&init) {
+                        initial[s] = p;
+                    }
+                    TabularPomdp::new(TabularParts {
+                        discount,
+                        value_kind: if cost {
+                            ValueKind::Cost
+                        } else {
+                            ValueKind::Reward
+                        },
+                        transitions,
+                        observations,
+                        reward_sa: r,
+                        outcome_rewards: None,
+                        initial,
+                        state_names: None,
+                        action_names: None,
+                        observation_names: None,
+                    })
+                    .expect("a valid random model")
+                })
+        },
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+
+    #[test]
+    fn written_models_read_back_equal(m in model_strategy()) {
+        let text = write_pomdp(&m);
+        let again = read_pomdp(text.as_bytes(), "random.pomdp").unwrap();
+        prop_assert_eq!(again, m);
+    }
+
+    #[test]
+    fn beliefs_stay_normalised(m in model_strategy(), steps in proptest::collection::vec((0usize..4, 0usize..4), 1..12)) {
+        let mut b = m.initial_belief().to_vec();
+        let mut out = Vec::new();
+        for (a, o) in steps {
+            let (a, o) = (a % m.n_actions(), o % m.n_observations());
+            match update_belief(&m, &b, a, o, &mut out) {
+                Ok(p) => {
+                    prop_assert!(p > 0.0 && p <= 1.0 + 1e-9);
+                    let sum: f64 = out.iter().sum();
+                    prop_assert!((sum - 1.0).abs() < 1e-9, "sum {}", sum);
+                    prop_assert!(out.iter().all(|&x| x >= 0.0));
+                    b = out.clone();
+                }
+                // an impossible observation is a typed error, never a NaN belief
+                Err(e) => prop_assert!(e.to_string().contains("impossible")),
+            }
+        }
+    }
+
+    #[test]
+    fn written_policies_read_back_equal(values in proptest::collection::vec(proptest::collection::vec(-1e6f64..1e6, 3), 1..6), actions in proptest::collection::vec(0usize..4, 6)) {
+        let vectors: Vec<AlphaVector> = values.into_iter().zip(actions).map(|(v, a)| AlphaVector { action: a, values: v }).collect();
+        let p = AlphaVectorPolicy::new(3, 4, vectors).unwrap();
+        prop_assert_eq!(read_policy(&write_policy(&p, "m"), "p.policy", 4).unwrap(), p.clone());
+        prop_assert_eq!(read_alpha(&write_alpha(&p), "p.alpha", 3, 4).unwrap(), p);
+    }
+}
+
+#[test]
+fn particle_filter_converges_to_the_exact_belief() {
+    // a small random model, a fixed action/observation sequence, growing particle counts
+    let m = barkeep_pomdp::gen::Builtin::Tiger.build().unwrap();
+    let seq = [(0usize, 0usize), (0, 1), (0, 0), (0, 0)];
+    let mut exact = m.initial_belief().to_vec();
+    let mut out = Vec::new();
+    for &(a, o) in &seq {
+        update_belief(&m, &exact, a, o, &mut out).unwrap();
+        exact = out.clone();
+    }
+    // the mean error over seeds falls as the particle count grows
+    let mut errors = Vec::new();
+    for (n, seeds) in [(100usize, 40u64), (20_000, 5)] {
+        let pf = ParticleFilter::new(&m, n).unwrap();
+        let mut total = 0.0;
+        for seed in 0..seeds {
+            let mut rng = rng_for(seed, n as u64);
+            let mut b = pf.initial_belief(&mut rng).unwrap();
+            for &(a, o) in &seq {
+                b = pf.update(&b, &a, &o, &mut rng).unwrap();
+            }
+            total += (b.probability(|&s| s == 0) - exact[0]).abs();
+        }
+        errors.push(total / seeds as f64);
+    }
+    assert!(errors[1] < 0.01, "{errors:?}");
+    assert!(errors[1] < errors[0], "{errors:?}");
+}
