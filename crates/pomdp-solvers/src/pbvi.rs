@@ -146,21 +146,13 @@ impl Solver for Pbvi<'_> {
         Ok(())
     }
     fn stats(&self) -> Stats {
-        let lower = self.lower.value(&self.beliefs[0]);
-        Stats {
-            trials: self.sweeps,
-            backups: self.backups,
-            lower,
-            upper: self.upper_at_b0.max(lower),
-            alphas: self.lower.alphas().len(),
-            beliefs: self.beliefs.len(),
-            memory_bytes: self.lower.memory_bytes()
-                + self
-                    .beliefs
-                    .iter()
-                    .map(|b| b.entries.len() * 16 + 32)
-                    .sum::<usize>(),
-        }
+        Stats::of_belief_set(
+            &self.lower,
+            &self.beliefs,
+            self.upper_at_b0,
+            self.sweeps,
+            self.backups,
+        )
     }
     fn policy(&self) -> AlphaVectorPolicy {
         self.lower.policy()

@@ -143,21 +143,13 @@ impl Solver for Perseus<'_> {
         Ok(())
     }
     fn stats(&self) -> Stats {
-        let lower = self.lower.value(&self.beliefs[0]);
-        Stats {
-            trials: self.iterations,
-            backups: self.backups,
-            lower,
-            upper: self.upper_at_b0.max(lower),
-            alphas: self.lower.alphas().len(),
-            beliefs: self.beliefs.len(),
-            memory_bytes: self.lower.memory_bytes()
-                + self
-                    .beliefs
-                    .iter()
-                    .map(|b| b.entries.len() * 16 + 32)
-                    .sum::<usize>(),
-        }
+        Stats::of_belief_set(
+            &self.lower,
+            &self.beliefs,
+            self.upper_at_b0,
+            self.iterations,
+            self.backups,
+        )
     }
     fn policy(&self) -> AlphaVectorPolicy {
         self.lower.policy()

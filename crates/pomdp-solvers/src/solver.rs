@@ -2,7 +2,9 @@
 
 use barkeep_pomdp::policy::AlphaVectorPolicy;
 
+use crate::belief::SparseBelief;
 use crate::error::Result;
+use crate::lower::LowerBound;
 
 /// Counters and bounds after an iteration.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -21,6 +23,35 @@ pub struct Stats {
     pub beliefs: usize,
     /// Bytes held by the solver's own structures.
     pub memory_bytes: usize,
+}
+
+impl Stats {
+    /// The stats of a solver that backs up a fixed belief set whose first belief is the initial
+    /// one (PBVI, Perseus), with a fixed upper bound at the initial belief.
+    pub fn of_belief_set(
+        lower: &LowerBound,
+        beliefs: &[SparseBelief],
+        upper_at_b0: f64,
+        iterations: u64,
+        backups: u64,
+    ) -> Stats {
+        let l = beliefs
+            .first()
+            .map_or(f64::NEG_INFINITY, |b| lower.value(b));
+        Stats {
+            trials: iterations,
+            backups,
+            lower: l,
+            upper: upper_at_b0.max(l),
+            alphas: lower.alphas().len(),
+            beliefs: beliefs.len(),
+            memory_bytes: lower.memory_bytes()
+                + beliefs
+                    .iter()
+                    .map(|b| b.entries.len() * 16 + 32)
+                    .sum::<usize>(),
+        }
+    }
 }
 
 /// An offline solver as an anytime iteration (the shape of argmin's solvers): the executor calls
