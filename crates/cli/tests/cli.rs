@@ -328,6 +328,8 @@ fn interrupt_leaves_a_valid_policy_and_says_so() {
             "--timeout",
             "120",
             "--quiet",
+            "--policy-interval",
+            "0.2",
         ])
         .args([
             "--output",
@@ -337,7 +339,13 @@ fn interrupt_leaves_a_valid_policy_and_says_so() {
         ])
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(2500));
+    // wait until solving has begun (the first snapshot is written), however slow the machine
+    let _ = std::fs::remove_file(&policy);
+    let start = std::time::Instant::now();
+    while !policy.exists() && start.elapsed() < std::time::Duration::from_secs(100) {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    assert!(policy.exists(), "no snapshot after 100 s");
     let status = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()

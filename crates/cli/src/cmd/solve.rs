@@ -243,18 +243,17 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
             "--policy-interval needs --output for the snapshots",
         ));
     }
+    // installed before the model is read, so an early Ctrl-C also ends in a clean stop
+    let interrupt = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupt.clone();
+        // a second Ctrl-C while we finish writing would be lost; that is acceptable
+        let _ = ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::SeqCst));
+    }
     let m = load_model(&a.model)?;
     let (policy, mut report) = match a.algo {
         Algo::Qmdp | Algo::Fib | Algo::Blind => bound_solve(&m, &a)?,
         _ => {
-            let interrupt = Arc::new(AtomicBool::new(false));
-            {
-                let flag = interrupt.clone();
-                // a second Ctrl-C while we finish writing would be lost; that is acceptable
-                let _ = ctrlc::set_handler(move || {
-                    flag.store(true, std::sync::atomic::Ordering::SeqCst)
-                });
-            }
             let mut solver: Box<dyn Solver> = match a.algo {
                 Algo::Sarsop => Box::new(
                     Sarsop::new(
