@@ -158,7 +158,7 @@ impl<'m> Sarsop<'m> {
             self.lower.add(lb.alpha);
         }
         if node.up.is_empty() {
-            node.up = self.upper.child_values(&node.succ);
+            node.up = self.upper.child_values_lazy(self.m, &node.b, &node.succ);
         } else if let Some((a, k)) = node.next {
             node.up[a][k] = self.upper.value(&node.succ[a].items[k].2);
         }
@@ -203,7 +203,7 @@ impl<'m> Sarsop<'m> {
                 })
                 .collect();
             let mut node = node;
-            node.up = self.upper.child_values(&node.succ);
+            node.up = self.upper.child_values_lazy(self.m, &node.b, &node.succ);
             let q_upper = UpperBound::q_from(self.m, &node.b, &node.succ, &node.up);
             let ql = q_lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             let l_new = lt.max(ql);

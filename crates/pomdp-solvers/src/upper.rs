@@ -13,8 +13,12 @@ use crate::error::Result;
 #[derive(Debug, Clone)]
 pub struct UpperBound {
     corners: Vec<f64>,
-    /// Interior points: belief, value, and the corners' value at the belief.
+    /// Interior points: belief, value, and the corners' value at the belief (kept current:
+    /// recomputed whenever a corner falls, so the interpolation uses one set of corners).
     points: Vec<(SparseBelief, f64, f64)>,
+    /// Point indices by `value − corners(b_i)`, most negative first: a point whose difference is
+    /// not below the best candidate so far cannot improve it, nor can any after it.
+    order: Vec<u32>,
     /// For each point, its support with inverse probabilities `(s, 1 / b(s))`.
     inverse: Vec<Vec<(u32, f64)>>,
     /// For each point, a 128-bit signature of its support (bit `s mod 128`): a point whose
@@ -49,6 +53,7 @@ impl UpperBound {
         Ok(UpperBound {
             corners,
             points: Vec::new(),
+            order: Vec::new(),
             inverse: Vec::new(),
             signatures: Vec::new(),
             index: HashMap::new(),
@@ -84,14 +89,18 @@ impl UpperBound {
             sig |= 1u128 << (s % 128);
         }
         let mut best = 0.0f64;
-        self.work += self.points.len() as u64;
-        for (((_, vi, ci), inv), &psig) in
-            self.points.iter().zip(&self.inverse).zip(&self.signatures)
-        {
+        for &i in &self.order {
+            let i = i as usize;
+            let (_, vi, ci) = &self.points[i];
             let delta = vi - ci;
-            if delta >= best || psig & !sig != 0 {
+            if delta >= best {
+                break;
+            }
+            self.work += 1;
+            if self.signatures[i] & !sig != 0 {
                 continue;
             }
+            let inv = &self.inverse[i];
             let mut phi = f64::INFINITY;
             self.work += inv.len() as u64;
             for &(s, q) in inv {
@@ -112,6 +121,52 @@ impl UpperBound {
             self.scratch[s as usize] = 0.0;
         }
         corner + best
+    }
+
+    /// Upper values of the posteriors good enough to find `max_a Q_U(b, a)` exactly: every
+    /// posterior first gets its corner interpolation (a valid, looser bound, one dot product);
+    /// actions are then refined with the sawtooth in order of their corner bound, until the best
+    /// refined Q is at least the next action's corner bound.
+    pub fn child_values_lazy(
+        &mut self,
+        m: &TabularPomdp,
+        b: &SparseBelief,
+        succ: &[Successors],
+    ) -> Vec<Vec<f64>> {
+        let g = m.discount();
+        let mut values: Vec<Vec<f64>> = succ
+            .iter()
+            .map(|s| {
+                s.items
+                    .iter()
+                    .map(|(_, _, post)| post.dot(&self.corners))
+                    .collect()
+            })
+            .collect();
+        let q = |a: usize, v: &[f64]| {
+            Workspace::reward(m, b, a)
+                + g * succ[a]
+                    .items
+                    .iter()
+                    .zip(v)
+                    .map(|((_, p, _), x)| p * x)
+                    .sum::<f64>()
+        };
+        let mut order: Vec<(f64, usize)> = (0..succ.len()).map(|a| (q(a, &values[a]), a)).collect();
+        order.sort_by(|x, y| y.0.total_cmp(&x.0));
+        let mut best = f64::NEG_INFINITY;
+        for (cheap, a) in order {
+            if cheap <= best {
+                break;
+            }
+            values[a] = succ[a]
+                .items
+                .iter()
+                .map(|(_, _, post)| self.value(post))
+                .collect();
+            best = best.max(q(a, &values[a]));
+        }
+        values
     }
 
     /// The value of every posterior in `succ`, per action.
@@ -160,8 +215,15 @@ impl UpperBound {
     pub fn update(&mut self, b: &SparseBelief, v: f64) -> f64 {
         if let [(s, _)] = b.entries[..] {
             let c = &mut self.corners[s as usize];
-            *c = c.min(v);
-            return *c;
+            if v < *c {
+                *c = v;
+                // the points' corner values follow the corners
+                for (bi, _, ci) in &mut self.points {
+                    *ci = bi.dot(&self.corners);
+                }
+                self.resort();
+            }
+            return self.corners[s as usize];
         }
         let current = self.value(b);
         if v >= current {
@@ -169,10 +231,15 @@ impl UpperBound {
         }
         let corner = b.dot(&self.corners);
         let key = b.key();
-        match self.index.get(&key) {
-            Some(&i) => self.points[i].1 = v,
+        let i = match self.index.get(&key) {
+            Some(&i) => {
+                self.points[i].1 = v;
+                self.order.retain(|&j| j as usize != i);
+                i
+            }
             None => {
-                self.index.insert(key, self.points.len());
+                let i = self.points.len();
+                self.index.insert(key, i);
                 self.inverse
                     .push(b.entries.iter().map(|&(s, p)| (s, 1.0 / p)).collect());
                 self.signatures.push(
@@ -181,9 +248,22 @@ impl UpperBound {
                         .fold(0u128, |acc, &(s, _)| acc | 1u128 << (s % 128)),
                 );
                 self.points.push((b.clone(), v, corner));
+                i
             }
-        }
+        };
+        let delta = |j: usize| self.points[j].1 - self.points[j].2;
+        let d = delta(i);
+        let at = self.order.partition_point(|&j| delta(j as usize) < d);
+        self.order.insert(at, i as u32);
         v
+    }
+
+    fn resort(&mut self) {
+        let points = &self.points;
+        self.order.sort_by(|&a, &b| {
+            (points[a as usize].1 - points[a as usize].2)
+                .total_cmp(&(points[b as usize].1 - points[b as usize].2))
+        });
     }
 
     /// Bytes held.
