@@ -277,3 +277,73 @@ impl UpperBound {
                 * 2
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use barkeep_pomdp::gen::Builtin;
+
+    fn with_corners(corners: Vec<f64>) -> UpperBound {
+        let n = corners.len();
+        UpperBound {
+            corners,
+            points: Vec::new(),
+            order: Vec::new(),
+            inverse: Vec::new(),
+            signatures: Vec::new(),
+            index: HashMap::new(),
+            scratch: vec![0.0; n],
+            work: 0,
+        }
+    }
+
+    fn b(v: &[f64]) -> SparseBelief {
+        SparseBelief::from_dense(v)
+    }
+
+    #[test]
+    fn sawtooth_follows_falling_corners() {
+        let mut u = with_corners(vec![10.0, 10.0]);
+        assert_eq!(u.update(&b(&[0.5, 0.5]), 5.0), 5.0);
+        assert!((u.value(&b(&[0.5, 0.5])) - 5.0).abs() < 1e-12);
+        // a corner falls: the point's corner value must follow, or the interpolation mixes two
+        // sets of corners and drops below the concave envelope
+        assert_eq!(u.update(&b(&[1.0, 0.0]), 2.0), 2.0);
+        let v = u.value(&b(&[0.75, 0.25]));
+        // corners give 0.75·2 + 0.25·10 = 4; the point lies 1 below them; φ = 0.5
+        assert!((v - 3.5).abs() < 1e-12, "{v}");
+        assert!((u.value(&b(&[0.5, 0.5])) - 5.0).abs() < 1e-12);
+        // a higher value never replaces a lower one
+        assert!((u.update(&b(&[0.5, 0.5]), 7.0) - 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn lazy_refinement_finds_the_same_best_action() {
+        let m = Builtin::RockSample(4, 4).build().unwrap();
+        let mut u = UpperBound::from_fib(&m).unwrap();
+        let mut ws = Workspace::new(&m);
+        let b0 = SparseBelief::from_dense(m.initial_belief());
+        // a few points so the sawtooth differs from the corners
+        for a in 0..m.n_actions() {
+            for (_, _, post) in ws.successors(&m, &b0, a).items {
+                let v = u.value(&post) - 1.0;
+                u.update(&post, v);
+            }
+        }
+        let succ: Vec<_> = (0..m.n_actions())
+            .map(|a| ws.successors(&m, &b0, a))
+            .collect();
+        let full = u.child_values(&succ);
+        let lazy = u.child_values_lazy(&m, &b0, &succ);
+        let max = |v: &[Vec<f64>]| {
+            UpperBound::q_from(&m, &b0, &succ, v)
+                .into_iter()
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        assert!((max(&full) - max(&lazy)).abs() < 1e-12);
+        // lazy values are bounds at least as high as the refined ones
+        for (l, f) in lazy.iter().flatten().zip(full.iter().flatten()) {
+            assert!(l + 1e-12 >= *f);
+        }
+    }
+}
