@@ -50,7 +50,13 @@ impl UpperBound {
                     .fold(f64::NEG_INFINITY, f64::max)
             })
             .collect();
-        Ok(UpperBound {
+        Ok(Self::from_corners(corners))
+    }
+
+    /// An upper bound with the given corner values and no interior points.
+    pub fn from_corners(corners: Vec<f64>) -> Self {
+        let n = corners.len();
+        UpperBound {
             corners,
             points: Vec::new(),
             order: Vec::new(),
@@ -59,7 +65,7 @@ impl UpperBound {
             index: HashMap::new(),
             scratch: vec![0.0; n],
             work: 0,
-        })
+        }
     }
 
     /// Work done so far by [`UpperBound::value`]: points examined plus support entries read.
@@ -283,27 +289,13 @@ mod tests {
     use super::*;
     use barkeep_pomdp::gen::Builtin;
 
-    fn with_corners(corners: Vec<f64>) -> UpperBound {
-        let n = corners.len();
-        UpperBound {
-            corners,
-            points: Vec::new(),
-            order: Vec::new(),
-            inverse: Vec::new(),
-            signatures: Vec::new(),
-            index: HashMap::new(),
-            scratch: vec![0.0; n],
-            work: 0,
-        }
-    }
-
     fn b(v: &[f64]) -> SparseBelief {
         SparseBelief::from_dense(v)
     }
 
     #[test]
     fn sawtooth_follows_falling_corners() {
-        let mut u = with_corners(vec![10.0, 10.0]);
+        let mut u = UpperBound::from_corners(vec![10.0, 10.0]);
         assert_eq!(u.update(&b(&[0.5, 0.5]), 5.0), 5.0);
         assert!((u.value(&b(&[0.5, 0.5])) - 5.0).abs() < 1e-12);
         // a corner falls: the point's corner value must follow, or the interpolation mixes two
