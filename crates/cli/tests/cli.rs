@@ -409,3 +409,97 @@ fn solve_limits_and_flags_are_checked() {
     let r = json(&std::fs::read_to_string(&report).unwrap());
     assert_eq!(r["termination"], "memory", "{r}");
 }
+
+/// Runs barkeep with `RAYON_NUM_THREADS` set.
+fn with_threads(threads: &str, args: &[&str]) -> Output {
+    let o = Command::new(env!("CARGO_BIN_EXE_barkeep"))
+        .env("RAYON_NUM_THREADS", threads)
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+#[test]
+fn outputs_are_byte_identical_at_one_and_two_threads() {
+    let p1 = tmp("det-1.policy");
+    let p2 = tmp("det-2.policy");
+    with_threads(
+        "1",
+        &[
+            "solve",
+            "tiger",
+            "--algo",
+            "perseus",
+            "--iterations",
+            "50",
+            "--seed",
+            "4",
+            "--quiet",
+            "-o",
+            p1.to_str().unwrap(),
+        ],
+    );
+    with_threads(
+        "2",
+        &[
+            "solve",
+            "tiger",
+            "--algo",
+            "perseus",
+            "--iterations",
+            "50",
+            "--seed",
+            "4",
+            "--quiet",
+            "-o",
+            p2.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(std::fs::read(&p1).unwrap(), std::fs::read(&p2).unwrap());
+    let eval = |t| {
+        with_threads(
+            t,
+            &[
+                "eval",
+                "tiger",
+                "--policy",
+                p1.to_str().unwrap(),
+                "--sim-num",
+                "500",
+                "--seed",
+                "9",
+                "--json",
+            ],
+        )
+        .stdout
+    };
+    assert_eq!(eval("1"), eval("2"));
+    let (d1, d2) = (tmp("rep-1"), tmp("rep-2"));
+    with_threads(
+        "1",
+        &["reproduce", "--quiet", "--out", d1.to_str().unwrap()],
+    );
+    with_threads(
+        "2",
+        &["reproduce", "--quiet", "--out", d2.to_str().unwrap()],
+    );
+    for f in [
+        "summary.json",
+        "table1.json",
+        "table1.md",
+        "fig1.png",
+        "fig2.png",
+    ] {
+        assert_eq!(
+            std::fs::read(d1.join(f)).unwrap(),
+            std::fs::read(d2.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+}
