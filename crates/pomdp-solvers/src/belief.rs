@@ -95,6 +95,20 @@ pub struct Successors {
     pub items: Vec<(usize, f64, SparseBelief)>,
 }
 
+impl Successors {
+    /// The item whose observation a uniform draw `u` in `[0, 1)` picks, by probability (the last
+    /// one when rounding leaves `u` past the end). The list must not be empty.
+    pub fn sample(&self, mut u: f64) -> usize {
+        for (k, (_, p, _)) in self.items.iter().enumerate() {
+            if u < *p {
+                return k;
+            }
+            u -= p;
+        }
+        self.items.len() - 1
+    }
+}
+
 impl Workspace {
     /// Scratch for a model.
     pub fn new(m: &TabularPomdp) -> Self {

@@ -86,15 +86,7 @@ impl<'m> Pbvi<'m> {
                     continue;
                 }
                 // sample an observation
-                let mut u: f64 = self.rng.random();
-                let mut pick = succ.items.len() - 1;
-                for (k, (_, p, _)) in succ.items.iter().enumerate() {
-                    if u < *p {
-                        pick = k;
-                        break;
-                    }
-                    u -= p;
-                }
+                let pick = succ.sample(self.rng.random());
                 let cand = succ.items.into_iter().nth(pick).map(|x| x.2);
                 if let Some(c) = cand {
                     let d = self

@@ -47,16 +47,6 @@ pub struct Perseus<'m> {
     backups: u64,
 }
 
-fn sample(items: &[(usize, f64, SparseBelief)], mut u: f64) -> usize {
-    for (k, (_, p, _)) in items.iter().enumerate() {
-        if u < *p {
-            return k;
-        }
-        u -= p;
-    }
-    items.len() - 1
-}
-
 impl<'m> Perseus<'m> {
     /// Gathers the belief set by random exploration from the initial belief.
     pub fn new(m: &'m TabularPomdp, cfg: PerseusConfig) -> Result<Self> {
@@ -83,7 +73,7 @@ impl<'m> Perseus<'m> {
                 if succ.items.is_empty() {
                     break;
                 }
-                let k = sample(&succ.items, rng.random());
+                let k = succ.sample(rng.random());
                 b = succ.items.into_iter().nth(k).map(|x| x.2).unwrap_or(b);
                 if keys.insert(b.key()) {
                     beliefs.push(b.clone());

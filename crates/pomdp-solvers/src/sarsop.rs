@@ -150,13 +150,18 @@ impl<'m> Sarsop<'m> {
         }
     }
 
+    /// Backs up the lower bound at `b` and keeps the new vector if it raises the value there.
+    fn improve_lower(&mut self, b: &SparseBelief, succ: &[Successors]) {
+        let lb = self.lower.backup(self.m, b, succ);
+        if lb.value > self.lower.value(b) + 1e-12 {
+            self.lower.add(lb.alpha);
+        }
+    }
+
     /// Backs up both bounds at a node. The posteriors' upper values from the descent are reused
     /// (upper values only fall, so they are still bounds), except the one the trial went on to.
     fn backup(&mut self, node: &mut Node) {
-        let lb = self.lower.backup(self.m, &node.b, &node.succ);
-        if lb.value > self.lower.value(&node.b) + 1e-12 {
-            self.lower.add(lb.alpha);
-        }
+        self.improve_lower(&node.b, &node.succ);
         if node.up.is_empty() {
             node.up = self.upper.child_values_lazy(self.m, &node.b, &node.succ);
         } else if let Some((a, k)) = node.next {
@@ -192,12 +197,23 @@ impl<'m> Sarsop<'m> {
                 break;
             }
             // the targets of SARSOP's sampling
+            let lo: Vec<Vec<f64>> = node
+                .succ
+                .iter()
+                .map(|s| {
+                    s.items
+                        .iter()
+                        .map(|(_, _, post)| self.lower.value(post))
+                        .collect()
+                })
+                .collect();
             let q_lower: Vec<f64> = (0..self.m.n_actions())
                 .map(|a| {
                     let f: f64 = node.succ[a]
                         .items
                         .iter()
-                        .map(|(_, p, post)| p * self.lower.value(post))
+                        .zip(&lo[a])
+                        .map(|((_, p, _), l)| p * l)
                         .sum();
                     Workspace::reward(self.m, &node.b, a) + g * f
                 })
@@ -217,10 +233,7 @@ impl<'m> Sarsop<'m> {
                 path.push(node);
                 break;
             }
-            let lows: Vec<f64> = items
-                .iter()
-                .map(|(_, _, post)| self.lower.value(post))
-                .collect();
+            let lows = &lo[a];
             let ups = &node.up[a];
             // the observation of largest weighted excess uncertainty (HSVI's choice)
             let child_eps = eps * scale / g;
@@ -258,10 +271,7 @@ impl<'m> Sarsop<'m> {
             let succ: Vec<Successors> = (0..self.m.n_actions())
                 .map(|a| self.ws.successors(self.m, &b, a))
                 .collect();
-            let lb = self.lower.backup(self.m, &b, &succ);
-            if lb.value > self.lower.value(&b) + 1e-12 {
-                self.lower.add(lb.alpha);
-            }
+            self.improve_lower(&b, &succ);
             self.backups += 1;
         }
         self.trials += 1;
