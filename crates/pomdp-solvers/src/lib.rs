@@ -24,6 +24,7 @@ pub mod belief;
 pub mod error;
 pub mod executor;
 pub mod lower;
+pub mod online;
 pub mod pbvi;
 pub mod perseus;
 pub mod sarsop;

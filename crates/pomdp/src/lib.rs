@@ -34,7 +34,9 @@ pub mod sparse;
 pub mod tabular;
 
 pub use error::{Diagnostic, ParseError, PomdpError, Result};
-pub use model::{DiscreteActions, ExplicitPomdp, Generative, ObsWeight, Step, ValueKind};
+pub use model::{
+    DiscreteActions, ExplicitPomdp, Generative, ObsWeight, Step, TransitionReward, ValueKind,
+};
 pub use sparse::SparseMatrix;
 pub use tabular::{TabularParts, TabularPomdp};
 

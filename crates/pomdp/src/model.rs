@@ -76,6 +76,19 @@ pub trait Generative {
         rng: &mut R,
     ) -> Step<Self::State, Self::Observation>;
 
+    /// Samples only the next state, the reward and whether the next state is terminal: what a
+    /// rollout needs (`@gen(:sp, :r)` in POMDPs.jl). The default calls [`Generative::step`];
+    /// models override it when skipping the observation saves work.
+    fn step_state<R: Rng + ?Sized>(
+        &self,
+        state: &Self::State,
+        action: &Self::Action,
+        rng: &mut R,
+    ) -> (Self::State, f64, bool) {
+        let step = self.step(state, action, rng);
+        (step.next_state, step.reward, step.terminal)
+    }
+
     /// True when nothing more happens from `state` (checked before acting).
     fn is_terminal(&self, _state: &Self::State) -> bool {
         false
@@ -91,6 +104,18 @@ pub trait ObsWeight: Generative {
         action: &Self::Action,
         next_state: &Self::State,
         observation: &Self::Observation,
+    ) -> f64;
+}
+
+/// The reward of a given transition, `R(s, a, s')`: what POMCPOW needs when it re-uses a stored
+/// next state for a different simulated state.
+pub trait TransitionReward: Generative {
+    /// The reward (maximisation convention) of moving from `state` to `next_state` by `action`.
+    fn transition_reward(
+        &self,
+        state: &Self::State,
+        action: &Self::Action,
+        next_state: &Self::State,
     ) -> f64;
 }
 

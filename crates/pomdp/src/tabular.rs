@@ -72,6 +72,53 @@ pub struct TabularPomdp {
     action_names: Option<Vec<String>>,
     obs_names: Option<Vec<String>>,
     terminal: Vec<bool>,
+    samplers: Samplers,
+}
+
+/// Cumulative, normalised row distributions for sampling, built on the first generative step only
+/// (offline solvers never pay their memory).
+#[derive(Debug, Clone, Default)]
+struct Samplers(std::sync::OnceLock<SamplerTables>);
+
+impl PartialEq for Samplers {
+    /// A cache: two models are equal whatever their caches hold.
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+#[derive(Debug, Clone)]
+struct SamplerTables {
+    trans: Vec<Vec<f64>>,
+    obs: Vec<Vec<f64>>,
+}
+
+fn cumulative_rows(m: &SparseMatrix) -> Vec<f64> {
+    let mut out = Vec::with_capacity(m.nnz());
+    for i in 0..m.n_rows() {
+        let (_, v) = m.row(i);
+        let total: f64 = v.iter().sum();
+        let mut acc = 0.0;
+        for &p in v {
+            acc += p;
+            out.push(acc / total);
+        }
+        if let Some(last) = out.last_mut().filter(|_| !v.is_empty()) {
+            *last = f64::INFINITY; // the last entry catches rounding
+        }
+    }
+    out
+}
+
+/// Samples row `i` of `m` with its cumulative table `cdf` and a uniform draw `u`.
+#[inline]
+fn sample_cumulative(m: &SparseMatrix, cdf: &[f64], i: usize, u: f64) -> Option<usize> {
+    let range = m.row_range(i);
+    let cols = m.row(i).0;
+    cdf[range]
+        .iter()
+        .position(|&c| u < c)
+        .map(|k| cols[k] as usize)
 }
 
 fn check_names(what: &str, names: &Option<Vec<String>>, n: usize) -> Result<()> {
@@ -272,11 +319,19 @@ impl TabularPomdp {
             action_names: parts.action_names,
             obs_names: parts.observation_names,
             terminal: Vec::new(),
+            samplers: Samplers::default(),
         };
         model.terminal = (0..n_states)
             .map(|s| model.absorbing_without_reward(s))
             .collect();
         Ok(model)
+    }
+
+    fn sampler_tables(&self) -> SamplerTables {
+        SamplerTables {
+            trans: self.trans.iter().map(cumulative_rows).collect(),
+            obs: self.obs.iter().map(cumulative_rows).collect(),
+        }
     }
 
     /// SARSOP's rule for terminal states: every action leaves `s` in place with certainty and earns
@@ -746,10 +801,11 @@ impl Generative for TabularPomdp {
 
     #[inline]
     fn step<R: Rng + ?Sized>(&self, &s: &usize, &a: &usize, rng: &mut R) -> Step<usize, usize> {
-        let s2 = self.trans[a]
-            .sample_row(s, rng.random::<f64>())
+        let tables = self.samplers.0.get_or_init(|| self.sampler_tables());
+        let s2 = sample_cumulative(&self.trans[a], &tables.trans[a], s, rng.random::<f64>())
             .unwrap_or(s);
-        let o = self.obs[a].sample_row(s2, rng.random::<f64>()).unwrap_or(0);
+        let o =
+            sample_cumulative(&self.obs[a], &tables.obs[a], s2, rng.random::<f64>()).unwrap_or(0);
         let reward = if self.outcome.is_some() {
             self.outcome_reward(s, a, s2, o)
         } else {
@@ -763,8 +819,38 @@ impl Generative for TabularPomdp {
         }
     }
 
+    #[inline]
+    fn step_state<R: Rng + ?Sized>(
+        &self,
+        &s: &usize,
+        &a: &usize,
+        rng: &mut R,
+    ) -> (usize, f64, bool) {
+        if self.outcome.is_some() {
+            let step = self.step(&s, &a, rng);
+            return (step.next_state, step.reward, step.terminal);
+        }
+        let tables = self.samplers.0.get_or_init(|| self.sampler_tables());
+        let s2 = sample_cumulative(&self.trans[a], &tables.trans[a], s, rng.random::<f64>())
+            .unwrap_or(s);
+        (s2, self.reward(s, a), self.terminal[s2])
+    }
+
     fn is_terminal(&self, &s: &usize) -> bool {
         self.terminal[s]
+    }
+}
+
+impl crate::model::TransitionReward for TabularPomdp {
+    /// `R(s, a)`, or `Σ_o O(o | s', a)·R(s, a, s', o)` when rewards depend on the outcome.
+    fn transition_reward(&self, &s: &usize, &a: &usize, &s2: &usize) -> f64 {
+        if self.outcome.is_none() {
+            return self.reward(s, a);
+        }
+        self.obs[a]
+            .row_iter(s2)
+            .map(|(o, p)| p * self.outcome_reward(s, a, s2, o))
+            .sum()
     }
 }
 

@@ -1,0 +1,154 @@
+//! Online planners: Monte-Carlo tree search from the current belief, on any generative model.
+//!
+//! - [`pomcp`]: POMCP (Silver & Veness 2010), for discrete actions and observations; the root
+//!   belief is the particle set the tree itself collects.
+//! - [`pomcpow`]: POMCPOW (Sunberg & Kochenderfer 2018), with progressive widening over
+//!   continuous actions and observations and weighted particle beliefs in every node.
+//!
+//! Both keep their trees in arena arrays (nodes are indices into `Vec`s, never boxes), take a
+//! [`Budget`] of simulations or time, keep the subtree below the actual action and observation
+//! between steps, and return [`SearchInfo`] diagnostics with each action.
+
+pub mod pomcp;
+pub mod pomcpow;
+
+use std::time::{Duration, Instant};
+
+use rand::Rng;
+
+/// How long one search may run.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Budget {
+    /// A fixed number of simulations (deterministic for a seed).
+    Simulations(u64),
+    /// A wall-clock limit (not deterministic: the number of simulations depends on the machine).
+    Time(Duration),
+}
+
+impl Budget {
+    pub(crate) fn validate(&self) -> crate::Result<()> {
+        match *self {
+            Budget::Simulations(0) => Err(crate::SolverError::invalid(
+                "budget",
+                "at least one simulation is needed",
+            )),
+            Budget::Time(d) if d.is_zero() => Err(crate::SolverError::invalid(
+                "budget",
+                "the time budget must be positive",
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// True once `done` simulations started at `start` have used the budget up. The clock is
+    /// read every 32 simulations only.
+    #[inline]
+    pub(crate) fn exhausted(&self, done: u64, start: Instant) -> bool {
+        match *self {
+            Budget::Simulations(n) => done >= n,
+            Budget::Time(d) => done % 32 == 0 && done > 0 && start.elapsed() >= d,
+        }
+    }
+}
+
+/// What a search did, returned beside each action.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SearchInfo {
+    /// Simulations run in this search.
+    pub simulations: u64,
+    /// Nodes in the tree after the search (belief and action nodes).
+    pub tree_nodes: usize,
+    /// Simulations that the tree kept from the previous step (visits of the new root).
+    pub reused_visits: u64,
+    /// The deepest tree level a simulation reached.
+    pub max_depth: usize,
+    /// The estimated value of the chosen action at the root.
+    pub value: f64,
+    /// How many times the chosen action was tried at the root.
+    pub action_visits: u64,
+    /// Wall time of the search, in seconds.
+    pub wall_s: f64,
+}
+
+/// A policy for the rollouts that estimate the value of a new node.
+pub trait RolloutPolicy<S, A> {
+    /// The action to take in `state` (the rollout sees the sampled state, not a belief).
+    fn action(&mut self, state: &S, rng: &mut crate::online::PlannerRng) -> A;
+}
+
+/// The generator planners draw from.
+pub type PlannerRng = barkeep_pomdp::rng::SimRng;
+
+/// A rollout that picks uniformly among a fixed list of actions.
+#[derive(Debug, Clone)]
+pub struct UniformRollout<A> {
+    actions: Vec<A>,
+}
+
+impl<A: Clone> UniformRollout<A> {
+    /// Uniform over `actions` (which must not be empty).
+    pub fn new(actions: Vec<A>) -> crate::Result<Self> {
+        if actions.is_empty() {
+            return Err(crate::SolverError::invalid(
+                "rollout actions",
+                "the list is empty",
+            ));
+        }
+        Ok(UniformRollout { actions })
+    }
+}
+
+impl<S, A: Clone> RolloutPolicy<S, A> for UniformRollout<A> {
+    #[inline]
+    fn action(&mut self, _state: &S, rng: &mut PlannerRng) -> A {
+        self.actions[rng.random_range(0..self.actions.len())].clone()
+    }
+}
+
+/// `ln n` and `1/√n` for small visit counts, so that UCB1 costs no transcendental call in the
+/// deep, rarely visited part of a tree.
+pub(crate) struct UcbTables {
+    ln: Vec<f64>,
+    inv_sqrt: Vec<f64>,
+}
+
+impl UcbTables {
+    const SIZE: usize = 4096;
+
+    pub(crate) fn new() -> Self {
+        UcbTables {
+            ln: (0..Self::SIZE).map(|n| (n.max(1) as f64).ln()).collect(),
+            inv_sqrt: (0..Self::SIZE)
+                .map(|n| 1.0 / (n.max(1) as f64).sqrt())
+                .collect(),
+        }
+    }
+
+    #[inline]
+    pub(crate) fn ln(&self, n: u32) -> f64 {
+        match self.ln.get(n as usize) {
+            Some(&v) => v,
+            None => (n as f64).ln(),
+        }
+    }
+
+    #[inline]
+    pub(crate) fn inv_sqrt(&self, n: u32) -> f64 {
+        match self.inv_sqrt.get(n as usize) {
+            Some(&v) => v,
+            None => 1.0 / (n as f64).sqrt(),
+        }
+    }
+
+    /// UCB1: `q + c·√(ln N / n)` written as `q + (c·√ln N)·(1/√n)`, with `c_sqrt_ln = c·√ln N`
+    /// computed once per node; untried children score infinity.
+    #[inline]
+    pub(crate) fn score(&self, q: f64, n: u32, c_sqrt_ln: f64) -> f64 {
+        if n == 0 {
+            f64::INFINITY
+        } else {
+            q + c_sqrt_ln * self.inv_sqrt(n)
+        }
+    }
+}
