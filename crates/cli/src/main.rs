@@ -28,6 +28,8 @@ enum Command {
     Solve(cmd::solve::Args),
     /// Simulate a policy and report its mean discounted return with a 95 % confidence interval.
     Eval(cmd::eval::Args),
+    /// Pour into K glasses with a hidden fill: run seeded episodes of one planner (or --sweep).
+    Pour(cmd::pour::Args),
     /// Reproduce the seed paper: its experiment, Table 1, the accuracy figure and Figures 1–2.
     Reproduce(cmd::reproduce::Args),
 }
@@ -39,6 +41,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
         Command::Solve(a) => cmd::solve::run_cmd(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Reproduce(a) => cmd::reproduce::run_cmd(a),
+        Command::Pour(a) => cmd::pour::run(a),
     }
 }
 

@@ -28,6 +28,18 @@ pub enum PourError {
         #[source]
         source: std::io::Error,
     },
+    /// A scenario file is malformed or holds a value out of range.
+    #[error("{file}:{line}:{column}: {message}")]
+    Scenario {
+        /// The file.
+        file: String,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What is wrong and what was expected.
+        message: String,
+    },
     /// A figure could not be drawn.
     #[error("drawing {file}: {message}")]
     Plot {

@@ -199,3 +199,121 @@ pub fn figure2(path: &Path, panels: &[Panel<'_>]) -> Result<()> {
     }
     root.present().map_err(|e| plot_err(path, e))
 }
+
+/// Draws a figure with `draw` to a temporary name beside `path`, then renames it: no half-drawn
+/// file is ever left at `path`.
+pub fn draw_atomic(path: &Path, draw: &dyn Fn(&Path) -> Result<()>) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map_or("figure".into(), |n| n.to_string_lossy());
+    let tmp = dir.join(format!(".{name}.tmp-{}.png", std::process::id()));
+    let result = draw(&tmp).and_then(|_| {
+        std::fs::rename(&tmp, path).map_err(|source| PourError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+const PLANNER_COLOURS: [RGBColor; 7] = [
+    RGBColor(0, 0, 0),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+];
+
+/// The pouring evaluation: for each task (columns) the mean error (top row) and the worst error
+/// (bottom row) against K, one line per planner, at the sensor noise of 2 mm (or the only noise
+/// present); log scale.
+pub fn pour_errors(path: &Path, rows: &[crate::latent::eval::Summary]) -> Result<()> {
+    use crate::latent::planners::PlannerKind;
+    use crate::latent::TaskKind;
+    ensure_font();
+    let root = BitMapBackend::new(path, (1500, 900)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let noise = if rows.iter().any(|r| r.noise == 2.0) {
+        2.0
+    } else {
+        rows.first().map_or(2.0, |r| r.noise)
+    };
+    let areas = root.split_evenly((2, 3));
+    let tasks = [
+        TaskKind::MatchFirst,
+        TaskKind::EqualSplit,
+        TaskKind::FixedServing,
+    ];
+    for (i, area) in areas.iter().enumerate() {
+        let (worst, task) = (i >= 3, tasks[i % 3]);
+        let metric = |r: &crate::latent::eval::Summary| {
+            if worst {
+                r.worst_error_pct
+            } else {
+                r.mean_error_pct
+            }
+        };
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                format!(
+                    "{} — {} error, σ = {noise}",
+                    task.name(),
+                    if worst { "worst" } else { "mean" }
+                ),
+                ("sans-serif", 20),
+            )
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(55)
+            .build_cartesian_2d(1.8f64..6.2f64, (0.05f64..2000.0f64).log_scale())
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("receivers K")
+            .y_desc("error (% of target)")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        for (c, kind) in PlannerKind::ALL.iter().enumerate() {
+            let pts: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| r.task == task && r.planner == *kind && r.noise == noise)
+                .map(|r| (r.glasses as f64, metric(r).max(0.05)))
+                .collect();
+            if pts.is_empty() {
+                continue;
+            }
+            let colour = PLANNER_COLOURS[c];
+            chart
+                .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
+                .map_err(|e| plot_err(path, e))?
+                .label(kind.name())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))
+                .map_err(|e| plot_err(path, e))?;
+        }
+        if i == 0 {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .label_font(("sans-serif", 12))
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| plot_err(path, e))?;
+        }
+    }
+    root.present().map_err(|e| plot_err(path, e))
+}

@@ -7,7 +7,10 @@
 pub mod error;
 pub mod figures;
 pub mod fit;
+pub mod geometry;
+pub mod latent;
 pub mod paper;
 pub mod reproduce;
+pub mod scenario;
 
 pub use error::{PourError, Result};

@@ -1,4 +1,5 @@
-//! `barkeep gen tiger | tag | rocksample N K [-o FILE]`.
+//! `barkeep gen tiger | tag | rocksample N K [-o FILE]`, and
+//! `barkeep gen pour [--task T] [--glasses K] [--noise-mm S] [--config FILE.toml] [-o FILE]`.
 
 use std::path::PathBuf;
 
@@ -18,10 +19,25 @@ pub struct Args {
     /// Write to FILE instead of stdout.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
+    /// For pour: match-first, equal-split or fixed-serving.
+    #[arg(long)]
+    pub task: Option<String>,
+    /// For pour: the number of receivers.
+    #[arg(long, value_name = "K")]
+    pub glasses: Option<usize>,
+    /// For pour: a level sensor with this σ in mm.
+    #[arg(long, value_name = "SIGMA")]
+    pub noise_mm: Option<f64>,
+    /// For pour: a scenario file (TOML); the flags above override it.
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
 }
 
 /// Runs `gen`.
 pub fn run(a: Args) -> Result<(), Fail> {
+    if a.model.eq_ignore_ascii_case("pour") {
+        return pour(&a);
+    }
     let builtin = match (a.model.to_ascii_lowercase().as_str(), a.params.as_slice()) {
         ("tiger", []) => Builtin::Tiger,
         ("tag", []) => Builtin::Tag,
@@ -32,4 +48,31 @@ pub fn run(a: Args) -> Result<(), Fail> {
     };
     let m = builtin.build().input()?;
     write_output(a.output.as_deref(), write_pomdp(&m).as_bytes())
+}
+
+/// The discretised latent-fill pouring POMDP.
+fn pour(a: &Args) -> Result<(), Fail> {
+    use barkeep_pour::latent::tabular::{DiscretePour, Discretisation};
+    use barkeep_pour::latent::{LatentPour, Sensor, TaskKind};
+    if !a.params.is_empty() {
+        return Err(Fail::input(
+            "pour takes flags (--task, --glasses, --noise-mm, --config), not numbers",
+        ));
+    }
+    let mut sc = match &a.config {
+        Some(p) => barkeep_pour::scenario::load_scenario(p).map_err(Fail::input)?,
+        None => Default::default(),
+    };
+    if let Some(t) = &a.task {
+        sc.task = TaskKind::from_name(t).map_err(Fail::input)?;
+    }
+    if let Some(k) = a.glasses {
+        sc.glasses = k;
+    }
+    if let Some(s) = a.noise_mm {
+        sc.sensor = Sensor::Level { sigma_mm: s };
+    }
+    let model = LatentPour::new(sc).map_err(Fail::input)?;
+    let d = DiscretePour::new(&model, Discretisation::default()).map_err(Fail::input)?;
+    write_output(a.output.as_deref(), write_pomdp(&d.pomdp).as_bytes())
 }

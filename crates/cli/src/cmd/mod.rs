@@ -3,6 +3,7 @@
 pub mod eval;
 pub mod gen;
 pub mod info;
+pub mod pour;
 pub mod reproduce;
 pub mod solve;
 

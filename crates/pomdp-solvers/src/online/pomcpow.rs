@@ -102,6 +102,8 @@ pub struct NodeBelief<'a, S> {
     pub states: &'a [S],
     /// Their weights (same length, not necessarily normalised).
     pub weights: &'a [f64],
+    /// How many actions the node has already tried.
+    pub tried: usize,
 }
 
 /// Where new actions come from when a node widens (`NEXTACTION` in the paper).
@@ -283,6 +285,7 @@ where
             let view = NodeBelief {
                 states: &node.states,
                 weights: &node.weights,
+                tried: node.n_actions as usize,
             };
             let action = self.proposal.propose(view, depth, &mut self.rng);
             let mut a = node.first_action;

@@ -1,0 +1,239 @@
+//! `barkeep pour`: seeded episodes of the latent-fill pouring task with one planner, or a sweep of
+//! tasks × K × sensor noise × planners with a table and a plot (`--sweep`).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use barkeep_pour::latent::eval::{evaluate, geometric_world, summary_table, Summary};
+use barkeep_pour::latent::planners::{solve_offline, PlannerConfig, PlannerFactory, PlannerKind};
+use barkeep_pour::latent::tabular::{DiscretePour, Discretisation};
+use barkeep_pour::latent::{LatentPour, Scenario, Sensor, TaskKind};
+use barkeep_pour::scenario::load_scenario;
+use serde::Serialize;
+
+use super::{json, write_output};
+use crate::fail::Fail;
+
+/// Arguments of `pour`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// match-first, equal-split or fixed-serving (default: the config's, else equal-split).
+    #[arg(long)]
+    pub task: Option<String>,
+    /// K, the number of receivers (default: the config's, else 2).
+    #[arg(long, value_name = "K")]
+    pub glasses: Option<usize>,
+    /// A level sensor with this σ in mm (default: the config's, else 2 mm).
+    #[arg(long, value_name = "SIGMA", conflicts_with = "noise_g")]
+    pub noise_mm: Option<f64>,
+    /// A scale with this σ in g instead of a level sensor.
+    #[arg(long, value_name = "SIGMA")]
+    pub noise_g: Option<f64>,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// oracle, prior, paper, greedy, pomcp, pomcpow or sarsop.
+    #[arg(long, default_value = "pomcpow")]
+    pub planner: String,
+    /// The seed of the episodes (V0, noise) and of the planners.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// A scenario file in TOML (see docs/scenario.toml); flags override it.
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Run the episodes in the rapier3d particle scene instead of the geometric model.
+    #[arg(long)]
+    pub sim: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// POMCP/POMCPOW simulations per step.
+    #[arg(long, default_value_t = 2000)]
+    pub simulations: u64,
+    /// Particles of the belief.
+    #[arg(long, default_value_t = 2000)]
+    pub particles: usize,
+    /// The greedy rule's cautious quantile (see `PlannerConfig`).
+    #[arg(long, default_value_t = PlannerConfig::default().cautious_quantile)]
+    pub cautious_quantile: f64,
+    /// The greedy rule's stop tolerance in % of the target.
+    #[arg(long, default_value_t = PlannerConfig::default().stop_tolerance_pct)]
+    pub stop_tolerance: f64,
+    /// SARSOP trials on the discretised model.
+    #[arg(long, default_value_t = 200)]
+    pub sarsop_iterations: u64,
+    /// Sweep tasks × K = 2..6 × σ ∈ {1, 2, 4} mm × every planner (--planner, --task, --glasses
+    /// and --noise-mm are ignored) and write results.json, table.md and errors.png to --out.
+    #[arg(long)]
+    pub sweep: bool,
+    /// The sweep's output folder.
+    #[arg(long, default_value = "pour-out")]
+    pub out: PathBuf,
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    task: &'static str,
+    glasses: usize,
+    planner: &'static str,
+    episodes: usize,
+    mean_error_pct: f64,
+    worst_error_pct: f64,
+    per_glass: &'a [f64],
+    mean_pours: f64,
+    sensor: Sensor,
+    wall_s: f64,
+}
+
+fn pour_err(e: barkeep_pour::PourError) -> Fail {
+    Fail::input(e)
+}
+
+/// The scenario from the config file and the flags.
+fn scenario(a: &Args) -> Result<Scenario, Fail> {
+    let mut sc = match &a.config {
+        Some(p) => load_scenario(p).map_err(pour_err)?,
+        None => Scenario::default(),
+    };
+    if let Some(t) = &a.task {
+        sc.task = TaskKind::from_name(t).map_err(pour_err)?;
+    }
+    if let Some(k) = a.glasses {
+        sc.glasses = k;
+    }
+    if let Some(s) = a.noise_mm {
+        sc.sensor = Sensor::Level { sigma_mm: s };
+    }
+    if let Some(s) = a.noise_g {
+        sc.sensor = Sensor::Scale { sigma_g: s };
+    }
+    sc.validate().map_err(pour_err)?;
+    Ok(sc)
+}
+
+fn config(a: &Args) -> PlannerConfig {
+    PlannerConfig {
+        particles: a.particles,
+        simulations: a.simulations,
+        cautious_quantile: a.cautious_quantile,
+        stop_tolerance_pct: a.stop_tolerance,
+    }
+}
+
+/// Evaluates one planner on one scenario in the geometric world.
+fn evaluate_one(sc: &Scenario, kind: PlannerKind, a: &Args) -> Result<Summary, Fail> {
+    let model = LatentPour::new(sc.clone()).map_err(pour_err)?;
+    let offline = if kind == PlannerKind::Sarsop {
+        let d = DiscretePour::new(&model, Discretisation::default()).map_err(pour_err)?;
+        let (policy, _, _) = solve_offline(&d, a.sarsop_iterations).map_err(Fail::other)?;
+        Some((d, policy))
+    } else {
+        None
+    };
+    let factory = PlannerFactory::new(&model, config(a), offline.as_ref().map(|(d, p)| (d, p)))
+        .map_err(pour_err)?;
+    let world = geometric_world(&model);
+    let (summary, _) =
+        evaluate(&model, &factory, kind, a.episodes, a.seed, &world).map_err(Fail::other)?;
+    Ok(summary)
+}
+
+/// Runs `pour`.
+pub fn run(a: Args) -> Result<(), Fail> {
+    if a.sim {
+        return Err(Fail::input(
+            "--sim needs the particle scene (crate barkeep-pour-sim), which this build does not include yet",
+        ));
+    }
+    if a.episodes == 0 {
+        return Err(Fail::input("--episodes must be at least 1"));
+    }
+    if a.sweep {
+        return sweep(&a);
+    }
+    let sc = scenario(&a)?;
+    let kind = PlannerKind::from_name(&a.planner).map_err(pour_err)?;
+    let t = Instant::now();
+    let s = evaluate_one(&sc, kind, &a)?;
+    let report = Report {
+        task: s.task.name(),
+        glasses: s.glasses,
+        planner: kind.name(),
+        episodes: s.episodes,
+        mean_error_pct: s.mean_error_pct,
+        worst_error_pct: s.worst_error_pct,
+        per_glass: &s.per_glass,
+        mean_pours: s.mean_pours,
+        sensor: sc.sensor,
+        wall_s: t.elapsed().as_secs_f64(),
+    };
+    if a.json {
+        write_output(None, json(&report).as_bytes())
+    } else {
+        let per: Vec<String> = s.per_glass.iter().map(|e| format!("{e:.2}")).collect();
+        let text = format!(
+            "{} K={} {} over {} episodes: mean error {:.2} %, worst {:.2} %, {:.1} pours/episode\nper receiver: [{}] %\n",
+            s.task.name(),
+            s.glasses,
+            kind.name(),
+            s.episodes,
+            s.mean_error_pct,
+            s.worst_error_pct,
+            s.mean_pours,
+            per.join(", ")
+        );
+        write_output(None, text.as_bytes())
+    }
+}
+
+fn sweep(a: &Args) -> Result<(), Fail> {
+    let base = scenario(a)?;
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| Fail::other(format!("{}: {e}", a.out.display())))?;
+    let mut rows = Vec::new();
+    for task in [
+        TaskKind::MatchFirst,
+        TaskKind::EqualSplit,
+        TaskKind::FixedServing,
+    ] {
+        for k in 2..=6 {
+            for sigma in [1.0, 2.0, 4.0] {
+                let sc = Scenario {
+                    task,
+                    glasses: k,
+                    sensor: Sensor::Level { sigma_mm: sigma },
+                    ..base.clone()
+                };
+                for kind in PlannerKind::ALL {
+                    let t = Instant::now();
+                    let s = evaluate_one(&sc, kind, a)?;
+                    eprintln!(
+                        "{} K={k} σ={sigma} {}: mean {:.2} % worst {:.2} % ({:.1} s)",
+                        task.name(),
+                        kind.name(),
+                        s.mean_error_pct,
+                        s.worst_error_pct,
+                        t.elapsed().as_secs_f64()
+                    );
+                    rows.push(s);
+                }
+            }
+        }
+    }
+    write_output(Some(&a.out.join("results.json")), json(&rows).as_bytes())?;
+    write_output(
+        Some(&a.out.join("table.md")),
+        summary_table(&rows).as_bytes(),
+    )?;
+    draw(&a.out.join("errors.png"), &rows)?;
+    eprintln!(
+        "wrote results.json, table.md and errors.png to {}",
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn draw(path: &Path, rows: &[Summary]) -> Result<(), Fail> {
+    barkeep_pour::figures::draw_atomic(path, &|p| barkeep_pour::figures::pour_errors(p, rows))
+        .map_err(Fail::other)
+}
