@@ -30,6 +30,10 @@ enum Command {
     Eval(cmd::eval::Args),
     /// Pour into K glasses with a hidden fill: run seeded episodes of one planner (or --sweep).
     Pour(cmd::pour::Args),
+    /// One pour in the rapier3d particle scene (or the paper's Figure 3): counts, frames, GIF.
+    PourSim(cmd::sim::PourSimArgs),
+    /// Sweep fill × angle in the particle scene and fit the pouring models to it.
+    Calibrate(cmd::sim::CalibrateArgs),
     /// Reproduce the seed paper: its experiment, Table 1, the accuracy figure and Figures 1–2.
     Reproduce(cmd::reproduce::Args),
 }
@@ -42,6 +46,8 @@ fn run(cli: Cli) -> Result<(), Fail> {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Reproduce(a) => cmd::reproduce::run_cmd(a),
         Command::Pour(a) => cmd::pour::run(a),
+        Command::PourSim(a) => cmd::sim::pour_sim(a),
+        Command::Calibrate(a) => cmd::sim::calibrate(a),
     }
 }
 

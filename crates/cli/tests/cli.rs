@@ -503,3 +503,185 @@ fn outputs_are_byte_identical_at_one_and_two_threads() {
         );
     }
 }
+
+#[test]
+fn pour_reports_the_figure_of_merit_as_json() {
+    for planner in ["oracle", "prior", "paper", "greedy", "pomcp", "pomcpow"] {
+        let v = json(&ok(&[
+            "pour",
+            "--task",
+            "equal-split",
+            "--glasses",
+            "3",
+            "--noise-mm",
+            "2",
+            "--episodes",
+            "4",
+            "--planner",
+            planner,
+            "--simulations",
+            "200",
+            "--particles",
+            "300",
+            "--json",
+        ]));
+        assert_eq!(v["task"], "equal-split");
+        assert_eq!(v["glasses"], 3);
+        assert_eq!(v["planner"], planner);
+        assert_eq!(v["episodes"], 4);
+        assert_eq!(v["per_glass"].as_array().unwrap().len(), 3);
+        let (mean, worst) = (
+            v["mean_error_pct"].as_f64().unwrap(),
+            v["worst_error_pct"].as_f64().unwrap(),
+        );
+        assert!(mean >= 0.0 && worst >= mean, "{v}");
+    }
+    // the same seed, the same numbers, at one and two threads
+    let args = [
+        "pour",
+        "--glasses",
+        "2",
+        "--episodes",
+        "6",
+        "--planner",
+        "greedy",
+        "--particles",
+        "300",
+        "--json",
+    ];
+    let strip = |o: Output| {
+        let mut v = json(&String::from_utf8(o.stdout).unwrap());
+        v.as_object_mut().unwrap().remove("wall_s");
+        v
+    };
+    assert_eq!(
+        strip(with_threads("1", &args)),
+        strip(with_threads("2", &args))
+    );
+}
+
+#[test]
+fn pour_scenarios_and_the_sim_are_checked() {
+    let bad = tmp("bad.toml");
+    std::fs::write(&bad, "glasses = 3\n[sensor]\nkind = \"sonar\"\n").unwrap();
+    let err = fails(
+        &["pour", "--config", bad.to_str().unwrap(), "--episodes", "1"],
+        2,
+    );
+    assert!(
+        err.contains("bad.toml:3:1") && err.contains("sonar"),
+        "{err}"
+    );
+    let err = fails(&["pour", "--planner", "magic", "--episodes", "1"], 2);
+    assert!(err.contains("magic"), "{err}");
+    let err = fails(&["pour", "--sim", "--episodes", "1"], 2);
+    assert!(err.contains("calibrate"), "{err}");
+    let err = fails(&["pour", "--glasses", "40", "--episodes", "1"], 2);
+    assert!(err.contains("1 to 12"), "{err}");
+    // the shipped example runs
+    let example = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/scenario.toml");
+    let v = json(&ok(&[
+        "pour",
+        "--config",
+        example,
+        "--episodes",
+        "2",
+        "--planner",
+        "greedy",
+        "--particles",
+        "300",
+        "--json",
+    ]));
+    assert_eq!(v["glasses"], 4);
+}
+
+#[test]
+fn gen_pour_writes_a_solvable_model() {
+    let f = tmp("pour.pomdp");
+    ok(&[
+        "gen",
+        "pour",
+        "--glasses",
+        "2",
+        "--noise-mm",
+        "2",
+        "-o",
+        f.to_str().unwrap(),
+    ]);
+    let v = json(&ok(&["info", f.to_str().unwrap(), "--json"]));
+    assert_eq!(v["actions"], 25); // 24 tilts on a 4° grid (0° to 90°) and "next"
+    assert_eq!(v["observations"], 11);
+    let err = fails(&["gen", "pour", "3"], 2);
+    assert!(err.contains("flags"), "{err}");
+}
+
+#[test]
+fn pour_sim_counts_every_ball_and_draws_frames() {
+    let frames = tmp("frames");
+    let gif = tmp("pour.gif");
+    let v = json(&ok(&[
+        "pour-sim",
+        "--fill",
+        "60",
+        "--angle",
+        "85",
+        "--particles",
+        "200",
+        "--receivers",
+        "2",
+        "--json",
+        "--frames",
+        frames.to_str().unwrap(),
+        "--gif",
+        gif.to_str().unwrap(),
+    ]));
+    let received: u64 = v["in_receivers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap())
+        .sum();
+    assert_eq!(
+        v["in_source"].as_u64().unwrap() + received + v["spilled"].as_u64().unwrap(),
+        200
+    );
+    assert_eq!(v["particles"], 200);
+    assert!(v["poured_fraction"].as_f64().unwrap() > 0.3, "{v}");
+    assert!(std::fs::read_dir(&frames).unwrap().count() >= 5);
+    assert!(std::fs::metadata(&gif).unwrap().len() > 1000);
+    let err = fails(&["pour-sim", "--fill", "150"], 2);
+    assert!(err.contains("fill"), "{err}");
+}
+
+#[test]
+fn calibrate_writes_a_loadable_calibration() {
+    let out = tmp("cal");
+    ok(&[
+        "calibrate",
+        "--out",
+        out.to_str().unwrap(),
+        "--particles",
+        "150",
+        "--fills",
+        "50,90",
+        "--angles",
+        "50,70,90",
+    ]);
+    let cal = json(&std::fs::read_to_string(out.join("calibration.json")).unwrap());
+    assert_eq!(cal["samples"].as_array().unwrap().len(), 6);
+    assert!(out.join("calibration.png").exists() && out.join("calibration.md").exists());
+    // the planners load it
+    let v = json(&ok(&[
+        "pour",
+        "--calibration",
+        out.join("calibration.json").to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--planner",
+        "greedy",
+        "--particles",
+        "300",
+        "--json",
+    ]));
+    assert_eq!(v["episodes"], 2);
+}

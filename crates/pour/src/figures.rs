@@ -12,8 +12,8 @@ use crate::paper::pouring::PouringFunction;
 
 static FONT: Once = Once::new();
 
-/// Registers the embedded font under the family name plotters uses by default.
-fn ensure_font() {
+/// Registers the embedded font under the family name plotters uses by default (once).
+pub fn ensure_font() {
     FONT.call_once(|| {
         // the bytes are valid TrueType fonts shipped by the `dejavu` crate
         let _ = plotters::style::register_font(

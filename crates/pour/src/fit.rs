@@ -118,9 +118,214 @@ pub fn fit_exponential(x: &[f64], y: &[f64], a0: f64, b0: f64, patience: usize) 
     })
 }
 
+/// One measured pour for calibration: a glass holding `volume_ml` tilted to `angle_deg` poured
+/// `poured_ml`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct PourSample {
+    /// What the glass held (mL).
+    pub volume_ml: f64,
+    /// The tilt (degrees).
+    pub angle_deg: f64,
+    /// What left the glass (mL).
+    pub poured_ml: f64,
+}
+
+/// How well a model explains pour samples.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct Goodness {
+    /// Root-mean-square residual (mL).
+    pub rmse_ml: f64,
+    /// The coefficient of determination `1 − SS_res / SS_tot`.
+    pub r2: f64,
+    /// Samples.
+    pub n: usize,
+}
+
+/// The residual statistics of `predict` on `samples`.
+pub fn goodness(samples: &[PourSample], predict: impl Fn(&PourSample) -> f64) -> Goodness {
+    let n = samples.len().max(1) as f64;
+    let mean = samples.iter().map(|s| s.poured_ml).sum::<f64>() / n;
+    let ss_res: f64 = samples
+        .iter()
+        .map(|s| (predict(s) - s.poured_ml).powi(2))
+        .sum();
+    let ss_tot: f64 = samples.iter().map(|s| (s.poured_ml - mean).powi(2)).sum();
+    Goodness {
+        rmse_ml: (ss_res / n).sqrt(),
+        r2: if ss_tot > 0.0 {
+            1.0 - ss_res / ss_tot
+        } else {
+            f64::NAN
+        },
+        n: samples.len(),
+    }
+}
+
+struct OvershootProblem<'d> {
+    glass: crate::geometry::Glass,
+    samples: &'d [PourSample],
+    p: nalgebra::Vector3<f64>,
+    /// Hold the offset at zero (fit the onset shift and the gain only).
+    fixed_offset: bool,
+}
+
+impl OvershootProblem<'_> {
+    fn model(&self, p: &nalgebra::Vector3<f64>) -> crate::geometry::PourModel {
+        crate::geometry::PourModel {
+            glass: self.glass,
+            overshoot: crate::geometry::Overshoot {
+                onset_shift_deg: p[0],
+                gain: p[1],
+                offset_ml: p[2],
+            },
+        }
+    }
+    fn residuals_at(&self, p: &nalgebra::Vector3<f64>) -> DVector<f64> {
+        let m = self.model(p);
+        DVector::from_iterator(
+            self.samples.len(),
+            self.samples
+                .iter()
+                .map(|s| m.poured(s.volume_ml, s.angle_deg) - s.poured_ml),
+        )
+    }
+}
+
+impl LeastSquaresProblem<f64, Dyn, nalgebra::U3> for OvershootProblem<'_> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, nalgebra::U3>;
+    type ParameterStorage = Owned<f64, nalgebra::U3>;
+
+    fn set_params(&mut self, p: &nalgebra::Vector3<f64>) {
+        self.p = *p;
+    }
+    fn params(&self) -> nalgebra::Vector3<f64> {
+        self.p
+    }
+    fn residuals(&self) -> Option<DVector<f64>> {
+        Some(self.residuals_at(&self.p))
+    }
+    /// Central differences: the model has a kink at the pour onset, so no closed form holds.
+    fn jacobian(
+        &self,
+    ) -> Option<nalgebra::Matrix<f64, Dyn, nalgebra::U3, Owned<f64, Dyn, nalgebra::U3>>> {
+        let mut j =
+            nalgebra::Matrix::<f64, Dyn, nalgebra::U3, Owned<f64, Dyn, nalgebra::U3>>::zeros(
+                self.samples.len(),
+            );
+        let free = if self.fixed_offset { 2 } else { 3 };
+        for k in 0..free {
+            let h = [1e-3, 1e-5, 1e-4][k];
+            let (mut lo, mut hi) = (self.p, self.p);
+            lo[k] -= h;
+            hi[k] += h;
+            let d = (self.residuals_at(&hi) - self.residuals_at(&lo)) / (2.0 * h);
+            j.set_column(k, &d);
+        }
+        Some(j)
+    }
+}
+
+/// Fits the [`Overshoot`](crate::geometry::Overshoot) correction of `glass`'s geometry to pour
+/// samples by Levenberg–Marquardt, from the best onset shift of a coarse scan; returns it with its
+/// goodness of fit. The offset stands for liquid in flight and cannot be negative: when the free
+/// fit wants one, the shift and gain are refitted with the offset at zero.
+pub fn fit_overshoot(
+    glass: crate::geometry::Glass,
+    samples: &[PourSample],
+) -> Result<(crate::geometry::Overshoot, Goodness)> {
+    if samples.len() < 4 {
+        return Err(PourError::invalid(
+            "calibration data",
+            format!(
+                "{} samples; at least 4 are needed for 3 parameters",
+                samples.len()
+            ),
+        ));
+    }
+    if samples
+        .iter()
+        .any(|s| !(s.volume_ml.is_finite() && s.angle_deg.is_finite() && s.poured_ml.is_finite()))
+    {
+        return Err(PourError::invalid(
+            "calibration data",
+            "values must be finite",
+        ));
+    }
+    // start from the onset shift that best explains the first pours, by a coarse scan
+    let mut best = (f64::INFINITY, 0.0);
+    for k in 0..=60 {
+        let shift = -10.0 + k as f64 * 0.5;
+        let p = nalgebra::Vector3::new(shift, 1.0, 0.0);
+        let problem = OvershootProblem {
+            glass,
+            samples,
+            p,
+            fixed_offset: false,
+        };
+        let r = problem.residuals_at(&p).norm_squared();
+        if r < best.0 {
+            best = (r, shift);
+        }
+    }
+    let start = nalgebra::Vector3::new(best.1, 1.0, 0.0);
+    let fit_with = |fixed_offset| {
+        let problem = OvershootProblem {
+            glass,
+            samples,
+            p: start,
+            fixed_offset,
+        };
+        LevenbergMarquardt::new()
+            .with_patience(200)
+            .minimize(problem)
+            .0
+    };
+    let mut problem = fit_with(false);
+    if problem.p[2] < 0.0 {
+        problem = fit_with(true);
+    }
+    let model = problem.model(&problem.p);
+    let fit = goodness(samples, |s| model.poured(s.volume_ml, s.angle_deg));
+    Ok((model.overshoot, fit))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_overshoot_fit_recovers_a_known_synthetic_law() {
+        let glass = crate::geometry::Glass::new(3.5, 10.0).unwrap();
+        let truth = crate::geometry::PourModel {
+            glass,
+            overshoot: crate::geometry::Overshoot {
+                onset_shift_deg: 7.0,
+                gain: 0.85,
+                offset_ml: 3.0,
+            },
+        };
+        let mut samples = Vec::new();
+        for f in [0.4, 0.6, 0.8, 1.0] {
+            for a in (30..=90).step_by(5) {
+                let v = f * glass.volume();
+                samples.push(PourSample {
+                    volume_ml: v,
+                    angle_deg: a as f64,
+                    poured_ml: truth.poured(v, a as f64),
+                });
+            }
+        }
+        let (o, g) = fit_overshoot(glass, &samples).unwrap();
+        assert!(
+            (o.onset_shift_deg - 7.0).abs() < 0.05
+                && (o.gain - 0.85).abs() < 0.005
+                && (o.offset_ml - 3.0).abs() < 0.2,
+            "{o:?}"
+        );
+        assert!(g.r2 > 0.9999 && g.rmse_ml < 0.5, "{g:?}");
+        assert!(fit_overshoot(glass, &samples[..2]).is_err());
+    }
 
     #[test]
     fn recovers_a_known_law_and_its_errors() {

@@ -209,6 +209,12 @@ impl PourModel {
         }
     }
 
+    /// The steepest useful tilt: 90°, plus the onset shift of a correction (a glass whose pours
+    /// start later empties later too).
+    pub fn max_tilt(&self) -> f64 {
+        90.0 + self.overshoot.onset_shift_deg.max(0.0)
+    }
+
     /// What a glass holding `volume` mL pours when tilted from upright to `angle_deg`.
     pub fn poured(&self, volume: f64, angle_deg: f64) -> f64 {
         let o = &self.overshoot;

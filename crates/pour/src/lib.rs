@@ -4,6 +4,7 @@
 //! its experiment and Table 1 ([`reproduce`]), curve fitting ([`fit`]) and figures ([`figures`]).
 #![warn(missing_docs)]
 
+pub mod calibration;
 pub mod error;
 pub mod figures;
 pub mod fit;

@@ -32,6 +32,7 @@ struct ScenarioFile {
     sensor: Option<SensorFile>,
     match_first: Option<MatchFirstFile>,
     overshoot: Option<OvershootFile>,
+    calibration: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -173,12 +174,34 @@ pub fn parse_scenario(text: &str, file: &str) -> Result<Scenario> {
     }
     sc.model = PourModel {
         glass: sc.source,
-        overshoot: parsed.overshoot.map_or(Overshoot::NONE, |o| Overshoot {
-            onset_shift_deg: o.onset_shift_deg,
-            gain: o.gain,
-            offset_ml: o.offset_ml,
-        }),
+        overshoot: parsed
+            .overshoot
+            .as_ref()
+            .map_or(Overshoot::NONE, |o| Overshoot {
+                onset_shift_deg: o.onset_shift_deg,
+                gain: o.gain,
+                offset_ml: o.offset_ml,
+            }),
     };
+    if let Some(file) = &parsed.calibration {
+        if parsed.overshoot.is_some() {
+            return Err(err(
+                "calibration",
+                "give either `calibration` or `[overshoot]`, not both".into(),
+            ));
+        }
+        // relative to the scenario file's folder
+        let path = Path::new(file);
+        let cal = crate::calibration::Calibration::load(path)
+            .map_err(|e| err("calibration", e.to_string()))?;
+        if cal.source != sc.source {
+            return Err(err(
+                "calibration",
+                format!("{file} was measured with a glass of R = {} cm, H = {} cm, not this scenario's R = {} cm, H = {} cm", cal.source.radius, cal.source.height, sc.source.radius, sc.source.height),
+            ));
+        }
+        sc.model = cal.model();
+    }
     if let Err(PourError::Invalid { what, message }) = sc.validate() {
         let key = match what.as_str() {
             "prior" => "min_fraction",

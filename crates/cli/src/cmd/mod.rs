@@ -5,6 +5,7 @@ pub mod gen;
 pub mod info;
 pub mod pour;
 pub mod reproduce;
+pub mod sim;
 pub mod solve;
 
 use std::path::Path;

@@ -41,9 +41,16 @@ pub struct Args {
     /// A scenario file in TOML (see docs/scenario.toml); flags override it.
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
-    /// Run the episodes in the rapier3d particle scene instead of the geometric model.
+    /// Run the episodes in the rapier3d particle scene instead of the geometric model; the
+    /// planners then use the pouring model calibrated from the scene (--calibration).
     #[arg(long)]
     pub sim: bool,
+    /// The pouring model calibrated from the particle scene (`barkeep calibrate` writes it).
+    #[arg(long, value_name = "FILE.json")]
+    pub calibration: Option<PathBuf>,
+    /// Balls of water in the particle scene (--sim).
+    #[arg(long, default_value_t = 800)]
+    pub sim_particles: usize,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -62,8 +69,9 @@ pub struct Args {
     /// SARSOP trials on the discretised model.
     #[arg(long, default_value_t = 200)]
     pub sarsop_iterations: u64,
-    /// Sweep tasks × K = 2..6 × σ ∈ {1, 2, 4} mm × every planner (--planner, --task, --glasses
-    /// and --noise-mm are ignored) and write results.json, table.md and errors.png to --out.
+    /// Sweep tasks × K = 2..6 at σ = 2 mm, and equal split also at σ = 1 and 4 mm, × every
+    /// planner (--planner, --task, --glasses and --noise-mm are ignored); write results.json,
+    /// table.md and errors.png to --out.
     #[arg(long)]
     pub sweep: bool,
     /// The sweep's output folder.
@@ -107,6 +115,22 @@ fn scenario(a: &Args) -> Result<Scenario, Fail> {
     if let Some(s) = a.noise_g {
         sc.sensor = Sensor::Scale { sigma_g: s };
     }
+    if let Some(p) = &a.calibration {
+        let cal = barkeep_pour::calibration::Calibration::load(p).map_err(pour_err)?;
+        if cal.source != sc.source {
+            return Err(Fail::input(format!(
+                "{}: calibrated for a held glass of R = {} cm, H = {} cm, not the scenario's R = {} cm, H = {} cm",
+                p.display(),
+                cal.source.radius,
+                cal.source.height,
+                sc.source.radius,
+                sc.source.height
+            )));
+        }
+        sc.model = cal.model();
+        // the model's own error is part of the pour noise the planners must expect
+        sc.pour_noise = sc.pour_noise.max(cal.relative_error()).min(0.45);
+    }
     sc.validate().map_err(pour_err)?;
     Ok(sc)
 }
@@ -120,7 +144,7 @@ fn config(a: &Args) -> PlannerConfig {
     }
 }
 
-/// Evaluates one planner on one scenario in the geometric world.
+/// Evaluates one planner on one scenario, in the geometric world or (`--sim`) the particle scene.
 fn evaluate_one(sc: &Scenario, kind: PlannerKind, a: &Args) -> Result<Summary, Fail> {
     let model = LatentPour::new(sc.clone()).map_err(pour_err)?;
     let offline = if kind == PlannerKind::Sarsop {
@@ -132,23 +156,48 @@ fn evaluate_one(sc: &Scenario, kind: PlannerKind, a: &Args) -> Result<Summary, F
     };
     let factory = PlannerFactory::new(&model, config(a), offline.as_ref().map(|(d, p)| (d, p)))
         .map_err(pour_err)?;
-    let world = geometric_world(&model);
-    let (summary, _) =
-        evaluate(&model, &factory, kind, a.episodes, a.seed, &world).map_err(Fail::other)?;
+    let (summary, _) = if a.sim {
+        if sc.model.overshoot == barkeep_pour::geometry::Overshoot::NONE {
+            return Err(Fail::input(
+                "--sim: the planners need a pouring model calibrated from the particle scene; run `barkeep calibrate` and pass --calibration calibrate-out/calibration.json",
+            ));
+        }
+        let scene = barkeep_pour_sim::scene::SceneConfig {
+            source: sc.source,
+            receiver: sc.receiver,
+            receivers: sc.glasses,
+            particles: a.sim_particles,
+            ..Default::default()
+        };
+        let world = move |v0: f64, mut rng: barkeep_pomdp::rng::SimRng| {
+            use rand::Rng;
+            let cfg = barkeep_pour_sim::scene::SceneConfig {
+                seed: rng.random(),
+                ..scene.clone()
+            };
+            barkeep_pour_sim::world::SimWorld::new(cfg, v0)
+                .map(|w| Box::new(w) as Box<dyn barkeep_pour::latent::world::World>)
+                .map_err(|e| barkeep_pour::PourError::invalid("particle scene", e.to_string()))
+        };
+        evaluate(&model, &factory, kind, a.episodes, a.seed, &world).map_err(Fail::other)?
+    } else {
+        let world = geometric_world(&model);
+        evaluate(&model, &factory, kind, a.episodes, a.seed, &world).map_err(Fail::other)?
+    };
     Ok(summary)
 }
 
 /// Runs `pour`.
 pub fn run(a: Args) -> Result<(), Fail> {
-    if a.sim {
-        return Err(Fail::input(
-            "--sim needs the particle scene (crate barkeep-pour-sim), which this build does not include yet",
-        ));
-    }
     if a.episodes == 0 {
         return Err(Fail::input("--episodes must be at least 1"));
     }
     if a.sweep {
+        if a.sim {
+            return Err(Fail::input(
+                "--sweep runs in the geometric model; leave out --sim",
+            ));
+        }
         return sweep(&a);
     }
     let sc = scenario(&a)?;
@@ -197,7 +246,13 @@ fn sweep(a: &Args) -> Result<(), Fail> {
         TaskKind::FixedServing,
     ] {
         for k in 2..=6 {
-            for sigma in [1.0, 2.0, 4.0] {
+            // every task at 2 mm; equal split (the task of the target) also at 1 and 4 mm
+            let sigmas: &[f64] = if task == TaskKind::EqualSplit {
+                &[1.0, 2.0, 4.0]
+            } else {
+                &[2.0]
+            };
+            for &sigma in sigmas {
                 let sc = Scenario {
                     task,
                     glasses: k,

@@ -77,7 +77,7 @@ pub fn run_episode(
                         format!("it chose the angle {t}"),
                     ));
                 }
-                PourAction::Tilt(t.clamp(0.0, 90.0))
+                PourAction::Tilt(t.clamp(0.0, sc.model.max_tilt()))
             }
             _ => PourAction::Next,
         };

@@ -155,7 +155,7 @@ fn angle_to_keep(
         .scenario()
         .model
         .angle_for(v, v - keep[i])
-        .clamp(0.0, 90.0)
+        .clamp(0.0, model.scenario().model.max_tilt())
 }
 
 /// The greedy rule on a belief (states sharing receiver and pour count): move on when the median

@@ -1,0 +1,294 @@
+//! `barkeep pour-sim` (one pour in the particle scene, or the paper's Figure 3) and
+//! `barkeep calibrate` (the sweep, the fits, a plot).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use barkeep_pour::calibration::Calibration;
+use barkeep_pour::geometry::PourModel;
+use barkeep_pour_sim::calibrate::{fit, sweep, table, write_outputs, SweepConfig};
+use barkeep_pour_sim::render::{write_frames, write_gif};
+use barkeep_pour_sim::scene::{Counts, Place, Scene, SceneConfig};
+use serde::Serialize;
+
+use super::{json, write_output};
+use crate::fail::Fail;
+
+/// Arguments of `pour-sim`.
+#[derive(clap::Args, Debug)]
+pub struct PourSimArgs {
+    /// Initial fill in % of the held glass.
+    #[arg(long, value_name = "PCT", default_value_t = 60.0)]
+    pub fill: f64,
+    /// The tilt angle in degrees.
+    #[arg(long, value_name = "DEG", default_value_t = 70.0)]
+    pub angle: f64,
+    /// Tilting speed in °/s.
+    #[arg(long, value_name = "DEG_PER_S", default_value_t = 30.0)]
+    pub speed: f64,
+    /// Balls of water.
+    #[arg(long, value_name = "N", default_value_t = 1000)]
+    pub particles: usize,
+    /// Receivers in the row under the lip.
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    pub receivers: usize,
+    /// The seed of the balls' sizes and positions.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Write PNG frames (every 0.5 s) to DIR.
+    #[arg(long, value_name = "DIR")]
+    pub frames: Option<PathBuf>,
+    /// Write an animated GIF of the whole pour.
+    #[arg(long, value_name = "FILE")]
+    pub gif: Option<PathBuf>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Run the paper's Figure 3 instead (60 % fill, a first pour, the second at the estimated
+    /// angle, the failure at 63°) and write its counts, frames and GIFs to DIR.
+    #[arg(long, value_name = "DIR")]
+    pub figure3: Option<PathBuf>,
+    /// For --figure3: estimate the second angle with this calibration (else the liquid geometry).
+    #[arg(long, value_name = "FILE.json")]
+    pub calibration: Option<PathBuf>,
+}
+
+#[derive(Serialize)]
+struct PourReport {
+    poured_fraction: f64,
+    in_source: usize,
+    in_receivers: Vec<usize>,
+    spilled: usize,
+    particles: usize,
+    poured_ml: f64,
+    in_receivers_ml: Vec<f64>,
+    sim_seconds: f64,
+    wall_seconds: f64,
+    settled_packing: f64,
+}
+
+fn sim_err(e: barkeep_pour_sim::SimError) -> Fail {
+    match e {
+        barkeep_pour_sim::SimError::Invalid { .. } => Fail::input(e),
+        other => Fail::other(other),
+    }
+}
+
+fn places(scene: &Scene) -> Vec<Place> {
+    (0..scene.config().particles)
+        .map(|i| scene.place(i))
+        .collect()
+}
+
+fn pictures(scene: &Scene, frames: Option<&Path>, gif: Option<&Path>) -> Result<(), Fail> {
+    let pl = places(scene);
+    if let Some(dir) = frames {
+        let end = scene.frames().last().map_or(0.0, |f| f.t);
+        let start = scene.frames().first().map_or(0.0, |f| f.t);
+        let times: Vec<f64> = (0..)
+            .map(|i| start + 0.5 * i as f64)
+            .take_while(|&t| t <= end + 1e-9)
+            .collect();
+        write_frames(
+            dir,
+            scene.config(),
+            scene.frames(),
+            &pl,
+            scene.radii(),
+            &times,
+        )
+        .map_err(sim_err)?;
+    }
+    if let Some(path) = gif {
+        // every other recorded frame: 15 frames per simulated second
+        let frames: Vec<_> = scene.frames().iter().step_by(2).cloned().collect();
+        write_gif(path, scene.config(), &frames, &pl, scene.radii(), 67).map_err(sim_err)?;
+    }
+    Ok(())
+}
+
+/// Runs `pour-sim`.
+pub fn pour_sim(a: PourSimArgs) -> Result<(), Fail> {
+    if let Some(dir) = &a.figure3 {
+        return figure3(&a, dir);
+    }
+    let config = SceneConfig {
+        fill: a.fill / 100.0,
+        speed_deg_s: a.speed,
+        particles: a.particles,
+        receivers: a.receivers,
+        seed: a.seed,
+        ..Default::default()
+    };
+    let wall = Instant::now();
+    let mut scene = Scene::new(config).map_err(sim_err)?;
+    let packing = scene.settled_packing();
+    let want_pictures = a.frames.is_some() || a.gif.is_some();
+    if want_pictures {
+        scene.record_frames(Some(1.0 / 30.0));
+    }
+    let counts = scene.pour(a.angle).map_err(sim_err)?;
+    let ml = scene.ml_per_ball();
+    let report = PourReport {
+        poured_fraction: (a.particles - counts.in_source) as f64 / a.particles as f64,
+        in_source: counts.in_source,
+        in_receivers: counts.in_receivers.clone(),
+        spilled: counts.spilled,
+        particles: a.particles,
+        poured_ml: (a.particles - counts.in_source) as f64 * ml,
+        in_receivers_ml: counts.in_receivers.iter().map(|&n| n as f64 * ml).collect(),
+        sim_seconds: scene.time(),
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        settled_packing: packing,
+    };
+    pictures(&scene, a.frames.as_deref(), a.gif.as_deref())?;
+    let text = if a.json {
+        json(&report)
+    } else {
+        format!(
+            "fill {} %, tilt {}° at {}°/s, {} balls: poured {:.1} % ({:.1} mL); receivers {:?}; spilled {}; {:.1} sim-s in {:.1} wall-s\n",
+            a.fill, a.angle, a.speed, a.particles, 100.0 * report.poured_fraction, report.poured_ml, counts.in_receivers, counts.spilled, report.sim_seconds, report.wall_seconds
+        )
+    };
+    write_output(None, text.as_bytes())
+}
+
+#[derive(Serialize)]
+struct Figure3 {
+    fill_pct: f64,
+    particles: usize,
+    first_angle: f64,
+    first: Counts,
+    first_ml: f64,
+    estimated_angle: f64,
+    model: &'static str,
+    second: Counts,
+    second_ml: f64,
+    failed_angle: f64,
+    failed: Counts,
+    failed_ml: f64,
+}
+
+/// The paper's Figure 3 measured: 60 % fill; a first pour into receiver 0; a second pour into
+/// receiver 1 at the angle estimated to pour the same; and, from the same start, the failed
+/// second pour at 63°.
+fn figure3(a: &PourSimArgs, dir: &Path) -> Result<(), Fail> {
+    std::fs::create_dir_all(dir).map_err(|e| Fail::other(format!("{}: {e}", dir.display())))?;
+    let config = SceneConfig {
+        fill: 0.6,
+        particles: a.particles,
+        receivers: 2,
+        speed_deg_s: a.speed,
+        seed: a.seed,
+        ..Default::default()
+    };
+    let (model, model_name): (PourModel, &'static str) = match &a.calibration {
+        Some(p) => (
+            Calibration::load(p).map_err(Fail::input)?.model(),
+            "calibrated geometry",
+        ),
+        None => (PourModel::quasi_static(config.source), "liquid geometry"),
+    };
+    let first_angle = a.angle;
+    let run = |second: Option<f64>, name: &str| -> Result<(Counts, Counts, f64), Fail> {
+        let mut scene = Scene::new(config.clone()).map_err(sim_err)?;
+        scene.record_frames(Some(1.0 / 30.0));
+        let first = scene.pour(first_angle).map_err(sim_err)?;
+        let ml = scene.ml_per_ball();
+        let p1 = first.in_receivers[0] as f64 * ml;
+        let left = first.in_source as f64 * ml;
+        let angle = second.unwrap_or_else(|| model.angle_for(left, p1));
+        scene.move_over(1).map_err(sim_err)?;
+        let after = scene.pour(angle).map_err(sim_err)?;
+        pictures(
+            &scene,
+            Some(&dir.join(format!("{name}_frames"))),
+            Some(&dir.join(format!("{name}.gif"))),
+        )?;
+        Ok((first, after, angle))
+    };
+    let (first, second, estimated) = run(None, "estimated")?;
+    let (_, failed, _) = run(Some(63.0), "failed")?;
+    let ml = config.water_ml() / config.particles as f64;
+    let out = Figure3 {
+        fill_pct: 60.0,
+        particles: config.particles,
+        first_angle,
+        first_ml: first.in_receivers[0] as f64 * ml,
+        first: first.clone(),
+        estimated_angle: estimated,
+        model: model_name,
+        second_ml: second.in_receivers[1] as f64 * ml,
+        second,
+        failed_angle: 63.0,
+        failed_ml: failed.in_receivers[1] as f64 * ml,
+        failed,
+    };
+    write_output(Some(&dir.join("figure3.json")), json(&out).as_bytes())?;
+    let text = format!(
+        "Figure 3 ({} balls, 60 % fill): first pour {first_angle}° → {:.1} mL; second at the estimated {:.2}° ({model_name}) → {:.1} mL; at 63° → {:.1} mL\nwrote figure3.json, estimated.gif, failed.gif and frames to {}\n",
+        config.particles, out.first_ml, estimated, out.second_ml, out.failed_ml, dir.display()
+    );
+    write_output(None, text.as_bytes())
+}
+
+/// Arguments of `calibrate`.
+#[derive(clap::Args, Debug)]
+pub struct CalibrateArgs {
+    /// The output folder (calibration.json, runs.json, calibration.md, calibration.png).
+    #[arg(long, default_value = "calibrate-out")]
+    pub out: PathBuf,
+    /// Balls of water per run.
+    #[arg(long, value_name = "N", default_value_t = 1000)]
+    pub particles: usize,
+    /// Fills in % (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = [30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0])]
+    pub fills: Vec<f64>,
+    /// Angles in degrees (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = [20.0, 30.0, 40.0, 45.0, 50.0, 55.0, 60.0, 65.0, 70.0, 75.0, 80.0, 85.0, 90.0])]
+    pub angles: Vec<f64>,
+    /// Tilting speeds in °/s (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = [30.0])]
+    pub speeds: Vec<f64>,
+    /// The seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// Runs `calibrate`.
+pub fn calibrate(a: CalibrateArgs) -> Result<(), Fail> {
+    if a.fills.iter().any(|f| !(*f > 0.0 && *f <= 100.0)) {
+        return Err(Fail::input("--fills: every fill must be in (0, 100] %"));
+    }
+    let cfg = SweepConfig {
+        fills: a.fills.iter().map(|f| f / 100.0).collect(),
+        angles: a.angles.clone(),
+        speeds: a.speeds.clone(),
+        scene: SceneConfig {
+            particles: a.particles,
+            receivers: 1,
+            seed: a.seed,
+            ..Default::default()
+        },
+    };
+    let total = cfg.fills.len() * cfg.angles.len() * cfg.speeds.len();
+    let bar = crate::progress::Progress::new(total as u64, "pours", false);
+    let t = Instant::now();
+    let runs = sweep(&cfg, &|_, _| bar.tick()).map_err(sim_err)?;
+    bar.finish();
+    let c = fit(&cfg.scene, &runs).map_err(sim_err)?;
+    let files = write_outputs(&a.out, &c, &runs).map_err(sim_err)?;
+    let mut text = table(&c);
+    text.push_str(&format!(
+        "\n{} pours of {} balls in {:.0} s; wrote {}\n",
+        runs.len(),
+        a.particles,
+        t.elapsed().as_secs_f64(),
+        files
+            .iter()
+            .map(|f| f.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    ));
+    write_output(None, text.as_bytes())
+}

@@ -1,0 +1,47 @@
+//! Particle-scene speed: wall seconds per simulated second for N balls, one thread.
+//!
+//! `cargo bench -p barkeep-pour-sim --bench scene` (set `BARKEEP_BENCH_PARTICLES=500,1000,2000`
+//! to choose the sizes). Each size: settling, then a pour to 75° at 30 °/s (tilt, hold 1.5 s,
+//! return, 0.8 s settle), median of 3 seeds.
+
+use std::time::Instant;
+
+use barkeep_pour_sim::scene::{Scene, SceneConfig};
+
+fn main() {
+    let sizes: Vec<usize> = std::env::var("BARKEEP_BENCH_PARTICLES")
+        .ok()
+        .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
+        .unwrap_or_else(|| vec![500, 1000, 2000, 3000]);
+    println!(
+        "{:>9} {:>16} {:>16} {:>10}",
+        "particles", "settle wall/sim", "pour wall/sim", "poured %"
+    );
+    for n in sizes {
+        let (mut settle, mut pour, mut poured) = (Vec::new(), Vec::new(), Vec::new());
+        for seed in 1..=3 {
+            let t = Instant::now();
+            let mut scene = Scene::new(SceneConfig {
+                particles: n,
+                seed,
+                ..Default::default()
+            })
+            .expect("scene");
+            settle.push(t.elapsed().as_secs_f64() / scene.time());
+            let (t, t0) = (Instant::now(), scene.time());
+            let c = scene.pour(75.0).expect("pour");
+            pour.push(t.elapsed().as_secs_f64() / (scene.time() - t0));
+            poured.push(100.0 * (n - c.in_source) as f64 / n as f64);
+        }
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        println!(
+            "{n:>9} {:>16.2} {:>16.2} {:>10.1}",
+            median(settle),
+            median(pour),
+            median(poured)
+        );
+    }
+}

@@ -1,0 +1,359 @@
+//! Calibration: pours swept over fill × angle (× speed) in the particle scene, then three models
+//! fitted to what left the glass —
+//! - the **liquid geometry** of the tilted glass, as it is (no parameter);
+//! - the **geometry with an overshoot correction** (onset shift, gain, offset), the model the
+//!   planners load;
+//! - the **paper's family** `a·b^x` per fill category (f, g, h of Definition 1);
+//!
+//! with their residuals and R² in a table and the data against each in a plot. Each run is its
+//! own seeded scene, so the sweep runs in parallel and gives the same numbers at any thread count.
+
+use std::path::{Path, PathBuf};
+
+use barkeep_pour::calibration::{Calibration, CategoryFit};
+use barkeep_pour::fit::{fit_exponential, fit_overshoot, goodness, PourSample};
+use barkeep_pour::geometry::PourModel;
+use plotters::prelude::*;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::error::{Result, SimError};
+use crate::scene::{Scene, SceneConfig};
+
+/// What to sweep.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepConfig {
+    /// Initial fills (fractions of the glass).
+    pub fills: Vec<f64>,
+    /// Tilt angles (degrees).
+    pub angles: Vec<f64>,
+    /// Tilting speeds (°/s).
+    pub speeds: Vec<f64>,
+    /// The scene of every run (its fill, speed and seed are set per run).
+    pub scene: SceneConfig,
+}
+
+impl Default for SweepConfig {
+    /// Fills 0.3–1.0 by 0.1, angles 20°–90° by 5°, 30 °/s, 1000 balls.
+    fn default() -> Self {
+        SweepConfig {
+            fills: (3..=10).map(|i| i as f64 / 10.0).collect(),
+            angles: (4..=18).map(|i| i as f64 * 5.0).collect(),
+            speeds: vec![30.0],
+            scene: SceneConfig {
+                receivers: 1,
+                ..Default::default()
+            },
+        }
+    }
+}
+
+/// One run of the sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Run {
+    /// Initial fill (fraction).
+    pub fill: f64,
+    /// Tilt (degrees).
+    pub angle: f64,
+    /// Tilting speed (°/s).
+    pub speed: f64,
+    /// Balls that left the held glass, as a fraction of all.
+    pub poured_fraction: f64,
+    /// Balls in the receiver, as a fraction.
+    pub received_fraction: f64,
+    /// Balls spilled, as a fraction.
+    pub spilled_fraction: f64,
+}
+
+/// Runs the sweep; `progress(done, total)` is called after each run.
+pub fn sweep(cfg: &SweepConfig, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Vec<Run>> {
+    let mut jobs = Vec::new();
+    for &fill in &cfg.fills {
+        for &angle in &cfg.angles {
+            for &speed in &cfg.speeds {
+                jobs.push((fill, angle, speed));
+            }
+        }
+    }
+    let total = jobs.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    jobs.par_iter()
+        .enumerate()
+        .map(|(i, &(fill, angle, speed))| {
+            let scene_cfg = SceneConfig {
+                fill,
+                speed_deg_s: speed,
+                seed: barkeep_pomdp::rng::mix64(cfg.scene.seed ^ i as u64),
+                ..cfg.scene.clone()
+            };
+            let mut scene = Scene::new(scene_cfg)?;
+            let counts = scene.pour(angle)?;
+            let n = counts.total() as f64;
+            let run = Run {
+                fill,
+                angle,
+                speed,
+                poured_fraction: (n - counts.in_source as f64) / n,
+                received_fraction: counts.in_receivers[0] as f64 / n,
+                spilled_fraction: counts.spilled as f64 / n,
+            };
+            progress(
+                done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1,
+                total,
+            );
+            Ok(run)
+        })
+        .collect()
+}
+
+/// The pours of the runs, in mL of water.
+pub fn samples(cfg: &SceneConfig, runs: &[Run]) -> Vec<PourSample> {
+    runs.iter()
+        .map(|r| {
+            let v = r.fill * cfg.source.volume();
+            PourSample {
+                volume_ml: v,
+                angle_deg: r.angle,
+                poured_ml: r.poured_fraction * v,
+            }
+        })
+        .collect()
+}
+
+/// Fits the three models to the runs.
+pub fn fit(cfg: &SceneConfig, runs: &[Run]) -> Result<Calibration> {
+    let data = samples(cfg, runs);
+    let glass = cfg.source;
+    let (overshoot, corrected) = fit_overshoot(glass, &data)?;
+    let liquid = goodness(&data, |s| glass.poured(s.volume_ml, s.angle_deg));
+    let mut paper = Vec::new();
+    for (name, lo, hi) in [("f", 70.0, 100.0), ("g", 40.0, 70.0), ("h", 0.0, 40.0)] {
+        let (xs, ys): (Vec<f64>, Vec<f64>) = runs
+            .iter()
+            .filter(|r| {
+                let l = 100.0 * r.fill;
+                l >= lo && (l < hi || hi == 100.0)
+            })
+            .map(|r| (r.angle, 100.0 * r.poured_fraction * r.fill))
+            .unzip();
+        if xs.len() < 3 {
+            continue;
+        }
+        // start from a curve through the last point with a gentle growth
+        let (x1, y1) = (xs[xs.len() - 1], ys[ys.len() - 1].max(1e-3));
+        let b0: f64 = 1.08;
+        let e = fit_exponential(&xs, &ys, y1 / b0.powf(x1), b0, 2000)?;
+        let cat: Vec<PourSample> = data
+            .iter()
+            .copied()
+            .filter(|s| {
+                let l = 100.0 * s.volume_ml / glass.volume();
+                l >= lo && (l < hi || hi == 100.0)
+            })
+            .collect();
+        let g = goodness(&cat, |s| {
+            (e.a * e.b.powf(s.angle_deg) / 100.0 * glass.volume()).min(s.volume_ml)
+        });
+        paper.push(CategoryFit {
+            name: name.into(),
+            levels: (lo, hi),
+            a: e.a,
+            b: e.b,
+            goodness: g,
+        });
+    }
+    Ok(Calibration {
+        source: glass,
+        overshoot,
+        corrected,
+        liquid,
+        paper,
+        particles: cfg.particles,
+        speed_deg_s: cfg.speed_deg_s,
+        samples: data,
+    })
+}
+
+/// The fits as a Markdown table.
+pub fn table(c: &Calibration) -> String {
+    let mut s =
+        String::from("| model | parameters | RMSE (mL) | R² | pours |\n|---|---|---|---|---|\n");
+    s.push_str(&format!(
+        "| liquid geometry (quasi-static) | none | {:.2} | {:.4} | {} |\n",
+        c.liquid.rmse_ml, c.liquid.r2, c.liquid.n
+    ));
+    let o = c.overshoot;
+    s.push_str(&format!(
+        "| geometry + overshoot | onset shift {:.2}°, gain {:.3}, offset {:.2} mL | {:.2} | {:.4} | {} |\n",
+        o.onset_shift_deg, o.gain, o.offset_ml, c.corrected.rmse_ml, c.corrected.r2, c.corrected.n
+    ));
+    for p in &c.paper {
+        s.push_str(&format!(
+            "| paper's a·b^x, {} ({}–{} %) | a = {:.4e}, b = {:.5} | {:.2} | {:.4} | {} |\n",
+            p.name,
+            p.levels.0,
+            p.levels.1,
+            p.a,
+            p.b,
+            p.goodness.rmse_ml,
+            p.goodness.r2,
+            p.goodness.n
+        ));
+    }
+    s
+}
+
+/// Writes `calibration.json`, `calibration.md` and `calibration.png` to `dir`; returns them.
+pub fn write_outputs(dir: &Path, c: &Calibration, runs: &[Run]) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|source| SimError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let io = |path: &Path, bytes: &[u8]| {
+        barkeep_pomdp::io::write_atomic(path, bytes).map_err(|e| SimError::Format {
+            file: path.display().to_string(),
+            message: e.to_string(),
+        })
+    };
+    let json = dir.join("calibration.json");
+    io(
+        &json,
+        serde_json::to_string_pretty(c)
+            .expect("a calibration serialises")
+            .as_bytes(),
+    )?;
+    let runs_file = dir.join("runs.json");
+    io(
+        &runs_file,
+        serde_json::to_string_pretty(runs)
+            .expect("runs serialise")
+            .as_bytes(),
+    )?;
+    let md = dir.join("calibration.md");
+    io(&md, table(c).as_bytes())?;
+    let png = dir.join("calibration.png");
+    barkeep_pour::figures::draw_atomic(&png, &|p| {
+        plot(p, c, runs).map_err(|e| barkeep_pour::PourError::Plot {
+            file: p.display().to_string(),
+            message: e.to_string(),
+        })
+    })?;
+    Ok(vec![json, runs_file, md, png])
+}
+
+/// The plot: poured fraction against angle, one colour per fill; dots the scene, dashed the
+/// liquid geometry, solid the corrected geometry.
+fn plot(path: &Path, c: &Calibration, runs: &[Run]) -> Result<()> {
+    barkeep_pour::figures::ensure_font();
+    let err = |e: &dyn std::fmt::Display| SimError::Plot {
+        file: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("poured fraction — dots: particle scene, dashed: liquid geometry, solid: geometry + overshoot fit", ("sans-serif", 18))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..90.0, 0.0..1.0)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("tilt angle (degrees)")
+        .y_desc("fraction of the water poured")
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(|e| err(&e))?;
+    let mut fills: Vec<f64> = runs.iter().map(|r| r.fill).collect();
+    fills.sort_by(f64::total_cmp);
+    fills.dedup();
+    let corrected: PourModel = c.model();
+    for (i, &fill) in fills.iter().enumerate() {
+        let colour = Palette99::pick(i).to_rgba();
+        let v = fill * c.source.volume();
+        chart
+            .draw_series(
+                runs.iter()
+                    .filter(|r| r.fill == fill)
+                    .map(|r| Circle::new((r.angle, r.poured_fraction), 4, colour.filled())),
+            )
+            .map_err(|e| err(&e))?
+            .label(format!("fill {:.0} %", 100.0 * fill))
+            .legend(move |(x, y)| Circle::new((x + 10, y), 4, colour.filled()));
+        let xs: Vec<f64> = (0..=180).map(|k| k as f64 * 0.5).collect();
+        chart
+            .draw_series(DashedLineSeries::new(
+                xs.iter().map(|&x| (x, c.source.poured(v, x) / v)),
+                6,
+                4,
+                colour.stroke_width(1),
+            ))
+            .map_err(|e| err(&e))?;
+        chart
+            .draw_series(LineSeries::new(
+                xs.iter().map(|&x| (x, corrected.poured(v, x) / v)),
+                colour.stroke_width(2),
+            ))
+            .map_err(|e| err(&e))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 14))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use barkeep_pour::geometry::Overshoot;
+
+    #[test]
+    fn the_calibration_recovers_a_known_synthetic_law() {
+        // runs generated from a known corrected geometry, not from the scene
+        let cfg = SceneConfig::default();
+        let truth = PourModel {
+            glass: cfg.source,
+            overshoot: Overshoot {
+                onset_shift_deg: 9.0,
+                gain: 0.8,
+                offset_ml: 1.5,
+            },
+        };
+        let mut runs = Vec::new();
+        for f in [0.3, 0.5, 0.7, 0.9] {
+            for a in (30..=90).step_by(5) {
+                let v = f * cfg.source.volume();
+                runs.push(Run {
+                    fill: f,
+                    angle: a as f64,
+                    speed: 30.0,
+                    poured_fraction: truth.poured(v, a as f64) / v,
+                    received_fraction: 0.0,
+                    spilled_fraction: 0.0,
+                });
+            }
+        }
+        let c = fit(&cfg, &runs).unwrap();
+        let o = c.overshoot;
+        assert!(
+            (o.onset_shift_deg - 9.0).abs() < 0.1 && (o.gain - 0.8).abs() < 0.01,
+            "{o:?}"
+        );
+        assert!(
+            c.corrected.r2 > 0.999 && c.corrected.r2 > c.liquid.r2,
+            "{c:?}"
+        );
+        assert_eq!(c.paper.len(), 3);
+        let dir = std::env::temp_dir().join(format!("barkeep-cal-{}", std::process::id()));
+        let files = write_outputs(&dir, &c, &runs).unwrap();
+        let back = Calibration::load(&files[0]).unwrap();
+        assert_eq!(back.overshoot, c.overshoot);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

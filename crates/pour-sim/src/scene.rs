@@ -1,0 +1,675 @@
+//! The particle pouring scene on rapier3d.
+//!
+//! - The **held glass** is an open cylinder (a bottom disc and thin wall slabs) on one kinematic
+//!   body. It tilts about its lip at a set angular speed to a target angle, holds, and returns
+//!   upright; between pours it slides sideways, upright, to stand over the next receiver.
+//! - **K receivers** are fixed open cylinders in a row under the lip.
+//! - **Water** is N frictionless balls of density 1000 kg/m³, as in the paper, with radii uniform
+//!   in r·(1 ± polydispersity) (equal balls crystallise and stop pouring). They are dropped from a
+//!   loose lattice inside the glass, held by a temporary sleeve above the rim, and settled before
+//!   the first pour.
+//! - **Volume accounting.** The fill is defined by volume: fill × πR²H of water. The balls stand
+//!   for it by count: each ball is `V_water / N`, whatever its size, so a receiver holding n balls
+//!   holds `n · V_water / N`. The ball size is chosen so that the settled bed, at the packing
+//!   fraction φ of a random packing ([`SceneConfig::packing`], 0.58 by default, as measured by
+//!   the first probe), reaches the fill level; [`Scene::settled_packing`] reports the packing the
+//!   bed actually took.
+//!
+//! Everything random comes from the seed; one scene runs on one thread, so the same seed gives
+//! the same counts.
+
+use barkeep_pomdp::rng::rng_for;
+use barkeep_pour::geometry::Glass;
+use rand::Rng;
+use rapier3d::math::{Pose, Rotation, Vector};
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, SimError};
+
+/// The scene's parameters. Lengths in cm, angles in degrees, times in s.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneConfig {
+    /// The held glass (default R = 3.5 cm, H = 10 cm).
+    pub source: Glass,
+    /// The held glass's wall thickness (cm; default 0.3).
+    pub wall_cm: f64,
+    /// Each receiver (default R = 4 cm, H = 10 cm).
+    pub receiver: Glass,
+    /// K, the receivers in a row under the lip (default 2).
+    pub receivers: usize,
+    /// The initial fill as a fraction of the held glass's volume (default 0.6).
+    pub fill: f64,
+    /// The number of balls (default 1000).
+    pub particles: usize,
+    /// The packing fraction the ball size is chosen for (default 0.58).
+    pub packing: f64,
+    /// Radii are uniform in r·(1 ± this) (default 0.2).
+    pub polydispersity: f64,
+    /// Tilting speed (°/s; default 30).
+    pub speed_deg_s: f64,
+    /// Speed of the return upright (°/s; default 60).
+    pub return_speed_deg_s: f64,
+    /// Time held at the target angle (s; default 1.5).
+    pub hold_s: f64,
+    /// Settling before the first pour (s; default 1.0).
+    pub settle_s: f64,
+    /// Settling after each pour, upright, before counting (s; default 0.8).
+    pub after_s: f64,
+    /// The physics step (s; default 1/120, with 4 solver substeps).
+    pub dt: f64,
+    /// Solver iterations per step (default 4).
+    pub solver_iterations: usize,
+    /// The seed of the ball radii and positions.
+    pub seed: u64,
+}
+
+impl Default for SceneConfig {
+    fn default() -> Self {
+        SceneConfig {
+            source: Glass {
+                radius: 3.5,
+                height: 10.0,
+            },
+            wall_cm: 0.3,
+            receiver: Glass {
+                radius: 4.0,
+                height: 10.0,
+            },
+            receivers: 2,
+            fill: 0.6,
+            particles: 1000,
+            packing: 0.58,
+            polydispersity: 0.2,
+            speed_deg_s: 30.0,
+            return_speed_deg_s: 60.0,
+            hold_s: 1.5,
+            settle_s: 1.0,
+            after_s: 0.8,
+            dt: 1.0 / 120.0,
+            solver_iterations: 4,
+            seed: 1,
+        }
+    }
+}
+
+impl SceneConfig {
+    /// Checks every field, naming the first one out of range.
+    pub fn validate(&self) -> Result<()> {
+        let positive = [
+            ("wall_cm", self.wall_cm),
+            ("packing", self.packing),
+            ("speed_deg_s", self.speed_deg_s),
+            ("return_speed_deg_s", self.return_speed_deg_s),
+            ("dt", self.dt),
+        ];
+        for (what, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(SimError::invalid(
+                    what,
+                    format!("{v}: expected a positive number"),
+                ));
+            }
+        }
+        Glass::new(self.source.radius, self.source.height)
+            .map_err(|e| SimError::invalid("source", e.to_string()))?;
+        Glass::new(self.receiver.radius, self.receiver.height)
+            .map_err(|e| SimError::invalid("receiver", e.to_string()))?;
+        if !(self.fill > 0.0 && self.fill <= 1.0) {
+            return Err(SimError::invalid(
+                "fill",
+                format!("{}: expected a fraction in (0, 1]", self.fill),
+            ));
+        }
+        if !(1..=20_000).contains(&self.particles) {
+            return Err(SimError::invalid(
+                "particles",
+                format!("{}: expected 1 to 20000", self.particles),
+            ));
+        }
+        if !(1..=8).contains(&self.receivers) {
+            return Err(SimError::invalid(
+                "receivers",
+                format!("{}: expected 1 to 8", self.receivers),
+            ));
+        }
+        if !(0.0..0.5).contains(&self.polydispersity) {
+            return Err(SimError::invalid(
+                "polydispersity",
+                format!("{}: expected [0, 0.5)", self.polydispersity),
+            ));
+        }
+        if self.packing > 0.74 {
+            return Err(SimError::invalid(
+                "packing",
+                format!("{}: no packing of spheres exceeds 0.74", self.packing),
+            ));
+        }
+        for (what, v) in [
+            ("hold_s", self.hold_s),
+            ("settle_s", self.settle_s),
+            ("after_s", self.after_s),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(SimError::invalid(
+                    what,
+                    format!("{v}: expected a non-negative time"),
+                ));
+            }
+        }
+        if !(1..=32).contains(&self.solver_iterations) {
+            return Err(SimError::invalid(
+                "solver_iterations",
+                format!("{}: expected 1 to 32", self.solver_iterations),
+            ));
+        }
+        if self.dt > 0.02 {
+            return Err(SimError::invalid(
+                "dt",
+                format!("{} s: at most 0.02 s", self.dt),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The water the glass holds (mL).
+    pub fn water_ml(&self) -> f64 {
+        self.fill * self.source.volume()
+    }
+
+    /// The mean ball radius (cm) for which N balls at the packing fraction fill the level.
+    pub fn mean_radius_cm(&self) -> f64 {
+        // E[r³] = r̄³·m3 for r uniform in r̄(1 ± p)
+        let p = self.polydispersity;
+        let m3 = if p == 0.0 {
+            1.0
+        } else {
+            ((1.0 + p).powi(4) - (1.0 - p).powi(4)) / (8.0 * p)
+        };
+        let bed = self.packing * self.water_ml();
+        (3.0 * bed / (4.0 * std::f64::consts::PI * self.particles as f64 * m3)).cbrt()
+    }
+
+    /// x of receiver `k`'s axis (cm), the held glass's axis at x = 0: receiver 0 stands under
+    /// the lip, the lip above the inner part of its opening; the others follow in a row.
+    pub fn receiver_x(&self, k: usize) -> f64 {
+        let lip = self.source.radius + self.wall_cm;
+        let first = lip + 0.6 * self.receiver.radius;
+        first + k as f64 * (2.0 * self.receiver.radius + 3.0)
+    }
+
+    /// Height of the receivers' bottoms (cm): their rims 3 mm below the held glass's bottom, so
+    /// that the upright glass stands over them (tilting about its lip, it only rises).
+    pub fn receiver_bottom(&self) -> f64 {
+        -0.3 - self.receiver.height
+    }
+}
+
+/// Where the balls are after settling.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Counts {
+    /// Balls in the held glass.
+    pub in_source: usize,
+    /// Balls in each receiver.
+    pub in_receivers: Vec<usize>,
+    /// Balls anywhere else.
+    pub spilled: usize,
+}
+
+impl Counts {
+    /// All balls.
+    pub fn total(&self) -> usize {
+        self.in_source + self.in_receivers.iter().sum::<usize>() + self.spilled
+    }
+}
+
+/// Which glass a ball is in (for counting and colouring).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Place {
+    /// In the held glass.
+    Source,
+    /// In receiver k.
+    Receiver(usize),
+    /// Elsewhere.
+    Spilled,
+}
+
+/// A snapshot for rendering: time, the held glass's pose (x offset cm, tilt °) and ball centres
+/// (x, y in cm) and radii.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Simulated time (s).
+    pub t: f64,
+    /// The held glass's sideways offset (cm).
+    pub offset_cm: f64,
+    /// Its tilt (degrees).
+    pub tilt_deg: f64,
+    /// Ball centres (x, y), cm.
+    pub balls: Vec<(f32, f32)>,
+}
+
+/// The running scene.
+pub struct Scene {
+    config: SceneConfig,
+    world: PhysicsWorld,
+    glass: RigidBodyHandle,
+    balls: Vec<RigidBodyHandle>,
+    radii: Vec<f32>,
+    time: f64,
+    offset_cm: f64,
+    tilt_deg: f64,
+    frames: Vec<Frame>,
+    frame_every: Option<f64>,
+    next_frame: f64,
+    steps: u64,
+}
+
+const CM: f32 = 0.01;
+
+/// Wall slabs per glass: 16 facets (their inner faces touch the radius R, so the polygon holds
+/// 1.3 % more than the cylinder); 32 facets cost twice the contacts for no change in the counts
+/// beyond the seed-to-seed spread.
+const WALL_SLABS: usize = 16;
+
+fn v(x: f64, y: f64, z: f64) -> Vector {
+    Vector::new(x as f32 * CM, y as f32 * CM, z as f32 * CM)
+}
+
+/// Adds an open cylinder (bottom disc and wall slabs) to `body`; the glass's bottom centre at the
+/// body's origin.
+fn add_cup(
+    world: &mut PhysicsWorld,
+    body: RigidBodyHandle,
+    glass: &Glass,
+    wall: f64,
+    bottom: bool,
+    y0: f64,
+    height: f64,
+) {
+    let n = WALL_SLABS;
+    let (r, t) = (glass.radius, wall);
+    let half_chord = (r + t) * (std::f64::consts::PI / n as f64).tan() * 1.05;
+    let material = |b: ColliderBuilder| {
+        b.friction(0.0)
+            .friction_combine_rule(CoefficientCombineRule::Min)
+            .restitution(0.0)
+            .restitution_combine_rule(CoefficientCombineRule::Min)
+    };
+    for i in 0..n {
+        let a = 2.0 * std::f64::consts::PI * i as f64 / n as f64;
+        let (c, s) = (a.cos(), a.sin());
+        let centre = v((r + t / 2.0) * c, y0 + height / 2.0, (r + t / 2.0) * s);
+        let slab = ColliderBuilder::cuboid(
+            t as f32 / 2.0 * CM,
+            height as f32 / 2.0 * CM,
+            half_chord as f32 * CM,
+        )
+        .translation(centre)
+        .rotation(Vector::new(0.0, -a as f32, 0.0));
+        world
+            .colliders
+            .insert_with_parent(material(slab), body, &mut world.bodies);
+    }
+    if bottom {
+        let disc = ColliderBuilder::cylinder(t as f32 / 2.0 * CM, (r + t) as f32 * CM)
+            .translation(v(0.0, -t / 2.0, 0.0));
+        world
+            .colliders
+            .insert_with_parent(material(disc), body, &mut world.bodies);
+    }
+}
+
+impl Scene {
+    /// Builds the scene and settles the water in the held glass.
+    pub fn new(config: SceneConfig) -> Result<Self> {
+        config.validate()?;
+        let mut world = PhysicsWorld {
+            gravity: Vector::new(0.0, -9.81, 0.0),
+            ..Default::default()
+        };
+        let ip = &mut world.integration_parameters;
+        ip.dt = config.dt as f32;
+        ip.length_unit = 0.01;
+        // stiff contacts: the default 30 Hz lets the bed sink to a third of its height
+        ip.contact_softness = SpringCoefficients::new(240.0, 10.0);
+        ip.static_contact_softness = SpringCoefficients::new(480.0, 10.0);
+        ip.num_solver_iterations = config.solver_iterations;
+        let glass = world
+            .bodies
+            .insert(RigidBodyBuilder::kinematic_position_based());
+        add_cup(
+            &mut world,
+            glass,
+            &config.source,
+            config.wall_cm,
+            true,
+            0.0,
+            config.source.height,
+        );
+        for k in 0..config.receivers {
+            let body = world.bodies.insert(RigidBodyBuilder::fixed().translation(v(
+                config.receiver_x(k),
+                config.receiver_bottom(),
+                0.0,
+            )));
+            add_cup(
+                &mut world,
+                body,
+                &config.receiver,
+                0.3,
+                true,
+                0.0,
+                config.receiver.height,
+            );
+        }
+        // a sleeve above the rim holds the loose lattice while it settles
+        let sleeve_h = 2.5 * config.source.height;
+        let sleeve = world.bodies.insert(RigidBodyBuilder::fixed());
+        add_cup(
+            &mut world,
+            sleeve,
+            &config.source,
+            config.wall_cm,
+            false,
+            config.source.height,
+            sleeve_h,
+        );
+        // balls on a jittered lattice
+        let mut rng = rng_for(config.seed, 0x5CE);
+        let r_mean = config.mean_radius_cm();
+        let p = config.polydispersity;
+        let r_max = r_mean * (1.0 + p);
+        let spacing = 2.0 * r_max * 1.02;
+        let reach = config.source.radius - r_max * 1.01;
+        if reach <= 0.0 {
+            return Err(SimError::invalid(
+                "particles",
+                "too few: a ball would not fit in the glass",
+            ));
+        }
+        let mut sites = Vec::new();
+        let per_layer: Vec<(f64, f64)> = {
+            let m = (reach / spacing).floor() as i64;
+            let mut v = Vec::new();
+            for i in -m..=m {
+                for j in -m..=m {
+                    let (x, z) = (i as f64 * spacing, j as f64 * spacing);
+                    if (x * x + z * z).sqrt() <= reach {
+                        v.push((x, z));
+                    }
+                }
+            }
+            v
+        };
+        if per_layer.is_empty() {
+            return Err(SimError::invalid(
+                "particles",
+                "too few: the balls are wider than the glass",
+            ));
+        }
+        let mut layer = 0;
+        while sites.len() < config.particles {
+            let y = r_max * 1.01 + layer as f64 * spacing;
+            if y > config.source.height + sleeve_h - r_max {
+                return Err(SimError::invalid(
+                    "particles",
+                    "too many to stack in the glass and its sleeve",
+                ));
+            }
+            let shift = if layer % 2 == 1 { spacing / 2.0 } else { 0.0 };
+            for &(x, z) in &per_layer {
+                let (x, z) = (x + shift * 0.5, z + shift * 0.5);
+                if (x * x + z * z).sqrt() <= reach && sites.len() < config.particles {
+                    sites.push((x, y, z));
+                }
+            }
+            layer += 1;
+        }
+        let mut balls = Vec::with_capacity(config.particles);
+        let mut radii = Vec::with_capacity(config.particles);
+        for &(x, y, z) in &sites {
+            let r = r_mean * (1.0 + p * (2.0 * rng.random::<f64>() - 1.0));
+            let jitter = 0.01 * spacing;
+            let pos = v(
+                x + jitter * (rng.random::<f64>() - 0.5),
+                y,
+                z + jitter * (rng.random::<f64>() - 0.5),
+            );
+            let body = world
+                .bodies
+                .insert(RigidBodyBuilder::dynamic().translation(pos));
+            let c = ColliderBuilder::ball(r as f32 * CM)
+                .density(1000.0)
+                .friction(0.0)
+                .friction_combine_rule(CoefficientCombineRule::Min)
+                .restitution(0.0)
+                .restitution_combine_rule(CoefficientCombineRule::Min);
+            world
+                .colliders
+                .insert_with_parent(c, body, &mut world.bodies);
+            balls.push(body);
+            radii.push(r as f32);
+        }
+        let mut scene = Scene {
+            config,
+            world,
+            glass,
+            balls,
+            radii,
+            time: 0.0,
+            offset_cm: 0.0,
+            tilt_deg: 0.0,
+            frames: Vec::new(),
+            frame_every: None,
+            next_frame: 0.0,
+            steps: 0,
+        };
+        scene.run_for(scene.config.settle_s);
+        let w = &mut scene.world;
+        w.bodies.remove(
+            sleeve,
+            &mut w.islands,
+            &mut w.colliders,
+            &mut w.impulse_joints,
+            &mut w.multibody_joints,
+            &mut w.soft_bodies,
+            true,
+        );
+        scene.run_for(0.3);
+        Ok(scene)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SceneConfig {
+        &self.config
+    }
+
+    /// Simulated time so far (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Physics steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Records a frame every `every` simulated seconds from now on (None: stop).
+    pub fn record_frames(&mut self, every: Option<f64>) {
+        self.frame_every = every;
+        self.next_frame = self.time;
+    }
+
+    /// The frames recorded so far.
+    pub fn frames(&self) -> &[Frame] {
+        &self.frames
+    }
+
+    /// Ball radii (cm).
+    pub fn radii(&self) -> &[f32] {
+        &self.radii
+    }
+
+    /// The water each ball stands for (mL).
+    pub fn ml_per_ball(&self) -> f64 {
+        self.config.water_ml() / self.config.particles as f64
+    }
+
+    fn glass_pose(&self, offset_cm: f64, tilt_deg: f64) -> Pose {
+        // rotate about the lip (x = R + wall, y = H) so that the top goes toward +x
+        let c = &self.config;
+        let pivot = v(
+            offset_cm + c.source.radius + c.wall_cm,
+            c.source.height,
+            0.0,
+        );
+        let rot = Rotation::from_rotation_z(-(tilt_deg.to_radians() as f32));
+        let origin = v(offset_cm, 0.0, 0.0);
+        Pose::from_parts(pivot + rot * (origin - pivot), rot)
+    }
+
+    fn step(&mut self) {
+        let pose = self.glass_pose(self.offset_cm, self.tilt_deg);
+        self.world.bodies[self.glass].set_next_kinematic_position(pose);
+        self.world.step();
+        self.time += self.config.dt;
+        self.steps += 1;
+        if let Some(every) = self.frame_every {
+            if self.time >= self.next_frame {
+                self.next_frame += every;
+                self.frames.push(self.frame());
+            }
+        }
+    }
+
+    fn frame(&self) -> Frame {
+        Frame {
+            t: self.time,
+            offset_cm: self.offset_cm,
+            tilt_deg: self.tilt_deg,
+            balls: self
+                .balls
+                .iter()
+                .map(|&h| {
+                    let p = self.world.bodies[h].translation();
+                    (p.x / CM, p.y / CM)
+                })
+                .collect(),
+        }
+    }
+
+    /// Steps for `seconds` with the held glass still.
+    pub fn run_for(&mut self, seconds: f64) {
+        let n = (seconds / self.config.dt).round() as u64;
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    /// Slides the upright held glass to stand over receiver `k` (at 20 cm/s).
+    pub fn move_over(&mut self, k: usize) -> Result<()> {
+        if k >= self.config.receivers {
+            return Err(SimError::invalid(
+                "receiver",
+                format!("{k}: the scene has {} receivers", self.config.receivers),
+            ));
+        }
+        let target = self.config.receiver_x(k) - self.config.receiver_x(0);
+        let speed = 20.0 * self.config.dt;
+        while (self.offset_cm - target).abs() > 1e-9 {
+            let d = (target - self.offset_cm).clamp(-speed, speed);
+            self.offset_cm += d;
+            self.step();
+        }
+        Ok(())
+    }
+
+    /// One pour: tilt about the lip to `angle_deg` at the set speed, hold, return upright, and
+    /// settle. Returns the counts afterwards.
+    pub fn pour(&mut self, angle_deg: f64) -> Result<Counts> {
+        if !(0.0..=135.0).contains(&angle_deg) {
+            return Err(SimError::invalid(
+                "angle",
+                format!("{angle_deg}°: expected 0° to 135°"),
+            ));
+        }
+        let c = self.config.clone();
+        let up = c.speed_deg_s * c.dt;
+        while self.tilt_deg < angle_deg {
+            self.tilt_deg = (self.tilt_deg + up).min(angle_deg);
+            self.step();
+        }
+        self.run_for(c.hold_s);
+        let down = c.return_speed_deg_s * c.dt;
+        while self.tilt_deg > 0.0 {
+            self.tilt_deg = (self.tilt_deg - down).max(0.0);
+            self.step();
+        }
+        self.run_for(c.after_s);
+        Ok(self.counts())
+    }
+
+    /// Where ball `i` is.
+    pub fn place(&self, i: usize) -> Place {
+        let p = self.world.bodies[self.balls[i]].translation();
+        let (x, y, z) = ((p.x / CM) as f64, (p.y / CM) as f64, (p.z / CM) as f64);
+        let r = self.radii[i] as f64;
+        let c = &self.config;
+        let inside = |cx: f64, y0: f64, g: &Glass| {
+            let rho = ((x - cx).powi(2) + z * z).sqrt();
+            rho <= g.radius + r && y >= y0 - r && y <= y0 + g.height + 2.0 * r
+        };
+        if self.tilt_deg == 0.0 && inside(self.offset_cm, 0.0, &c.source) {
+            return Place::Source;
+        }
+        for k in 0..c.receivers {
+            if inside(c.receiver_x(k), c.receiver_bottom(), &c.receiver) {
+                return Place::Receiver(k);
+            }
+        }
+        Place::Spilled
+    }
+
+    /// Counts the balls in each glass (the held glass counts only when upright).
+    pub fn counts(&self) -> Counts {
+        let mut counts = Counts {
+            in_source: 0,
+            in_receivers: vec![0; self.config.receivers],
+            spilled: 0,
+        };
+        for i in 0..self.balls.len() {
+            match self.place(i) {
+                Place::Source => counts.in_source += 1,
+                Place::Receiver(k) => counts.in_receivers[k] += 1,
+                Place::Spilled => counts.spilled += 1,
+            }
+        }
+        counts
+    }
+
+    /// The packing fraction the settled bed in the upright held glass took: the balls' volume over
+    /// the volume up to the bed's surface (the 95th percentile of the ball tops).
+    pub fn settled_packing(&self) -> f64 {
+        let mut tops: Vec<f64> = Vec::new();
+        let mut volume = 0.0;
+        for (i, &h) in self.balls.iter().enumerate() {
+            if self.place(i) == Place::Source {
+                let p = self.world.bodies[h].translation();
+                let r = self.radii[i] as f64;
+                tops.push((p.y / CM) as f64 + r);
+                volume += 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+            }
+        }
+        if tops.is_empty() {
+            return 0.0;
+        }
+        tops.sort_by(f64::total_cmp);
+        let level = tops[(tops.len() * 95 / 100).min(tops.len() - 1)];
+        volume / (self.config.source.area() * level)
+    }
+
+    /// The held glass's offset (cm) and tilt (degrees) now.
+    pub fn glass_state(&self) -> (f64, f64) {
+        (self.offset_cm, self.tilt_deg)
+    }
+}
