@@ -59,10 +59,10 @@ fn view(c: &SceneConfig) -> ((f64, f64), (f64, f64)) {
 /// The outline (inner wall lines and bottom) of the held glass at a frame's pose.
 fn source_outline(c: &SceneConfig, f: &Frame) -> Vec<(f64, f64)> {
     let (r, h) = (c.source.radius, c.source.height);
-    let pivot = (f.offset_cm + r + c.wall_cm, h);
+    let pivot = (f.offset_cm + r + c.wall_cm, f.lift_cm + h);
     let a = -f.tilt_deg.to_radians();
     let place = |x: f64, y: f64| {
-        let (dx, dy) = (x + f.offset_cm - pivot.0, y - pivot.1);
+        let (dx, dy) = (x + f.offset_cm - pivot.0, y + f.lift_cm - pivot.1);
         (
             pivot.0 + dx * a.cos() - dy * a.sin(),
             pivot.1 + dx * a.sin() + dy * a.cos(),
@@ -131,31 +131,18 @@ fn draw(
     Ok(())
 }
 
-fn atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map_or("out".into(), |n| n.to_string_lossy().into_owned());
-    let ext = path
-        .extension()
-        .map_or("tmp".into(), |e| e.to_string_lossy().into_owned());
-    let tmp = dir.join(format!(".{name}.tmp-{}.{ext}", std::process::id()));
-    let result = write(&tmp).and_then(|_| {
-        std::fs::rename(&tmp, path).map_err(|source| SimError::Io {
-            path: path.to_path_buf(),
-            source,
+/// Draws to a temporary file and renames it ([`barkeep_pour::figures::draw_atomic`]).
+fn atomic(path: &Path, write: impl Fn(&Path) -> Result<()>) -> Result<()> {
+    barkeep_pour::figures::draw_atomic(path, &|tmp| {
+        write(tmp).map_err(|e| barkeep_pour::PourError::Plot {
+            file: path.display().to_string(),
+            message: e.to_string(),
         })
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    })
+    .map_err(SimError::from)
 }
 
-/// Writes frame `i` of `frames` as a PNG at `path`.
+/// Writes `frame` as a PNG at `path`.
 pub fn write_png(
     path: &Path,
     c: &SceneConfig,

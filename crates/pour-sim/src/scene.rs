@@ -2,8 +2,8 @@
 //!
 //! - The **held glass** is an open cylinder (a bottom disc and thin wall slabs) on one kinematic
 //!   body. It tilts about its lip at a set angular speed to a target angle, holds, and returns
-//!   upright; between pours it slides sideways, upright, to stand over the next receiver.
-//! - **K receivers** are fixed open cylinders in a row under the lip.
+//!   upright; between pours it is lifted over the receivers' rims to the next one.
+//! - **K receivers** are fixed open cylinders in a row beside it, their rims 2 cm below the lip.
 //! - **Water** is N frictionless balls of density 1000 kg/m³, as in the paper, with radii uniform
 //!   in r·(1 ± polydispersity) (equal balls crystallise and stop pouring). They are dropped from a
 //!   loose lattice inside the glass, held by a temporary sleeve above the rim, and settled before
@@ -190,18 +190,25 @@ impl SceneConfig {
         (3.0 * bed / (4.0 * std::f64::consts::PI * self.particles as f64 * m3)).cbrt()
     }
 
-    /// x of receiver `k`'s axis (cm), the held glass's axis at x = 0: receiver 0 stands under
-    /// the lip, the lip above the inner part of its opening; the others follow in a row.
+    /// x of receiver `k`'s axis (cm), the held glass's axis at x = 0: receiver 0 stands just
+    /// beside the held glass, its near wall 1 mm past the lip, so that what rolls over the lip
+    /// falls into it; the others follow in a row with room for the held glass to stand and tilt
+    /// between them.
     pub fn receiver_x(&self, k: usize) -> f64 {
         let lip = self.source.radius + self.wall_cm;
-        let first = lip + 0.6 * self.receiver.radius;
-        first + k as f64 * (2.0 * self.receiver.radius + 3.0)
+        let first = lip + 0.1 + RECEIVER_WALL + self.receiver.radius;
+        // room for the held glass to stand between two receivers and tilt: about its lip, its
+        // far bottom corner swings out to the glass's diagonal from the lip
+        let diagonal = (4.0 * lip * lip + self.source.height.powi(2)).sqrt();
+        let spacing = 2.0 * (self.receiver.radius + RECEIVER_WALL) + lip + diagonal + 1.0;
+        first + k as f64 * spacing
     }
 
-    /// Height of the receivers' bottoms (cm): their rims 3 mm below the held glass's bottom, so
-    /// that the upright glass stands over them (tilting about its lip, it only rises).
+    /// Height of the receivers' bottoms (cm): their rims 2 cm below the lip. (Tilting about its
+    /// lip the held glass only rises and swings away, so it never meets them; to reach another
+    /// receiver it is lifted over them.)
     pub fn receiver_bottom(&self) -> f64 {
-        -0.3 - self.receiver.height
+        self.source.height - 2.0 - self.receiver.height
     }
 }
 
@@ -242,6 +249,8 @@ pub struct Frame {
     pub t: f64,
     /// The held glass's sideways offset (cm).
     pub offset_cm: f64,
+    /// How far it is lifted (cm).
+    pub lift_cm: f64,
     /// Its tilt (degrees).
     pub tilt_deg: f64,
     /// Ball centres (x, y), cm.
@@ -257,6 +266,7 @@ pub struct Scene {
     radii: Vec<f32>,
     time: f64,
     offset_cm: f64,
+    lift_cm: f64,
     tilt_deg: f64,
     frames: Vec<Frame>,
     frame_every: Option<f64>,
@@ -270,6 +280,12 @@ const CM: f32 = 0.01;
 /// 1.3 % more than the cylinder); 32 facets cost twice the contacts for no change in the counts
 /// beyond the seed-to-seed spread.
 const WALL_SLABS: usize = 16;
+
+/// The thickness of every glass's bottom (cm), below its inner floor.
+const BOTTOM_CM: f64 = 1.0;
+
+/// The receivers' wall thickness (cm).
+const RECEIVER_WALL: f64 = 0.3;
 
 fn v(x: f64, y: f64, z: f64) -> Vector {
     Vector::new(x as f32 * CM, y as f32 * CM, z as f32 * CM)
@@ -311,8 +327,10 @@ fn add_cup(
             .insert_with_parent(material(slab), body, &mut world.bodies);
     }
     if bottom {
-        let disc = ColliderBuilder::cylinder(t as f32 / 2.0 * CM, (r + t) as f32 * CM)
-            .translation(v(0.0, -t / 2.0, 0.0));
+        // a thick bottom: under a tilting load, big balls squeeze through a 3 mm disc
+        let tb = BOTTOM_CM.max(t);
+        let disc = ColliderBuilder::cylinder(tb as f32 / 2.0 * CM, (r + t) as f32 * CM)
+            .translation(v(0.0, -tb / 2.0, 0.0));
         world
             .colliders
             .insert_with_parent(material(disc), body, &mut world.bodies);
@@ -356,7 +374,7 @@ impl Scene {
                 &mut world,
                 body,
                 &config.receiver,
-                0.3,
+                RECEIVER_WALL,
                 true,
                 0.0,
                 config.receiver.height,
@@ -458,6 +476,7 @@ impl Scene {
             radii,
             time: 0.0,
             offset_cm: 0.0,
+            lift_cm: 0.0,
             tilt_deg: 0.0,
             frames: Vec::new(),
             frame_every: None,
@@ -515,21 +534,21 @@ impl Scene {
         self.config.water_ml() / self.config.particles as f64
     }
 
-    fn glass_pose(&self, offset_cm: f64, tilt_deg: f64) -> Pose {
+    fn glass_pose(&self, offset_cm: f64, lift_cm: f64, tilt_deg: f64) -> Pose {
         // rotate about the lip (x = R + wall, y = H) so that the top goes toward +x
         let c = &self.config;
         let pivot = v(
             offset_cm + c.source.radius + c.wall_cm,
-            c.source.height,
+            lift_cm + c.source.height,
             0.0,
         );
         let rot = Rotation::from_rotation_z(-(tilt_deg.to_radians() as f32));
-        let origin = v(offset_cm, 0.0, 0.0);
+        let origin = v(offset_cm, lift_cm, 0.0);
         Pose::from_parts(pivot + rot * (origin - pivot), rot)
     }
 
     fn step(&mut self) {
-        let pose = self.glass_pose(self.offset_cm, self.tilt_deg);
+        let pose = self.glass_pose(self.offset_cm, self.lift_cm, self.tilt_deg);
         self.world.bodies[self.glass].set_next_kinematic_position(pose);
         self.world.step();
         self.time += self.config.dt;
@@ -546,6 +565,7 @@ impl Scene {
         Frame {
             t: self.time,
             offset_cm: self.offset_cm,
+            lift_cm: self.lift_cm,
             tilt_deg: self.tilt_deg,
             balls: self
                 .balls
@@ -566,7 +586,8 @@ impl Scene {
         }
     }
 
-    /// Slides the upright held glass to stand over receiver `k` (at 20 cm/s).
+    /// Moves the upright held glass to pour into receiver `k`: lifted over the rims, across and
+    /// down, each leg accelerating and braking smoothly (peak 15 cm/s).
     pub fn move_over(&mut self, k: usize) -> Result<()> {
         if k >= self.config.receivers {
             return Err(SimError::invalid(
@@ -575,11 +596,32 @@ impl Scene {
             ));
         }
         let target = self.config.receiver_x(k) - self.config.receiver_x(0);
-        let speed = 20.0 * self.config.dt;
-        while (self.offset_cm - target).abs() > 1e-9 {
-            let d = (target - self.offset_cm).clamp(-speed, speed);
-            self.offset_cm += d;
-            self.step();
+        if (self.offset_cm - target).abs() <= 1e-9 {
+            return Ok(());
+        }
+        // up over the receivers' rims, across, and down again, each leg with a smooth
+        // (cosine) velocity profile: a step in speed would throw balls over the far rim
+        let clear = self.config.receiver_bottom() + self.config.receiver.height + 1.0;
+        for (goal, sideways) in [(clear, false), (target, true), (0.0, false)] {
+            let start = if sideways {
+                self.offset_cm
+            } else {
+                self.lift_cm
+            };
+            let distance = (goal - start).abs();
+            // peak speed 15 cm/s: the mean speed of a cosine profile is 2/π of its peak
+            let duration = (distance / (15.0 * 2.0 / std::f64::consts::PI)).max(0.3);
+            let steps = (duration / self.config.dt).ceil() as usize;
+            for i in 1..=steps {
+                let u = i as f64 / steps as f64;
+                let at = start + (goal - start) * 0.5 * (1.0 - (std::f64::consts::PI * u).cos());
+                if sideways {
+                    self.offset_cm = at;
+                } else {
+                    self.lift_cm = at;
+                }
+                self.step();
+            }
         }
         Ok(())
     }
@@ -615,11 +657,13 @@ impl Scene {
         let (x, y, z) = ((p.x / CM) as f64, (p.y / CM) as f64, (p.z / CM) as f64);
         let r = self.radii[i] as f64;
         let c = &self.config;
+        // a ball counts as in a glass when its centre is within the inner radius and below the
+        // rim (one perched on the rim is not in the glass, and will fall one way or the other)
         let inside = |cx: f64, y0: f64, g: &Glass| {
             let rho = ((x - cx).powi(2) + z * z).sqrt();
-            rho <= g.radius + r && y >= y0 - r && y <= y0 + g.height + 2.0 * r
+            rho <= g.radius && y >= y0 - r && y <= y0 + g.height + 0.5 * r
         };
-        if self.tilt_deg == 0.0 && inside(self.offset_cm, 0.0, &c.source) {
+        if self.tilt_deg == 0.0 && inside(self.offset_cm, self.lift_cm, &c.source) {
             return Place::Source;
         }
         for k in 0..c.receivers {

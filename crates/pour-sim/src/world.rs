@@ -52,7 +52,8 @@ impl World for SimWorld {
         let before = self.contents[receiver];
         let counts = self
             .scene
-            .pour(angle_deg.clamp(0.0, 120.0))
+            // beyond 100° the stream leaves the lip as a jet that overshoots the receiver
+            .pour(angle_deg.clamp(0.0, 100.0))
             .map_err(to_pour)?;
         let ml = self.scene.ml_per_ball();
         for (c, &n) in self.contents.iter_mut().zip(&counts.in_receivers) {

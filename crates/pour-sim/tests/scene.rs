@@ -31,8 +31,9 @@ fn no_ball_is_lost_or_duplicated_and_the_same_seed_gives_the_same_counts() {
 fn the_poured_amount_grows_with_the_angle_and_nothing_pours_below_the_onset() {
     let poured = |angle: f64| {
         let mut s = Scene::new(small(5)).unwrap();
+        let before = s.counts().in_source;
         let c = s.pour(angle).unwrap();
-        300 - c.in_source
+        before - c.in_source
     };
     // a liquid at 60 % starts to pour at 48.8°; the balls later still
     assert_eq!(poured(35.0), 0);

@@ -200,8 +200,8 @@ pub fn figure2(path: &Path, panels: &[Panel<'_>]) -> Result<()> {
     root.present().map_err(|e| plot_err(path, e))
 }
 
-/// Draws a figure with `draw` to a temporary name beside `path`, then renames it: no half-drawn
-/// file is ever left at `path`.
+/// Draws a figure (PNG or GIF) with `draw` to a temporary name beside `path`, then renames it:
+/// no half-drawn file is ever left at `path`.
 pub fn draw_atomic(path: &Path, draw: &dyn Fn(&Path) -> Result<()>) -> Result<()> {
     let dir = path
         .parent()
@@ -210,7 +210,11 @@ pub fn draw_atomic(path: &Path, draw: &dyn Fn(&Path) -> Result<()>) -> Result<()
     let name = path
         .file_name()
         .map_or("figure".into(), |n| n.to_string_lossy());
-    let tmp = dir.join(format!(".{name}.tmp-{}.png", std::process::id()));
+    // the temporary name keeps the extension: plotters picks the encoder from it
+    let ext = path
+        .extension()
+        .map_or("png".into(), |e| e.to_string_lossy());
+    let tmp = dir.join(format!(".{name}.tmp-{}.{ext}", std::process::id()));
     let result = draw(&tmp).and_then(|_| {
         std::fs::rename(&tmp, path).map_err(|source| PourError::Io {
             path: path.to_path_buf(),

@@ -52,6 +52,31 @@ impl Budget {
     }
 }
 
+/// Checks the parameters every tree search shares: a budget, a horizon of at least one step and
+/// finite non-negative constants (`(name, value)` pairs, the exploration constant among them).
+pub(crate) fn validate_search(
+    budget: &Budget,
+    max_depth: usize,
+    constants: &[(&str, f64)],
+) -> crate::Result<()> {
+    budget.validate()?;
+    if max_depth == 0 {
+        return Err(crate::SolverError::invalid(
+            "max depth",
+            "must be at least 1",
+        ));
+    }
+    for &(what, v) in constants {
+        if !(v >= 0.0 && v.is_finite()) {
+            return Err(crate::SolverError::invalid(
+                what,
+                format!("{v} is not a finite non-negative number"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// What a search did, returned beside each action.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SearchInfo {

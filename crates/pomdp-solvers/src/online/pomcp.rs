@@ -74,16 +74,11 @@ impl Default for PomcpConfig {
 
 impl PomcpConfig {
     fn validate(&self) -> Result<()> {
-        self.budget.validate()?;
-        if self.max_depth == 0 {
-            return Err(SolverError::invalid("max depth", "must be at least 1"));
-        }
-        if !(self.exploration >= 0.0 && self.exploration.is_finite()) {
-            return Err(SolverError::invalid(
-                "exploration constant",
-                format!("{} is not a finite non-negative number", self.exploration),
-            ));
-        }
+        super::validate_search(
+            &self.budget,
+            self.max_depth,
+            &[("exploration constant", self.exploration)],
+        )?;
         if self.initial_particles == 0 {
             return Err(SolverError::invalid(
                 "initial particles",

@@ -67,22 +67,15 @@ impl Default for PomcpowConfig {
 
 impl PomcpowConfig {
     fn validate(&self) -> Result<()> {
-        self.budget.validate()?;
-        if self.max_depth == 0 {
-            return Err(SolverError::invalid("max depth", "must be at least 1"));
-        }
-        for (what, v) in [
-            ("exploration constant", self.exploration),
-            ("k_action", self.k_action),
-            ("k_observation", self.k_observation),
-        ] {
-            if !(v >= 0.0 && v.is_finite()) {
-                return Err(SolverError::invalid(
-                    what,
-                    format!("{v} is not a finite non-negative number"),
-                ));
-            }
-        }
+        super::validate_search(
+            &self.budget,
+            self.max_depth,
+            &[
+                ("exploration constant", self.exploration),
+                ("k_action", self.k_action),
+                ("k_observation", self.k_observation),
+            ],
+        )?;
         for (what, v) in [
             ("alpha_action", self.alpha_action),
             ("alpha_observation", self.alpha_observation),
