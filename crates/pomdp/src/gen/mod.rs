@@ -1,6 +1,7 @@
 //! Generators of the classic benchmark models. Each is an [`ExplicitPomdp`](crate::ExplicitPomdp)
 //! that converts into a [`TabularPomdp`](crate::TabularPomdp) equal to the published file.
 
+pub mod random;
 mod rocksample;
 mod tag;
 mod tiger;
