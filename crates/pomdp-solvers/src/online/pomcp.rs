@@ -213,16 +213,25 @@ where
             done += 1;
         }
         let first = self.beliefs[0].first_action;
-        let (best, node) = (0..self.actions.len())
-            .map(|i| (i, self.action_nodes[first as usize + i]))
-            .filter(|(_, n)| n.visits > 0)
-            .max_by(|a, b| {
-                a.1.value
-                    .total_cmp(&b.1.value)
-                    .then(a.1.visits.cmp(&b.1.visits))
-                    .then(b.0.cmp(&a.0))
+        let best = (first != NONE)
+            .then(|| {
+                (0..self.actions.len())
+                    .map(|i| (i, self.action_nodes[first as usize + i]))
+                    .filter(|(_, n)| n.visits > 0)
+                    .max_by(|a, b| {
+                        a.1.value
+                            .total_cmp(&b.1.value)
+                            .then(a.1.visits.cmp(&b.1.visits))
+                            .then(b.0.cmp(&a.0))
+                    })
             })
-            .expect("a search of at least one simulation visits a root action");
+            .flatten();
+        let Some((best, node)) = best else {
+            return Err(SolverError::invalid(
+                "root belief",
+                "every particle is terminal: there is nothing to plan",
+            ));
+        };
         Ok((
             self.actions[best].clone(),
             SearchInfo {
@@ -531,6 +540,15 @@ mod tests {
         // random rollouts make POMCP's estimate pessimistic, never above the optimum 19.37
         assert!(i1.value < 19.4, "value {}", i1.value);
         assert!(i1.tree_nodes > 1000 && i1.max_depth >= 5, "{i1:?}");
+    }
+
+    #[test]
+    fn a_terminal_root_is_an_error_not_a_panic() {
+        let text = "discount: 0.95\nvalues: reward\nstates: 1\nactions: 1\nobservations: 1\n\
+                    start: uniform\nT: * identity\nO: * uniform\nR: * : * : * : * 0\n";
+        let m = barkeep_pomdp::format::read_pomdp(text.as_bytes(), "t").unwrap();
+        let mut p = planner(&m, 10, 0);
+        assert!(p.search().unwrap_err().to_string().contains("terminal"));
     }
 
     #[test]

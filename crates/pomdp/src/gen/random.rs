@@ -78,7 +78,6 @@ pub fn random_pomdp(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ExplicitPomdp;
 
     #[test]
     fn same_seed_same_model() {

@@ -317,12 +317,11 @@ struct PaperPlanner<'m> {
 }
 
 impl PaperPlanner<'_> {
-    fn target(&self, glass: usize) -> f64 {
+    fn target(&self) -> f64 {
         let sc = self.model.scenario();
         match sc.task {
             TaskKind::EqualSplit => self.v0 / sc.glasses as f64,
             TaskKind::FixedServing => sc.serving_ml.min(self.left),
-            TaskKind::MatchFirst if glass == 0 => self.first,
             TaskKind::MatchFirst => self.first,
         }
     }
@@ -334,7 +333,7 @@ impl Planner for PaperPlanner<'_> {
             return Ok(PourAction::Next);
         }
         let volume = self.model.scenario().source.volume();
-        let want_pct = 100.0 * (self.target(glass) - self.sensed).max(0.0) / volume;
+        let want_pct = 100.0 * (self.target() - self.sensed).max(0.0) / volume;
         let f = category_for_level(self.level.clamp(0.0, 100.0))?;
         let angle = f.angle_for(want_pct).unwrap_or(0.0).clamp(0.0, 90.0);
         Ok(PourAction::Tilt(angle))
