@@ -145,7 +145,7 @@ pub struct Scenario {
     /// Relative standard deviation of every pour (default 0.02: a pour is within 2 % one time in
     /// three).
     pub pour_noise: f64,
-    /// Pours a receiver can take (default 8: with a wide prior the first receiver needs several
+    /// Pours a receiver can take (default 10: with a wide prior the first receiver needs several
     /// cautious probes before the glass starts to pour).
     pub max_pours: usize,
     /// The cost of a pour, in % of the target (default 0.2).
@@ -176,7 +176,7 @@ impl Default for Scenario {
             serving_ml: 60.0,
             first_share: (0.5, 1.0),
             pour_noise: 0.02,
-            max_pours: 8,
+            max_pours: 10,
             pour_cost: 0.2,
             model: PourModel::quasi_static(source),
         }
