@@ -120,13 +120,16 @@ pub trait Planner {
     fn observe(&mut self, action: &PourAction, observation: &PourObs) -> Result<()>;
 }
 
-/// The weighted `q`-quantile of `values` (weights need not be normalised).
+/// The weighted `q`-quantile of `values` (weights need not be normalised); NaN for no values.
 pub fn weighted_quantile(values: &[f64], weights: &[f64], q: f64) -> f64 {
+    if values.is_empty() || values.len() != weights.len() {
+        return f64::NAN;
+    }
     values[quantile_index(values, weights, q)]
 }
 
-/// The index of the weighted `q`-quantile of `values`.
-pub fn quantile_index(values: &[f64], weights: &[f64], q: f64) -> usize {
+/// The index of the weighted `q`-quantile of `values` (both slices non-empty, of one length).
+fn quantile_index(values: &[f64], weights: &[f64], q: f64) -> usize {
     let mut idx: Vec<usize> = (0..values.len()).collect();
     idx.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
     let total: f64 = weights.iter().sum();
@@ -161,7 +164,8 @@ fn angle_to_keep(
 /// The greedy rule on a belief (states sharing receiver and pour count): move on when the median
 /// shortfall is within tolerance; otherwise tilt so that the glass keeps the wanted remaining
 /// volume `volume − (target − content)` at its posterior median, or, while the belief is wide and
-/// pours are left, at its `cautious_quantile` (an under-pour that teaches the filter).
+/// pours are left, at its `cautious_quantile` (an under-pour that teaches the filter). An empty
+/// belief moves on.
 pub fn greedy_action(
     model: &LatentPour,
     states: &[PourState],
@@ -169,8 +173,10 @@ pub fn greedy_action(
     config: &PlannerConfig,
 ) -> PourAction {
     let sc = model.scenario();
-    let s0 = &states[0];
-    if model.is_terminal(s0) || s0.pours >= sc.max_pours {
+    let Some(s0) = states.first() else {
+        return PourAction::Next;
+    };
+    if model.is_terminal(s0) || s0.pours >= sc.max_pours || states.len() != weights.len() {
         return PourAction::Next;
     }
     let short: Vec<f64> = states
@@ -765,6 +771,7 @@ mod tests {
         assert_eq!(weighted_quantile(&v, &w, 0.5), 2.0);
         assert_eq!(weighted_quantile(&v, &w, 1.0), 4.0);
         assert_eq!(weighted_quantile(&v, &[0.0, 0.0, 0.0, 1.0], 0.1), 4.0);
+        assert!(weighted_quantile(&[], &[], 0.5).is_nan());
         for k in PlannerKind::ALL {
             assert_eq!(PlannerKind::from_name(k.name()).unwrap(), k);
         }
