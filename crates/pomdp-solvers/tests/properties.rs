@@ -1,28 +1,16 @@
 //! Property test: on random models, no solver's lower bound ever exceeds its upper bound, at any
 //! iteration.
 
+mod common;
+
 use barkeep_pomdp::gen::random::random_pomdp;
-use barkeep_pomdp_solvers::executor::{run, Observer, Progress, StopConditions};
+use barkeep_pomdp_solvers::executor::{run, StopConditions};
 use barkeep_pomdp_solvers::pbvi::{Pbvi, PbviConfig};
 use barkeep_pomdp_solvers::perseus::{Perseus, PerseusConfig};
 use barkeep_pomdp_solvers::sarsop::{Sarsop, SarsopConfig};
-use barkeep_pomdp_solvers::{Result, Solver};
+use barkeep_pomdp_solvers::Solver;
+use common::Ordered;
 use proptest::prelude::*;
-
-struct Ordered(u64);
-impl Observer for Ordered {
-    fn observe(&mut self, p: &Progress, _: &dyn Solver, _: bool) -> Result<()> {
-        assert!(
-            p.stats.lower <= p.stats.upper + 1e-9,
-            "iteration {}: lower {} > upper {}",
-            p.iteration,
-            p.stats.lower,
-            p.stats.upper
-        );
-        self.0 += 1;
-        Ok(())
-    }
-}
 
 fn check(solver: &mut dyn Solver) {
     let mut ordered = Ordered(0);

@@ -1,28 +1,15 @@
 //! Every solver on small models with fixed seeds, against reference values and each other.
 
+mod common;
+
 use barkeep_pomdp::gen::Builtin;
 use barkeep_pomdp::{ExplicitPomdp, TabularPomdp};
-use barkeep_pomdp_solvers::executor::{run, Observer, Progress, StopConditions, Termination};
+use barkeep_pomdp_solvers::executor::{run, StopConditions, Termination};
 use barkeep_pomdp_solvers::pbvi::{Pbvi, PbviConfig};
 use barkeep_pomdp_solvers::perseus::{Perseus, PerseusConfig};
 use barkeep_pomdp_solvers::sarsop::{Sarsop, SarsopConfig};
-use barkeep_pomdp_solvers::{Result, Solver};
-
-/// Checks lower ≤ upper after every iteration.
-struct Ordered(u64);
-impl Observer for Ordered {
-    fn observe(&mut self, p: &Progress, _: &dyn Solver, _: bool) -> Result<()> {
-        assert!(
-            p.stats.lower <= p.stats.upper + 1e-9,
-            "iteration {}: {} > {}",
-            p.iteration,
-            p.stats.lower,
-            p.stats.upper
-        );
-        self.0 += 1;
-        Ok(())
-    }
-}
+use barkeep_pomdp_solvers::Solver;
+use common::Ordered;
 
 fn solve(solver: &mut dyn Solver, precision: f64, iterations: u64) -> (Termination, f64, f64) {
     let mut check = Ordered(0);

@@ -102,6 +102,34 @@ pub trait RolloutPolicy<S, A> {
     fn action(&mut self, state: &S, rng: &mut crate::online::PlannerRng) -> A;
 }
 
+/// A rollout from a non-terminal `s` for at most `steps` steps: the discounted return of
+/// `policy`, stopping at the first terminal state. POMCP and POMCPOW estimate new nodes by it.
+pub(crate) fn rollout<M, R>(
+    model: &M,
+    policy: &mut R,
+    mut s: M::State,
+    steps: usize,
+    rng: &mut PlannerRng,
+) -> f64
+where
+    M: barkeep_pomdp::Generative,
+    R: RolloutPolicy<M::State, M::Action>,
+{
+    let gamma = model.discount();
+    let (mut total, mut discount) = (0.0, 1.0);
+    for _ in 0..steps {
+        let a = policy.action(&s, rng);
+        let (next, reward, terminal) = model.step_state(&s, &a, rng);
+        total += discount * reward;
+        discount *= gamma;
+        if terminal {
+            break;
+        }
+        s = next;
+    }
+    total
+}
+
 /// The generator planners draw from.
 pub type PlannerRng = barkeep_pomdp::rng::SimRng;
 

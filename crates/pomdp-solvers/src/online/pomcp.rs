@@ -272,22 +272,11 @@ where
         self.beliefs[h as usize].first_action = first;
     }
 
-    fn rollout(&mut self, mut s: M::State, depth: usize) -> f64 {
-        let gamma = self.model.discount();
-        let mut total = 0.0;
-        let mut discount = 1.0;
-        // the caller has checked that `s` is not terminal
-        for _ in depth..self.config.max_depth {
-            let a = self.rollout.action(&s, &mut self.rng);
-            let (next, reward, terminal) = self.model.step_state(&s, &a, &mut self.rng);
-            total += discount * reward;
-            discount *= gamma;
-            if terminal {
-                break;
-            }
-            s = next;
-        }
-        total
+    /// The rollout estimate of a new node at `depth` (the caller has checked that `s` is not
+    /// terminal).
+    fn rollout(&mut self, s: M::State, depth: usize) -> f64 {
+        let steps = self.config.max_depth.saturating_sub(depth);
+        super::rollout(self.model, &mut self.rollout, s, steps, &mut self.rng)
     }
 
     fn child_for(&mut self, a: u32, o: M::Observation) -> u32 {

@@ -118,6 +118,8 @@ struct BeliefNode<S, O> {
     n_actions: u32,
     states: Vec<S>,
     weights: Vec<f64>,
+    /// `Σ weights`, kept as they are pushed (the same sum, in the same order, as summing them).
+    weight_sum: f64,
 }
 
 impl<S, O> BeliefNode<S, O> {
@@ -131,6 +133,7 @@ impl<S, O> BeliefNode<S, O> {
             n_actions: 0,
             states: Vec::new(),
             weights: Vec::new(),
+            weight_sum: 0.0,
         }
     }
 }
@@ -222,6 +225,7 @@ where
         let start = Instant::now();
         self.beliefs[0].states = belief.particles.clone();
         self.beliefs[0].weights = belief.weights.clone();
+        self.beliefs[0].weight_sum = total;
         let reused = self.beliefs[0].visits as u64;
         self.max_depth_seen = 0;
         let mut done = 0u64;
@@ -322,23 +326,11 @@ where
         best
     }
 
-    fn rollout(&mut self, mut s: M::State, depth: usize) -> f64 {
-        let gamma = self.model.discount();
-        let (mut total, mut discount) = (0.0, 1.0);
-        for _ in depth..self.config.max_depth {
-            if self.model.is_terminal(&s) {
-                break;
-            }
-            let a = self.rollout.action(&s, &mut self.rng);
-            let (next, reward, terminal) = self.model.step_state(&s, &a, &mut self.rng);
-            total += discount * reward;
-            discount *= gamma;
-            if terminal {
-                break;
-            }
-            s = next;
-        }
-        total
+    /// The rollout estimate of a new node at `depth` (its state came from a step that was not
+    /// terminal).
+    fn rollout(&mut self, s: M::State, depth: usize) -> f64 {
+        let steps = self.config.max_depth.saturating_sub(depth);
+        super::rollout(self.model, &mut self.rollout, s, steps, &mut self.rng)
     }
 
     fn simulate(&mut self, s: M::State, h: u32, depth: usize) -> f64 {
@@ -396,6 +388,7 @@ where
         let node = &mut self.beliefs[child as usize];
         node.states.push(step.next_state.clone());
         node.weights.push(w);
+        node.weight_sum += w;
         let gamma = self.model.discount();
         let total = if step.terminal {
             step.reward
@@ -403,7 +396,7 @@ where
             step.reward + gamma * self.rollout(step.next_state, depth + 1)
         } else {
             let node = &self.beliefs[child as usize];
-            let sum: f64 = node.weights.iter().sum();
+            let sum = node.weight_sum;
             let i = if sum > 0.0 {
                 pick(&node.weights, sum, self.rng.random::<f64>())
             } else {
@@ -459,6 +452,7 @@ where
             visits: b.visits,
             states: std::mem::take(&mut b.states),
             weights: std::mem::take(&mut b.weights),
+            weight_sum: b.weight_sum,
             ..BeliefNode::new(observation, next)
         };
         beliefs.push(take(&mut self.beliefs[root as usize], None, NONE));
