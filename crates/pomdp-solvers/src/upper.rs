@@ -16,18 +16,28 @@ pub struct UpperBound {
     /// Interior points: belief, value, and the corners' value at the belief (kept current:
     /// recomputed whenever a corner falls, so the interpolation uses one set of corners).
     points: Vec<(SparseBelief, f64, f64)>,
-    /// Point indices by `value − corners(b_i)`, most negative first: a point whose difference is
-    /// not below the best candidate so far cannot improve it, nor can any after it.
-    order: Vec<u32>,
-    /// For each point, its support with inverse probabilities `(s, 1 / b(s))`.
+    /// The points by `δ_i = value − corners(b_i)`, most negative first (a point whose δ is not
+    /// below the best candidate so far cannot improve it, nor can any after it), with what the
+    /// scan reads before the point's entries, so that the scan runs through one array.
+    order: Vec<ScanEntry>,
+    /// For each point, its support with inverse probabilities `(s, 1 / b(s))`, most likely
+    /// states first.
     inverse: Vec<Vec<(u32, f64)>>,
-    /// For each point, a 128-bit signature of its support (bit `s mod 128`): a point whose
-    /// signature is not inside the query's cannot have its support inside the query's, so its
-    /// sawtooth ratio is zero and it is skipped without reading its entries.
-    signatures: Vec<u128>,
     index: HashMap<Vec<(u32, i64)>, usize>,
     scratch: Vec<f64>,
     work: u64,
+}
+
+/// A point as the sawtooth scan sees it.
+#[derive(Debug, Clone, Copy)]
+struct ScanEntry {
+    /// `value − corners(b_i)` (never positive).
+    delta: f64,
+    /// A 128-bit signature of the support (bit `s mod 128`): a point whose signature is not
+    /// inside the query's cannot have its support inside the query's, so its sawtooth ratio is
+    /// zero and it is skipped without reading its entries.
+    signature: u128,
+    point: u32,
 }
 
 impl UpperBound {
@@ -61,7 +71,6 @@ impl UpperBound {
             points: Vec::new(),
             order: Vec::new(),
             inverse: Vec::new(),
-            signatures: Vec::new(),
             index: HashMap::new(),
             scratch: vec![0.0; n],
             work: 0,
@@ -95,25 +104,25 @@ impl UpperBound {
             sig |= 1u128 << (s % 128);
         }
         let mut best = 0.0f64;
-        for &i in &self.order {
-            let i = i as usize;
-            let (_, vi, ci) = &self.points[i];
-            let delta = vi - ci;
+        for e in &self.order {
+            let delta = e.delta;
             if delta >= best {
                 break;
             }
             self.work += 1;
-            if self.signatures[i] & !sig != 0 {
+            if e.signature & !sig != 0 {
                 continue;
             }
-            let inv = &self.inverse[i];
+            let inv = &self.inverse[e.point as usize];
             let mut phi = f64::INFINITY;
             self.work += inv.len() as u64;
             for &(s, q) in inv {
                 let r = self.scratch[s as usize] * q;
                 if r < phi {
                     phi = r;
-                    if phi == 0.0 {
+                    // φ only falls from here, so φ·δ only rises: once it is no better than the
+                    // best candidate, this point cannot win
+                    if phi * delta >= best {
                         break;
                     }
                 }
@@ -237,39 +246,48 @@ impl UpperBound {
         }
         let corner = b.dot(&self.corners);
         let key = b.key();
+        let signature = b
+            .entries
+            .iter()
+            .fold(0u128, |acc, &(s, _)| acc | 1u128 << (s % 128));
         let i = match self.index.get(&key) {
             Some(&i) => {
                 self.points[i].1 = v;
-                self.order.retain(|&j| j as usize != i);
+                self.order.retain(|e| e.point as usize != i);
                 i
             }
             None => {
                 let i = self.points.len();
                 self.index.insert(key, i);
-                self.inverse
-                    .push(b.entries.iter().map(|&(s, p)| (s, 1.0 / p)).collect());
-                self.signatures.push(
-                    b.entries
-                        .iter()
-                        .fold(0u128, |acc, &(s, _)| acc | 1u128 << (s % 128)),
-                );
+                // the most likely states first: their ratios tend to be the smallest, so the
+                // scan of a point that cannot win stops sooner
+                let mut inv: Vec<(u32, f64)> =
+                    b.entries.iter().map(|&(s, p)| (s, 1.0 / p)).collect();
+                inv.sort_by(|x, y| x.1.total_cmp(&y.1));
+                self.inverse.push(inv);
                 self.points.push((b.clone(), v, corner));
                 i
             }
         };
-        let delta = |j: usize| self.points[j].1 - self.points[j].2;
-        let d = delta(i);
-        let at = self.order.partition_point(|&j| delta(j as usize) < d);
-        self.order.insert(at, i as u32);
+        let delta = v - corner;
+        let at = self.order.partition_point(|e| e.delta < delta);
+        self.order.insert(
+            at,
+            ScanEntry {
+                delta,
+                signature,
+                point: i as u32,
+            },
+        );
         v
     }
 
     fn resort(&mut self) {
-        let points = &self.points;
-        self.order.sort_by(|&a, &b| {
-            (points[a as usize].1 - points[a as usize].2)
-                .total_cmp(&(points[b as usize].1 - points[b as usize].2))
-        });
+        for e in &mut self.order {
+            let (_, v, c) = &self.points[e.point as usize];
+            e.delta = v - c;
+        }
+        self.order.sort_by(|a, b| a.delta.total_cmp(&b.delta));
     }
 
     /// Bytes held.
@@ -336,6 +354,57 @@ mod tests {
         // lazy values are bounds at least as high as the refined ones
         for (l, f) in lazy.iter().flatten().zip(full.iter().flatten()) {
             assert!(l + 1e-12 >= *f);
+        }
+    }
+
+    #[test]
+    fn sawtooth_scan_equals_the_plain_formula() {
+        use rand::Rng;
+        let mut rng = barkeep_pomdp::rng::rng_for(3, 0);
+        let n = 140; // past the 128 bits of the support signature
+        let random_belief = |rng: &mut barkeep_pomdp::rng::SimRng| {
+            let mut v: Vec<f64> = (0..n)
+                .map(|_| {
+                    if rng.random_bool(0.3) {
+                        rng.random::<f64>()
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            v[rng.random_range(0..n)] += 0.2;
+            let sum: f64 = v.iter().sum();
+            v.iter_mut().for_each(|x| *x /= sum);
+            b(&v)
+        };
+        let corners: Vec<f64> = (0..n).map(|_| rng.random_range(5.0..10.0)).collect();
+        let mut u = UpperBound::from_corners(corners.clone());
+        for _ in 0..300 {
+            let p = random_belief(&mut rng);
+            let v = u.value(&p) - rng.random_range(0.0..3.0);
+            u.update(&p, v);
+        }
+        for _ in 0..300 {
+            let q = random_belief(&mut rng);
+            let corner = q.dot(&corners);
+            let plain = u
+                .points
+                .iter()
+                .map(|(bi, vi, ci)| {
+                    let phi = bi
+                        .entries
+                        .iter()
+                        .map(|&(s, p)| q.entries.iter().find(|e| e.0 == s).map_or(0.0, |e| e.1 / p))
+                        .fold(f64::INFINITY, f64::min);
+                    phi * (vi - ci)
+                })
+                .fold(0.0, f64::min);
+            let fast = u.value(&q);
+            assert!(
+                (fast - (corner + plain)).abs() < 1e-9,
+                "{fast} vs {}",
+                corner + plain
+            );
         }
     }
 }
