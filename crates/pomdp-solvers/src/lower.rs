@@ -17,13 +17,165 @@ pub struct Alpha {
     pub values: Vec<f64>,
 }
 
+/// Vectors per block of [`Blocks`].
+const LANES: usize = 8;
+
+/// Alpha vectors in blocks of [`LANES`], state-major inside a block: the eight vectors' values at
+/// one state share a cache line, so a dot product with a sparse belief reads one line per support
+/// entry for eight vectors instead of one line per vector, and the eight sums vectorise.
+#[derive(Debug, Clone)]
+struct Blocks {
+    actions: Vec<usize>,
+    blocks: Vec<Box<[[f64; LANES]]>>,
+    n_states: usize,
+}
+
+impl Blocks {
+    fn new(n_states: usize) -> Self {
+        Blocks {
+            actions: Vec::new(),
+            blocks: Vec::new(),
+            n_states,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.actions.len()
+    }
+
+    #[inline]
+    fn get(&self, i: usize, s: usize) -> f64 {
+        self.blocks[i / LANES][s][i % LANES]
+    }
+
+    fn values(&self, i: usize) -> Vec<f64> {
+        (0..self.n_states).map(|s| self.get(i, s)).collect()
+    }
+
+    fn set_column(&mut self, i: usize, values: impl Iterator<Item = f64>) {
+        let block = &mut self.blocks[i / LANES];
+        for (row, v) in block.iter_mut().zip(values) {
+            row[i % LANES] = v;
+        }
+    }
+
+    fn push(&mut self, action: usize, values: &[f64]) {
+        let i = self.len();
+        if i % LANES == 0 {
+            self.blocks
+                .push(vec![[0.0; LANES]; self.n_states].into_boxed_slice());
+        }
+        self.actions.push(action);
+        self.set_column(i, values.iter().copied());
+    }
+
+    /// Keeps the vectors for which `keep(i)` holds, in their order.
+    fn retain(&mut self, mut keep: impl FnMut(usize) -> bool) {
+        let mut j = 0;
+        for i in 0..self.len() {
+            if !keep(i) {
+                continue;
+            }
+            if i != j {
+                let column = self.values(i);
+                self.set_column(j, column.into_iter());
+                self.actions[j] = self.actions[i];
+            }
+            j += 1;
+        }
+        self.actions.truncate(j);
+        // lanes past the end are never read, and a push writes its whole column
+        self.blocks.truncate(j.div_ceil(LANES));
+    }
+
+    /// Per vector of each block, whether it is at least `v` at every state.
+    fn dominating(&self, v: &[f64]) -> Vec<bool> {
+        let mut out = Vec::with_capacity(self.len());
+        for (bi, block) in self.blocks.iter().enumerate() {
+            let mut all = [true; LANES];
+            for (row, &x) in block.iter().zip(v) {
+                for l in 0..LANES {
+                    all[l] &= row[l] >= x;
+                }
+                if all == [false; LANES] {
+                    break;
+                }
+            }
+            let lanes = LANES.min(self.len() - bi * LANES);
+            out.extend_from_slice(&all[..lanes]);
+        }
+        out
+    }
+
+    /// Per vector, whether `v` is at least it at every state.
+    fn dominated_by(&self, v: &[f64]) -> Vec<bool> {
+        let mut out = Vec::with_capacity(self.len());
+        for (bi, block) in self.blocks.iter().enumerate() {
+            let mut all = [true; LANES];
+            for (row, &x) in block.iter().zip(v) {
+                for l in 0..LANES {
+                    all[l] &= x >= row[l];
+                }
+                if all == [false; LANES] {
+                    break;
+                }
+            }
+            let lanes = LANES.min(self.len() - bi * LANES);
+            out.extend_from_slice(&all[..lanes]);
+        }
+        out
+    }
+
+    /// The best vector among `start..` and its value at `b` (the first of equals;
+    /// `(start, −∞)` when there is none).
+    #[inline]
+    fn best_from(&self, b: &SparseBelief, start: usize) -> (usize, f64) {
+        let mut best = (start, f64::NEG_INFINITY);
+        for (bi, block) in self.blocks.iter().enumerate().skip(start / LANES) {
+            let mut acc = [0.0f64; LANES];
+            for &(s, p) in &b.entries {
+                let row = &block[s as usize];
+                for l in 0..LANES {
+                    acc[l] += p * row[l];
+                }
+            }
+            let first = start.saturating_sub(bi * LANES);
+            let lanes = LANES.min(self.len() - bi * LANES);
+            for (l, &v) in acc.iter().enumerate().take(lanes).skip(first) {
+                if v > best.1 {
+                    best = (bi * LANES + l, v);
+                }
+            }
+        }
+        best
+    }
+}
+
 /// The lower bound `V_L(b) = max_α α · b`.
 #[derive(Debug, Clone)]
 pub struct LowerBound {
     n_states: usize,
     n_actions: usize,
-    alphas: Vec<Alpha>,
+    alphas: Blocks,
+    /// Counts removals: a [`Snapshot`] taken in another epoch may name vectors that moved.
+    epoch: u64,
+    /// Vectors added by [`LowerBound::add_keeping_indices`] whose dominated vectors are still to
+    /// be removed by [`LowerBound::compact`].
+    fresh: Vec<usize>,
     work: std::cell::Cell<u64>,
+}
+
+/// What the bound said at a belief and at its posteriors when it had `len` vectors: with no
+/// removal since, the best vector now is the better of the one recorded and the best of those
+/// added since, so a backup after a trial's descent only reads the new vectors.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    epoch: u64,
+    len: usize,
+    /// The best vector and its value at the belief.
+    pub at: (usize, f64),
+    /// Per action, per successor item, the best vector and its value at the posterior.
+    pub posts: Vec<Vec<(usize, f64)>>,
 }
 
 /// The result of backing up the lower bound at a belief.
@@ -47,25 +199,41 @@ impl LowerBound {
                 max_iterations: 10_000,
             },
         )?;
+        let mut alphas = Blocks::new(m.n_states());
+        for v in blind.policy.vectors() {
+            alphas.push(v.action, &v.values);
+        }
         Ok(LowerBound {
             n_states: m.n_states(),
             n_actions: m.n_actions(),
-            alphas: blind
-                .policy
-                .vectors()
-                .iter()
-                .map(|v| Alpha {
-                    action: v.action,
-                    values: v.values.clone(),
-                })
-                .collect(),
+            alphas,
+            epoch: 0,
+            fresh: Vec::new(),
             work: std::cell::Cell::new(0),
         })
     }
 
-    /// The vectors.
-    pub fn alphas(&self) -> &[Alpha] {
-        &self.alphas
+    /// Number of vectors.
+    pub fn len(&self) -> usize {
+        self.alphas.len()
+    }
+
+    /// True when there are no vectors (never, for a bound built by this crate).
+    pub fn is_empty(&self) -> bool {
+        self.alphas.len() == 0
+    }
+
+    /// A copy of vector `i`.
+    pub fn alpha(&self, i: usize) -> Alpha {
+        Alpha {
+            action: self.alphas.actions[i],
+            values: self.alphas.values(i),
+        }
+    }
+
+    /// Copies of all vectors.
+    pub fn alphas(&self) -> Vec<Alpha> {
+        (0..self.len()).map(|i| self.alpha(i)).collect()
     }
 
     /// Work done so far by [`LowerBound::best`]: vectors times support entries.
@@ -78,14 +246,7 @@ impl LowerBound {
     pub fn best(&self, b: &SparseBelief) -> (usize, f64) {
         self.work
             .set(self.work.get() + (self.alphas.len() * b.entries.len()) as u64);
-        let mut best = (0, f64::NEG_INFINITY);
-        for (i, a) in self.alphas.iter().enumerate() {
-            let v = b.dot(&a.values);
-            if v > best.1 {
-                best = (i, v);
-            }
-        }
-        best
+        self.alphas.best_from(b, 0)
     }
 
     /// `V_L(b)`.
@@ -97,14 +258,76 @@ impl LowerBound {
     /// vector of the best action, built over every state. Observations `b` cannot produce take the
     /// best vector at `b` itself. `succ[a]` are the successors of `(b, a)`.
     pub fn backup(&self, m: &TabularPomdp, b: &SparseBelief, succ: &[Successors]) -> LowerBackup {
+        self.backup_with(m, b, succ, |_, _, post| self.best(post), || self.best(b))
+    }
+
+    /// What the bound says now at `b` and its posteriors.
+    pub fn snapshot(&self, b: &SparseBelief, succ: &[Successors]) -> Snapshot {
+        Snapshot {
+            epoch: self.epoch,
+            len: self.len(),
+            at: self.best(b),
+            posts: succ
+                .iter()
+                .map(|s| s.items.iter().map(|(_, _, post)| self.best(post)).collect())
+                .collect(),
+        }
+    }
+
+    /// The best vector at `b` now, from what `snap` recorded there (`recorded`).
+    fn refresh(&self, b: &SparseBelief, recorded: (usize, f64), snap: &Snapshot) -> (usize, f64) {
+        if snap.epoch != self.epoch {
+            return self.best(b);
+        }
+        self.work
+            .set(self.work.get() + ((self.len() - snap.len) * b.entries.len()) as u64);
+        let new = self.alphas.best_from(b, snap.len);
+        if new.1 > recorded.1 {
+            new
+        } else {
+            recorded
+        }
+    }
+
+    /// The best vector and value at `b` now, given a snapshot taken there.
+    pub fn best_since(&self, b: &SparseBelief, snap: &Snapshot) -> (usize, f64) {
+        self.refresh(b, snap.at, snap)
+    }
+
+    /// [`LowerBound::backup`] from a snapshot of `b` and `succ`: the same result, reading only
+    /// the vectors added since (all of them if some were removed).
+    pub fn backup_since(
+        &self,
+        m: &TabularPomdp,
+        b: &SparseBelief,
+        succ: &[Successors],
+        snap: &Snapshot,
+    ) -> LowerBackup {
+        self.backup_with(
+            m,
+            b,
+            succ,
+            |a, k, post| self.refresh(post, snap.posts[a][k], snap),
+            || self.refresh(b, snap.at, snap),
+        )
+    }
+
+    fn backup_with(
+        &self,
+        m: &TabularPomdp,
+        b: &SparseBelief,
+        succ: &[Successors],
+        mut best_at: impl FnMut(usize, usize, &SparseBelief) -> (usize, f64),
+        at_b: impl FnOnce() -> (usize, f64),
+    ) -> LowerBackup {
         let g = m.discount();
         let mut q = vec![0.0; m.n_actions()];
         let mut choices: Vec<Vec<(usize, usize)>> = Vec::with_capacity(m.n_actions());
         for (a, s) in succ.iter().enumerate() {
             let mut future = 0.0;
             let mut ch = Vec::with_capacity(s.items.len());
-            for (o, p, post) in &s.items {
-                let (i, v) = self.best(post);
+            for (k, (o, p, post)) in s.items.iter().enumerate() {
+                let (i, v) = best_at(a, k, post);
                 future += p * v;
                 ch.push((*o, i));
             }
@@ -112,7 +335,7 @@ impl LowerBound {
             choices.push(ch);
         }
         let a = (0..m.n_actions()).fold(0, |best, a| if q[a] > q[best] { a } else { best });
-        let fallback = self.best(b).0;
+        let fallback = at_b().0;
         let mut choice = vec![fallback; m.n_observations()];
         for &(o, i) in &choices[a] {
             choice[o] = i;
@@ -125,7 +348,7 @@ impl LowerBound {
             *x = cols
                 .iter()
                 .zip(vals)
-                .map(|(&o, &p)| p * self.alphas[choice[o as usize]].values[s2])
+                .map(|(&o, &p)| p * self.alphas.get(choice[o as usize], s2))
                 .sum();
         }
         let mut values = vec![0.0; self.n_states];
@@ -145,17 +368,54 @@ impl LowerBound {
     /// Adds a vector unless an existing one dominates it pointwise; removes those it dominates.
     /// Returns whether it was added.
     pub fn add(&mut self, alpha: Alpha) -> bool {
-        let dominates = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(a, b)| a >= b);
-        if self
-            .alphas
-            .iter()
-            .any(|e| dominates(&e.values, &alpha.values))
-        {
+        self.compact();
+        if self.alphas.dominating(&alpha.values).contains(&true) {
             return false;
         }
-        self.alphas.retain(|e| !dominates(&alpha.values, &e.values));
-        self.alphas.push(alpha);
+        let gone = self.alphas.dominated_by(&alpha.values);
+        if gone.contains(&true) {
+            self.retain(|i| !gone[i]);
+        }
+        self.alphas.push(alpha.action, &alpha.values);
         true
+    }
+
+    /// [`LowerBound::add`] without removing anything yet, so that every index stays valid (and
+    /// [`Snapshot`]s current) until [`LowerBound::compact`] removes what the new vectors dominate.
+    pub fn add_keeping_indices(&mut self, alpha: Alpha) -> bool {
+        if self.alphas.dominating(&alpha.values).contains(&true) {
+            return false;
+        }
+        self.fresh.push(self.len());
+        self.alphas.push(alpha.action, &alpha.values);
+        true
+    }
+
+    /// Removes the vectors that those added by [`LowerBound::add_keeping_indices`] dominate.
+    pub fn compact(&mut self) {
+        if self.fresh.is_empty() {
+            return;
+        }
+        let mut gone = vec![false; self.len()];
+        for &f in &self.fresh {
+            if gone[f] {
+                // a later vector dominates it, and so everything it dominates
+                continue;
+            }
+            let dominated = self.alphas.dominated_by(&self.alphas.values(f));
+            for (i, d) in dominated.into_iter().enumerate() {
+                gone[i] |= d && i != f;
+            }
+        }
+        self.fresh.clear();
+        if gone.contains(&true) {
+            self.retain(|i| !gone[i]);
+        }
+    }
+
+    fn retain(&mut self, keep: impl FnMut(usize) -> bool) {
+        self.alphas.retain(keep);
+        self.epoch += 1;
     }
 
     /// Keeps only the vectors that are the best at one of `beliefs` (the belief-based pruning of
@@ -164,32 +424,34 @@ impl LowerBound {
         if beliefs.is_empty() {
             return;
         }
+        self.compact();
         let mut keep = vec![false; self.alphas.len()];
         for b in beliefs {
             keep[self.best(b).0] = true;
         }
-        let mut i = 0;
-        self.alphas.retain(|_| {
-            i += 1;
-            keep[i - 1]
-        });
+        self.fresh.clear();
+        self.retain(|i| keep[i]);
     }
 
     /// Replaces the whole set (Perseus builds a new one per iteration).
     pub fn replace(&mut self, alphas: Vec<Alpha>) {
         if !alphas.is_empty() {
-            self.alphas = alphas;
+            let mut blocks = Blocks::new(self.n_states);
+            for a in &alphas {
+                blocks.push(a.action, &a.values);
+            }
+            self.alphas = blocks;
+            self.fresh.clear();
+            self.epoch += 1;
         }
     }
 
     /// The bound as a policy.
     pub fn policy(&self) -> AlphaVectorPolicy {
-        let vectors = self
-            .alphas
-            .iter()
-            .map(|a| AlphaVector {
-                action: a.action,
-                values: a.values.clone(),
+        let vectors = (0..self.len())
+            .map(|i| AlphaVector {
+                action: self.alphas.actions[i],
+                values: self.alphas.values(i),
             })
             .collect();
         // the vectors come from the model, so they have its sizes and finite values
@@ -199,6 +461,139 @@ impl LowerBound {
 
     /// Bytes held by the vectors.
     pub fn memory_bytes(&self) -> usize {
-        self.alphas.len() * (self.n_states * 8 + 32)
+        self.alphas.blocks.len() * LANES * self.n_states * 8 + self.alphas.len() * 8
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use barkeep_pomdp::gen::random::random_pomdp;
+    use rand::Rng;
+
+    fn random_belief(rng: &mut impl Rng, n: usize) -> SparseBelief {
+        let mut v: Vec<f64> = (0..n)
+            .map(|_| {
+                if rng.random_bool(0.6) {
+                    rng.random::<f64>()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        v[rng.random_range(0..n)] += 0.1;
+        let sum: f64 = v.iter().sum();
+        v.iter_mut().for_each(|x| *x /= sum);
+        SparseBelief::from_dense(&v)
+    }
+
+    fn naive_best(alphas: &[Alpha], b: &SparseBelief) -> (usize, f64) {
+        let mut best = (0, f64::NEG_INFINITY);
+        for (i, a) in alphas.iter().enumerate() {
+            let v = b.dot(&a.values);
+            if v > best.1 {
+                best = (i, v);
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn blocks_agree_with_plain_vectors() {
+        let m = random_pomdp(3, 13, 3, 4, 0.9).unwrap();
+        let mut rng = barkeep_pomdp::rng::rng_for(5, 0);
+        let mut lower = LowerBound::from_blind(&m).unwrap();
+        let mut plain = lower.alphas();
+        // 1..=21 vectors: partial and full blocks of eight
+        for _ in 0..18 {
+            let values: Vec<f64> = (0..13).map(|_| rng.random_range(-5.0..5.0)).collect();
+            let alpha = Alpha { action: 1, values };
+            lower.replace(plain.iter().cloned().chain([alpha.clone()]).collect());
+            plain.push(alpha);
+            assert_eq!(lower.alphas(), plain);
+            for _ in 0..10 {
+                let b = random_belief(&mut rng, 13);
+                let (i, v) = lower.best(&b);
+                let (j, w) = naive_best(&plain, &b);
+                assert_eq!(i, j);
+                assert!((v - w).abs() < 1e-12);
+            }
+        }
+        // pruning keeps the order of the survivors
+        let beliefs: Vec<_> = (0..4).map(|_| random_belief(&mut rng, 13)).collect();
+        lower.prune(&beliefs);
+        let kept = lower.alphas();
+        let mut it = plain.iter();
+        for a in &kept {
+            assert!(it.any(|p| p == a), "pruning reordered the vectors");
+        }
+        for b in &beliefs {
+            assert!((lower.value(b) - naive_best(&plain, b).1).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn backups_from_a_snapshot_equal_full_backups() {
+        let m = random_pomdp(11, 9, 3, 3, 0.95).unwrap();
+        let mut ws = Workspace::new(&m);
+        let mut rng = barkeep_pomdp::rng::rng_for(11, 0);
+        let mut lower = LowerBound::from_blind(&m).unwrap();
+        for round in 0..40 {
+            let b = random_belief(&mut rng, 9);
+            let succ: Vec<_> = (0..m.n_actions())
+                .map(|a| ws.successors(&m, &b, a))
+                .collect();
+            let snap = lower.snapshot(&b, &succ);
+            // vectors appear after the snapshot (and, every fourth round, one is removed)
+            for _ in 0..3 {
+                let c = random_belief(&mut rng, 9);
+                let sc: Vec<_> = (0..m.n_actions())
+                    .map(|a| ws.successors(&m, &c, a))
+                    .collect();
+                let bk = lower.backup(&m, &c, &sc);
+                lower.add_keeping_indices(bk.alpha);
+            }
+            if round % 4 == 3 {
+                let keep = random_belief(&mut rng, 9);
+                lower.prune(&[keep, b.clone()]);
+            }
+            let full = lower.backup(&m, &b, &succ);
+            let since = lower.backup_since(&m, &b, &succ, &snap);
+            assert_eq!(full.alpha, since.alpha);
+            assert_eq!(full.q, since.q);
+            assert_eq!(lower.best(&b), lower.best_since(&b, &snap));
+            lower.compact();
+        }
+    }
+
+    #[test]
+    fn compaction_removes_what_new_vectors_dominate() {
+        let m = random_pomdp(2, 3, 2, 2, 0.9).unwrap();
+        let mut lower = LowerBound::from_blind(&m).unwrap();
+        lower.replace(vec![
+            Alpha {
+                action: 0,
+                values: vec![0.0, 0.0, 0.0],
+            },
+            Alpha {
+                action: 1,
+                values: vec![5.0, -5.0, 0.0],
+            },
+        ]);
+        assert!(lower.add_keeping_indices(Alpha {
+            action: 1,
+            values: vec![1.0, 1.0, 1.0]
+        }));
+        // indices hold until compaction
+        assert_eq!(lower.len(), 3);
+        assert_eq!(lower.alpha(0).values, vec![0.0, 0.0, 0.0]);
+        // a dominated vector is refused
+        assert!(!lower.add_keeping_indices(Alpha {
+            action: 0,
+            values: vec![0.5, 0.5, 0.5]
+        }));
+        lower.compact();
+        let left: Vec<_> = lower.alphas().into_iter().map(|a| a.values).collect();
+        assert_eq!(left, vec![vec![5.0, -5.0, 0.0], vec![1.0, 1.0, 1.0]]);
     }
 }

@@ -121,7 +121,7 @@ impl Solver for Perseus<'_> {
             let alpha = if bk.value >= old[i] {
                 bk.alpha
             } else {
-                self.lower.alphas()[self.lower.best(b).0].clone()
+                self.lower.alpha(self.lower.best(b).0)
             };
             if !next.contains(&alpha) {
                 next.push(alpha);

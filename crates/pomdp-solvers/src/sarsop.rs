@@ -9,7 +9,7 @@ use barkeep_pomdp::TabularPomdp;
 
 use crate::belief::{SparseBelief, Successors, Workspace};
 use crate::error::{Result, SolverError};
-use crate::lower::LowerBound;
+use crate::lower::{LowerBound, Snapshot};
 use crate::solver::{Solver, Stats};
 use crate::upper::UpperBound;
 
@@ -102,6 +102,8 @@ struct Node {
     succ: Vec<Successors>,
     /// Upper-bound values of the posteriors, per action, from the descent (empty at the leaf).
     up: Vec<Vec<f64>>,
+    /// The lower bound at the belief and its posteriors during the descent.
+    lower: Option<Snapshot>,
     /// The (action, observation item) the trial followed from here.
     next: Option<(usize, usize)>,
 }
@@ -140,6 +142,7 @@ impl<'m> Sarsop<'m> {
             b,
             succ,
             up: Vec::new(),
+            lower: None,
             next: None,
         }
     }
@@ -150,18 +153,25 @@ impl<'m> Sarsop<'m> {
         }
     }
 
-    /// Backs up the lower bound at `b` and keeps the new vector if it raises the value there.
-    fn improve_lower(&mut self, b: &SparseBelief, succ: &[Successors]) {
-        let lb = self.lower.backup(self.m, b, succ);
-        if lb.value > self.lower.value(b) + 1e-12 {
-            self.lower.add(lb.alpha);
+    /// Backs up the lower bound at `b` and keeps the new vector if it raises the value there
+    /// (from the descent's snapshot when there is one: the same backup, fewer products).
+    fn improve_lower(&mut self, b: &SparseBelief, succ: &[Successors], snap: Option<&Snapshot>) {
+        let (lb, now) = match snap {
+            Some(snap) => (
+                self.lower.backup_since(self.m, b, succ, snap),
+                self.lower.best_since(b, snap).1,
+            ),
+            None => (self.lower.backup(self.m, b, succ), self.lower.value(b)),
+        };
+        if lb.value > now + 1e-12 {
+            self.lower.add_keeping_indices(lb.alpha);
         }
     }
 
     /// Backs up both bounds at a node. The posteriors' upper values from the descent are reused
     /// (upper values only fall, so they are still bounds), except the one the trial went on to.
     fn backup(&mut self, node: &mut Node) {
-        self.improve_lower(&node.b, &node.succ);
+        self.improve_lower(&node.b, &node.succ, node.lower.as_ref());
         if node.up.is_empty() {
             node.up = self.upper.child_values_lazy(self.m, &node.b, &node.succ);
         } else if let Some((a, k)) = node.next {
@@ -184,8 +194,9 @@ impl<'m> Sarsop<'m> {
         let mut b = self.b0.clone();
         let mut depth = 0;
         loop {
-            let node = self.expand(b);
-            let l_b = self.lower.value(&node.b);
+            let mut node = self.expand(b);
+            let snap = self.lower.snapshot(&node.b, &node.succ);
+            let l_b = snap.at.1;
             let u_b = self.upper.value(&node.b);
             let scale = g.powi(-(depth as i32));
             // HSVI's criterion (the gap is small enough at this depth), or SARSOP's: even the
@@ -193,20 +204,17 @@ impl<'m> Sarsop<'m> {
             let gap_small = u_b - l_b <= eps * scale;
             let no_gain = u_b <= lt && u_b <= ut.max(l_b + eps * scale);
             if depth >= self.cfg.max_depth || gap_small || (depth > 0 && no_gain && !self.stalled) {
+                node.lower = Some(snap);
                 path.push(node);
                 break;
             }
             // the targets of SARSOP's sampling
-            let lo: Vec<Vec<f64>> = node
-                .succ
+            let lo: Vec<Vec<f64>> = snap
+                .posts
                 .iter()
-                .map(|s| {
-                    s.items
-                        .iter()
-                        .map(|(_, _, post)| self.lower.value(post))
-                        .collect()
-                })
+                .map(|p| p.iter().map(|&(_, v)| v).collect())
                 .collect();
+            node.lower = Some(snap);
             let q_lower: Vec<f64> = (0..self.m.n_actions())
                 .map(|a| {
                     let f: f64 = node.succ[a]
@@ -218,7 +226,6 @@ impl<'m> Sarsop<'m> {
                     Workspace::reward(self.m, &node.b, a) + g * f
                 })
                 .collect();
-            let mut node = node;
             node.up = self.upper.child_values_lazy(self.m, &node.b, &node.succ);
             let q_upper = UpperBound::q_from(self.m, &node.b, &node.succ, &node.up);
             let ql = q_lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -271,9 +278,10 @@ impl<'m> Sarsop<'m> {
             let succ: Vec<Successors> = (0..self.m.n_actions())
                 .map(|a| self.ws.successors(self.m, &b, a))
                 .collect();
-            self.improve_lower(&b, &succ);
+            self.improve_lower(&b, &succ, None);
             self.backups += 1;
         }
+        self.lower.compact();
         self.trials += 1;
         if self.trials % self.cfg.prune_every == 0 {
             let mut beliefs = self.sampled.clone();
@@ -307,7 +315,7 @@ impl Solver for Sarsop<'_> {
             backups: self.backups,
             lower: self.bounds.0,
             upper: self.bounds.1,
-            alphas: self.lower.alphas().len(),
+            alphas: self.lower.len(),
             beliefs: self.upper.len(),
             memory_bytes: self.lower.memory_bytes()
                 + self.upper.memory_bytes()

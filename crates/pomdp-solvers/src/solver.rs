@@ -43,7 +43,7 @@ impl Stats {
             backups,
             lower: l,
             upper: upper_at_b0.max(l),
-            alphas: lower.alphas().len(),
+            alphas: lower.len(),
             beliefs: beliefs.len(),
             memory_bytes: lower.memory_bytes()
                 + beliefs
