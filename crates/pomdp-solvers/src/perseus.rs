@@ -103,11 +103,8 @@ impl Solver for Perseus<'_> {
     fn next_iter(&mut self) -> Result<()> {
         let old: Vec<f64> = self.beliefs.iter().map(|b| self.lower.value(b)).collect();
         let mut next: Vec<Alpha> = Vec::new();
-        let value_in = |set: &[Alpha], b: &SparseBelief| {
-            set.iter()
-                .map(|a| b.dot(&a.values))
-                .fold(f64::NEG_INFINITY, f64::max)
-        };
+        // each belief's value under the new set so far, raised as vectors join it
+        let mut now = vec![f64::NEG_INFINITY; self.beliefs.len()];
         let mut todo: Vec<usize> = (0..self.beliefs.len()).collect();
         while !todo.is_empty() {
             let pick = self.rng.random_range(0..todo.len());
@@ -124,9 +121,12 @@ impl Solver for Perseus<'_> {
                 self.lower.alpha(self.lower.best(b).0)
             };
             if !next.contains(&alpha) {
+                for &j in &todo {
+                    now[j] = now[j].max(self.beliefs[j].dot(&alpha.values));
+                }
                 next.push(alpha);
             }
-            todo.retain(|&j| value_in(&next, &self.beliefs[j]) < old[j]);
+            todo.retain(|&j| now[j] < old[j]);
         }
         self.lower.replace(next);
         self.iterations += 1;
