@@ -183,6 +183,26 @@ impl<'m> Sarsop<'m> {
         self.backups += 1;
     }
 
+    /// Bellman updates of the upper bound at the corners `e_s` of `states` (all from the current
+    /// bound, then recorded together). Returns how many fell.
+    fn backup_corners(&mut self, states: &[usize]) -> usize {
+        let mut values = Vec::with_capacity(states.len());
+        for &s in states {
+            let b = SparseBelief {
+                entries: vec![(s as u32, 1.0)],
+            };
+            let succ: Vec<Successors> = (0..self.m.n_actions())
+                .map(|a| self.ws.successors(self.m, &b, a))
+                .collect();
+            let up = self.upper.child_values_lazy(self.m, &b, &succ);
+            let q = UpperBound::q_from(self.m, &b, &succ, &up);
+            let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            values.push((s, best));
+            self.backups += 1;
+        }
+        self.upper.update_corners(&values)
+    }
+
     /// One trial: down from the root along the bounds' guidance, then back up the path.
     fn trial(&mut self) {
         let g = self.m.discount();
@@ -289,8 +309,23 @@ impl<'m> Sarsop<'m> {
             self.lower.prune(&beliefs);
         }
         let l = self.lower.value(&self.b0);
-        let u = self.upper.value(&self.b0);
-        let progressed = l > l0 + 1e-12 || u < u0 - 1e-12;
+        let mut u = self.upper.value(&self.b0);
+        let mut progressed = l > l0 + 1e-12 || u < u0 - 1e-12;
+        if !progressed {
+            // The path's beliefs agree with their backups, yet the root's gap stands: what holds
+            // it up is outside the path, typically the corners. Posteriors never reach a corner
+            // exactly, so nothing else lowers them, and near a corner the sawtooth is the corner
+            // value (Tiger with an improvement factor of 0.8 stalled here at 21.02). The trial's
+            // leaf is where it gave up: its corners are backed up.
+            let states: Vec<usize> = path
+                .last()
+                .map(|n| n.b.entries.iter().map(|&(s, _)| s as usize).collect())
+                .unwrap_or_default();
+            if self.backup_corners(&states) > 0 {
+                u = self.upper.value(&self.b0);
+                progressed = u < u0 - 1e-12;
+            }
+        }
         self.kappa = if progressed {
             self.cfg.trial_improvement
         } else {

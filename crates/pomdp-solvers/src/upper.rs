@@ -282,6 +282,30 @@ impl UpperBound {
         v
     }
 
+    /// The corner value of state `s`.
+    pub fn corner(&self, s: usize) -> f64 {
+        self.corners[s]
+    }
+
+    /// Records `V_U(e_s) ≤ v` for several corners at once (the points' corner values are
+    /// recomputed once). Returns how many corners fell.
+    pub fn update_corners(&mut self, values: &[(usize, f64)]) -> usize {
+        let mut fell = 0;
+        for &(s, v) in values {
+            if v < self.corners[s] {
+                self.corners[s] = v;
+                fell += 1;
+            }
+        }
+        if fell > 0 {
+            for (bi, _, ci) in &mut self.points {
+                *ci = bi.dot(&self.corners);
+            }
+            self.resort();
+        }
+        fell
+    }
+
     fn resort(&mut self) {
         for e in &mut self.order {
             let (_, v, c) = &self.points[e.point as usize];

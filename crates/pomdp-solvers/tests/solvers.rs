@@ -38,6 +38,23 @@ fn sarsop_tiger_reaches_the_optimum() {
 }
 
 #[test]
+fn sarsop_tiger_converges_for_every_improvement_factor() {
+    // with 0.8, trials once ran ever deeper toward the corners without moving the root: the
+    // corners, which posteriors never reach, held the upper bound at 21.02
+    let m = Builtin::Tiger.build().unwrap();
+    for kappa in [0.1, 0.3, 0.5, 0.8, 0.9, 0.95] {
+        let cfg = SarsopConfig {
+            trial_improvement: kappa,
+            ..SarsopConfig::default()
+        };
+        let mut s = Sarsop::new(&m, cfg).unwrap();
+        let (t, lo, up) = solve(&mut s, 1e-3, 20_000);
+        assert_eq!(t, Termination::Precision, "κ = {kappa}: [{lo}, {up}]");
+        assert!(lo <= 19.3721 && up >= 19.3711, "κ = {kappa}: [{lo}, {up}]");
+    }
+}
+
+#[test]
 fn sarsop_rocksample_4_4_reaches_the_optimum() {
     let m = Builtin::RockSample(4, 4).build().unwrap();
     let mut s = Sarsop::new(&m, SarsopConfig::default()).unwrap();
