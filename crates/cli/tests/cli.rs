@@ -684,4 +684,33 @@ fn calibrate_writes_a_loadable_calibration() {
         "--json",
     ]));
     assert_eq!(v["episodes"], 2);
+    // the same pours refitted from runs.json, without the scene, give the same calibration
+    let again = tmp("cal-again");
+    ok(&[
+        "calibrate",
+        "--runs",
+        out.join("runs.json").to_str().unwrap(),
+        "--particles",
+        "150",
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    let cal2 = json(&std::fs::read_to_string(again.join("calibration.json")).unwrap());
+    assert_eq!(cal2["families"].as_array().unwrap().len(), 2);
+    let close = |a: &serde_json::Value, b: &serde_json::Value| {
+        (a.as_f64().unwrap() - b.as_f64().unwrap()).abs() < 1e-6
+    };
+    assert!(close(
+        &cal["corrected"]["rmse_ml"],
+        &cal2["corrected"]["rmse_ml"]
+    ));
+    let err = fails(
+        &[
+            "calibrate",
+            "--runs",
+            out.join("calibration.md").to_str().unwrap(),
+        ],
+        2,
+    );
+    assert!(err.contains("calibration.md:1:"), "{err}");
 }

@@ -10,12 +10,12 @@
 
 use std::path::{Path, PathBuf};
 
-use barkeep_pour::calibration::{Calibration, CategoryFit};
-use barkeep_pour::fit::{fit_exponential, fit_overshoot, goodness, PourSample};
-use barkeep_pour::geometry::PourModel;
+use barkeep_pour::calibration::{Calibration, CategoryFit, FamilyFit};
+use barkeep_pour::fit::{fit_exponential, fit_overshoot, fit_stretch, goodness, PourSample};
+use barkeep_pour::geometry::{AngleMap, PourModel};
 use plotters::prelude::*;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, SimError};
 use crate::scene::{Scene, SceneConfig};
@@ -49,7 +49,8 @@ impl Default for SweepConfig {
 }
 
 /// One run of the sweep.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Run {
     /// Initial fill (fraction).
     pub fill: f64,
@@ -106,6 +107,31 @@ pub fn sweep(cfg: &SweepConfig, progress: &(dyn Fn(usize, usize) + Sync)) -> Res
         .collect()
 }
 
+/// Reads the runs of an earlier sweep (the `runs.json` that [`write_outputs`] writes).
+pub fn load_runs(path: &Path) -> Result<Vec<Run>> {
+    let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let runs: Vec<Run> = serde_json::from_str(&text).map_err(|e| SimError::Format {
+        file: format!("{}:{}:{}", path.display(), e.line(), e.column()),
+        message: format!("not a runs.json of `barkeep calibrate`: {e}"),
+    })?;
+    let bad = runs.iter().position(|r| {
+        !(r.fill > 0.0
+            && r.fill <= 1.0
+            && r.angle.is_finite()
+            && (0.0..=1.0).contains(&r.poured_fraction))
+    });
+    if let Some(i) = bad {
+        return Err(SimError::Format {
+            file: path.display().to_string(),
+            message: format!("run {i}: expected a fill in (0, 1], a finite angle and a poured fraction in [0, 1]"),
+        });
+    }
+    Ok(runs)
+}
+
 /// The pours of the runs, in mL of water.
 pub fn samples(cfg: &SceneConfig, runs: &[Run]) -> Vec<PourSample> {
     runs.iter()
@@ -124,7 +150,20 @@ pub fn samples(cfg: &SceneConfig, runs: &[Run]) -> Vec<PourSample> {
 pub fn fit(cfg: &SceneConfig, runs: &[Run]) -> Result<Calibration> {
     let data = samples(cfg, runs);
     let glass = cfg.source;
-    let (overshoot, corrected) = fit_overshoot(glass, &data)?;
+    let families: Vec<FamilyFit> = [fit_overshoot(glass, &data)?, fit_stretch(glass, &data)?]
+        .into_iter()
+        .map(|(overshoot, goodness)| FamilyFit {
+            overshoot,
+            goodness,
+        })
+        .collect();
+    // the planners get the family that explains the pours best
+    let best = families
+        .iter()
+        .min_by(|a, b| a.goodness.rmse_ml.total_cmp(&b.goodness.rmse_ml))
+        .copied()
+        .expect("two families");
+    let (overshoot, corrected) = (best.overshoot, best.goodness);
     let liquid = goodness(&data, |s| glass.poured(s.volume_ml, s.angle_deg));
     let mut paper = Vec::new();
     for (name, lo, hi) in [("f", 70.0, 100.0), ("g", 40.0, 70.0), ("h", 0.0, 40.0)] {
@@ -166,6 +205,7 @@ pub fn fit(cfg: &SceneConfig, runs: &[Run]) -> Result<Calibration> {
         source: glass,
         overshoot,
         corrected,
+        families,
         liquid,
         paper,
         particles: cfg.particles,
@@ -182,11 +222,38 @@ pub fn table(c: &Calibration) -> String {
         "| liquid geometry (quasi-static) | none | {:.2} | {:.4} | {} |\n",
         c.liquid.rmse_ml, c.liquid.r2, c.liquid.n
     ));
-    let o = c.overshoot;
-    s.push_str(&format!(
-        "| geometry + overshoot | onset shift {:.2}°, gain {:.3}, offset {:.2} mL | {:.2} | {:.4} | {} |\n",
-        o.onset_shift_deg, o.gain, o.offset_ml, c.corrected.rmse_ml, c.corrected.r2, c.corrected.n
-    ));
+    let families = if c.families.is_empty() {
+        vec![FamilyFit {
+            overshoot: c.overshoot,
+            goodness: c.corrected,
+        }]
+    } else {
+        c.families.clone()
+    };
+    for f in &families {
+        let o = f.overshoot;
+        let used = if o == c.overshoot { " (used)" } else { "" };
+        let (name, params) = match o.map {
+            AngleMap::Shift => (
+                "geometry + shifted onset",
+                format!(
+                    "onset shift {:.2}°, gain {:.3}, offset {:.2} mL",
+                    o.onset_shift_deg, o.gain, o.offset_ml
+                ),
+            ),
+            AngleMap::Stretch => (
+                "geometry + stretched onset",
+                format!(
+                    "onset delay {:.2}° at half full, {:+.2}° per unit of fill, gain {:.3}",
+                    o.onset_shift_deg, o.shift_per_fill_deg, o.gain
+                ),
+            ),
+        };
+        s.push_str(&format!(
+            "| {name}{used} | {params} | {:.2} | {:.4} | {} |\n",
+            f.goodness.rmse_ml, f.goodness.r2, f.goodness.n
+        ));
+    }
     for p in &c.paper {
         s.push_str(&format!(
             "| paper's a·b^x, {} ({}–{} %) | a = {:.4e}, b = {:.5} | {:.2} | {:.4} | {} |\n",
@@ -252,7 +319,7 @@ fn plot(path: &Path, c: &Calibration, runs: &[Run]) -> Result<()> {
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption("poured fraction — dots: particle scene, dashed: liquid geometry, solid: geometry + overshoot fit", ("sans-serif", 18))
+        .caption("poured fraction — dots: particle scene, dashed: liquid geometry, solid: the corrected geometry (best family)", ("sans-serif", 18))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
@@ -319,11 +386,7 @@ mod tests {
         let cfg = SceneConfig::default();
         let truth = PourModel {
             glass: cfg.source,
-            overshoot: Overshoot {
-                onset_shift_deg: 9.0,
-                gain: 0.8,
-                offset_ml: 1.5,
-            },
+            overshoot: Overshoot::shift(9.0, 0.8, 1.5),
         };
         let mut runs = Vec::new();
         for f in [0.3, 0.5, 0.7, 0.9] {
@@ -354,6 +417,69 @@ mod tests {
         let files = write_outputs(&dir, &c, &runs).unwrap();
         let back = Calibration::load(&files[0]).unwrap();
         assert_eq!(back.overshoot, c.overshoot);
+        // the runs file reads back for a refit (to the last bit or so: JSON is decimal)
+        let back = load_runs(&files[1]).unwrap();
+        assert_eq!(back.len(), runs.len());
+        for (a, b) in back.iter().zip(&runs) {
+            assert_eq!((a.fill, a.angle), (b.fill, b.angle));
+            assert!((a.poured_fraction - b.poured_fraction).abs() < 1e-12);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_stretched_law_is_found_and_chosen() {
+        let cfg = SceneConfig::default();
+        let truth = Overshoot {
+            onset_shift_deg: 15.0,
+            shift_per_fill_deg: 30.0,
+            gain: 0.9,
+            offset_ml: 0.0,
+            map: AngleMap::Stretch,
+        };
+        let model = PourModel {
+            glass: cfg.source,
+            overshoot: truth,
+        };
+        let mut runs = Vec::new();
+        for f in [0.3, 0.5, 0.7, 0.9, 1.0] {
+            for a in (20..=90).step_by(5) {
+                let v = f * cfg.source.volume();
+                runs.push(Run {
+                    fill: f,
+                    angle: a as f64,
+                    speed: 30.0,
+                    poured_fraction: model.poured(v, a as f64) / v,
+                    received_fraction: 0.0,
+                    spilled_fraction: 0.0,
+                });
+            }
+        }
+        let c = fit(&cfg, &runs).unwrap();
+        let o = c.overshoot;
+        assert_eq!(o.map, AngleMap::Stretch, "{c:?}");
+        assert!(
+            (o.onset_shift_deg - 15.0).abs() < 0.2
+                && (o.shift_per_fill_deg - 30.0).abs() < 0.5
+                && (o.gain - 0.9).abs() < 0.005,
+            "{o:?}"
+        );
+        assert_eq!(c.families.len(), 2);
+        assert!(c.corrected.r2 > 0.9999, "{:?}", c.corrected);
+        assert!(table(&c).contains("stretched onset (used)"));
+    }
+
+    #[test]
+    fn a_bad_runs_file_is_located() {
+        let dir = std::env::temp_dir().join(format!("barkeep-runs-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("runs.json");
+        std::fs::write(&f, "[\n  {\"fill\": 0.5, \"angle\": \"steep\"}\n]").unwrap();
+        let e = load_runs(&f).unwrap_err().to_string();
+        assert!(e.contains("runs.json:2:"), "{e}");
+        std::fs::write(&f, r#"[{"fill": 1.5, "angle": 70, "speed": 30, "poured_fraction": 0.2, "received_fraction": 0.2, "spilled_fraction": 0}]"#).unwrap();
+        let e = load_runs(&f).unwrap_err().to_string();
+        assert!(e.contains("run 0"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

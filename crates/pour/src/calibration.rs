@@ -26,15 +26,27 @@ pub struct CategoryFit {
     pub goodness: Goodness,
 }
 
+/// One correction family fitted to the pours.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FamilyFit {
+    /// The fitted correction.
+    pub overshoot: Overshoot,
+    /// How well it explains the pours.
+    pub goodness: Goodness,
+}
+
 /// A calibrated pouring model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Calibration {
     /// The held glass the pours were measured with.
     pub source: Glass,
-    /// The fitted correction of the geometry.
+    /// The fitted correction of the geometry: the best of `families`.
     pub overshoot: Overshoot,
     /// How well the corrected geometry explains the pours.
     pub corrected: Goodness,
+    /// Every correction family fitted (absent from files written before there were two).
+    #[serde(default)]
+    pub families: Vec<FamilyFit>,
     /// How well the liquid's quasi-static geometry explains them (no correction).
     pub liquid: Goodness,
     /// The paper's exponential family, per fill category.

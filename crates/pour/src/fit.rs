@@ -161,23 +161,40 @@ pub fn goodness(samples: &[PourSample], predict: impl Fn(&PourSample) -> f64) ->
     }
 }
 
+/// The correction family a fit works in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Family {
+    /// Parameters: onset shift, gain, offset ([`AngleMap::Shift`](crate::geometry::AngleMap)).
+    Shift,
+    /// Parameters: onset delay at half full, delay per fill, gain; no offset
+    /// ([`AngleMap::Stretch`](crate::geometry::AngleMap)).
+    Stretch,
+}
+
 struct OvershootProblem<'d> {
     glass: crate::geometry::Glass,
     samples: &'d [PourSample],
     p: nalgebra::Vector3<f64>,
-    /// Hold the offset at zero (fit the onset shift and the gain only).
+    family: Family,
+    /// Shift family: hold the offset at zero (fit the onset shift and the gain only).
     fixed_offset: bool,
 }
 
 impl OvershootProblem<'_> {
     fn model(&self, p: &nalgebra::Vector3<f64>) -> crate::geometry::PourModel {
+        let overshoot = match self.family {
+            Family::Shift => crate::geometry::Overshoot::shift(p[0], p[1], p[2]),
+            Family::Stretch => crate::geometry::Overshoot {
+                onset_shift_deg: p[0],
+                shift_per_fill_deg: p[1],
+                gain: p[2],
+                offset_ml: 0.0,
+                map: crate::geometry::AngleMap::Stretch,
+            },
+        };
         crate::geometry::PourModel {
             glass: self.glass,
-            overshoot: crate::geometry::Overshoot {
-                onset_shift_deg: p[0],
-                gain: p[1],
-                offset_ml: p[2],
-            },
+            overshoot,
         }
     }
     fn residuals_at(&self, p: &nalgebra::Vector3<f64>) -> DVector<f64> {
@@ -213,9 +230,12 @@ impl LeastSquaresProblem<f64, Dyn, nalgebra::U3> for OvershootProblem<'_> {
             nalgebra::Matrix::<f64, Dyn, nalgebra::U3, Owned<f64, Dyn, nalgebra::U3>>::zeros(
                 self.samples.len(),
             );
-        let free = if self.fixed_offset { 2 } else { 3 };
-        for k in 0..free {
-            let h = [1e-3, 1e-5, 1e-4][k];
+        let (free, steps) = match self.family {
+            Family::Shift if self.fixed_offset => (2, [1e-3, 1e-5, 1e-4]),
+            Family::Shift => (3, [1e-3, 1e-5, 1e-4]),
+            Family::Stretch => (3, [1e-3, 1e-3, 1e-5]),
+        };
+        for (k, &h) in steps.iter().enumerate().take(free) {
             let (mut lo, mut hi) = (self.p, self.p);
             lo[k] -= h;
             hi[k] += h;
@@ -234,6 +254,95 @@ pub fn fit_overshoot(
     glass: crate::geometry::Glass,
     samples: &[PourSample],
 ) -> Result<(crate::geometry::Overshoot, Goodness)> {
+    check_samples(samples)?;
+    // start from the onset shift that best explains the first pours, by a coarse scan
+    let mut best = (f64::INFINITY, 0.0);
+    for k in 0..=60 {
+        let shift = -10.0 + k as f64 * 0.5;
+        let p = nalgebra::Vector3::new(shift, 1.0, 0.0);
+        let problem = OvershootProblem {
+            glass,
+            samples,
+            p,
+            family: Family::Shift,
+            fixed_offset: false,
+        };
+        let r = problem.residuals_at(&p).norm_squared();
+        if r < best.0 {
+            best = (r, shift);
+        }
+    }
+    let start = nalgebra::Vector3::new(best.1, 1.0, 0.0);
+    let fit_with = |fixed_offset| {
+        let problem = OvershootProblem {
+            glass,
+            samples,
+            p: start,
+            family: Family::Shift,
+            fixed_offset,
+        };
+        LevenbergMarquardt::new()
+            .with_patience(200)
+            .minimize(problem)
+            .0
+    };
+    let mut problem = fit_with(false);
+    if problem.p[2] < 0.0 {
+        problem = fit_with(true);
+    }
+    let model = problem.model(&problem.p);
+    let fit = goodness(samples, |s| model.poured(s.volume_ml, s.angle_deg));
+    Ok((model.overshoot, fit))
+}
+
+/// Fits the stretched correction ([`AngleMap::Stretch`](crate::geometry::AngleMap)): pours
+/// start later than the geometry says, by a delay that is linear in the fill, and still end at
+/// 90°, with a gain on the amount. Levenberg–Marquardt from the best delays of a coarse grid;
+/// returns the correction with its goodness of fit.
+pub fn fit_stretch(
+    glass: crate::geometry::Glass,
+    samples: &[PourSample],
+) -> Result<(crate::geometry::Overshoot, Goodness)> {
+    check_samples(samples)?;
+    let mut best = (f64::INFINITY, nalgebra::Vector3::new(0.0, 0.0, 1.0));
+    for i in 0..=22 {
+        for j in 0..=20 {
+            let p = nalgebra::Vector3::new(-4.0 + 2.0 * i as f64, -40.0 + 5.0 * j as f64, 1.0);
+            let problem = OvershootProblem {
+                glass,
+                samples,
+                p,
+                family: Family::Stretch,
+                fixed_offset: false,
+            };
+            let r = problem.residuals_at(&p).norm_squared();
+            if r < best.0 {
+                best = (r, p);
+            }
+        }
+    }
+    let problem = OvershootProblem {
+        glass,
+        samples,
+        p: best.1,
+        family: Family::Stretch,
+        fixed_offset: false,
+    };
+    let (problem, _) = LevenbergMarquardt::new()
+        .with_patience(200)
+        .minimize(problem);
+    // the descent may only have found a worse point than the grid's (the model has kinks)
+    let p = if problem.residuals_at(&problem.p).norm_squared() <= best.0 {
+        problem.p
+    } else {
+        best.1
+    };
+    let model = problem.model(&p);
+    let fit = goodness(samples, |s| model.poured(s.volume_ml, s.angle_deg));
+    Ok((model.overshoot, fit))
+}
+
+fn check_samples(samples: &[PourSample]) -> Result<()> {
     if samples.len() < 4 {
         return Err(PourError::invalid(
             "calibration data",
@@ -252,42 +361,7 @@ pub fn fit_overshoot(
             "values must be finite",
         ));
     }
-    // start from the onset shift that best explains the first pours, by a coarse scan
-    let mut best = (f64::INFINITY, 0.0);
-    for k in 0..=60 {
-        let shift = -10.0 + k as f64 * 0.5;
-        let p = nalgebra::Vector3::new(shift, 1.0, 0.0);
-        let problem = OvershootProblem {
-            glass,
-            samples,
-            p,
-            fixed_offset: false,
-        };
-        let r = problem.residuals_at(&p).norm_squared();
-        if r < best.0 {
-            best = (r, shift);
-        }
-    }
-    let start = nalgebra::Vector3::new(best.1, 1.0, 0.0);
-    let fit_with = |fixed_offset| {
-        let problem = OvershootProblem {
-            glass,
-            samples,
-            p: start,
-            fixed_offset,
-        };
-        LevenbergMarquardt::new()
-            .with_patience(200)
-            .minimize(problem)
-            .0
-    };
-    let mut problem = fit_with(false);
-    if problem.p[2] < 0.0 {
-        problem = fit_with(true);
-    }
-    let model = problem.model(&problem.p);
-    let fit = goodness(samples, |s| model.poured(s.volume_ml, s.angle_deg));
-    Ok((model.overshoot, fit))
+    Ok(())
 }
 
 #[cfg(test)]
@@ -299,11 +373,7 @@ mod tests {
         let glass = crate::geometry::Glass::new(3.5, 10.0).unwrap();
         let truth = crate::geometry::PourModel {
             glass,
-            overshoot: crate::geometry::Overshoot {
-                onset_shift_deg: 7.0,
-                gain: 0.85,
-                offset_ml: 3.0,
-            },
+            overshoot: crate::geometry::Overshoot::shift(7.0, 0.85, 3.0),
         };
         let mut samples = Vec::new();
         for f in [0.4, 0.6, 0.8, 1.0] {
@@ -349,5 +419,40 @@ mod tests {
             "{f:?}"
         );
         assert!(fit_exponential(&x[..2], &y[..2], 1.0, 1.0, 10).is_err());
+    }
+
+    #[test]
+    fn the_stretch_fit_recovers_a_known_synthetic_law() {
+        let glass = crate::geometry::Glass::new(3.5, 10.0).unwrap();
+        let truth = crate::geometry::PourModel {
+            glass,
+            overshoot: crate::geometry::Overshoot {
+                onset_shift_deg: 12.0,
+                shift_per_fill_deg: 25.0,
+                gain: 0.93,
+                offset_ml: 0.0,
+                map: crate::geometry::AngleMap::Stretch,
+            },
+        };
+        let mut samples = Vec::new();
+        for f in [0.3, 0.5, 0.7, 0.9, 1.0] {
+            for a in (20..=90).step_by(5) {
+                let v = f * glass.volume();
+                samples.push(PourSample {
+                    volume_ml: v,
+                    angle_deg: a as f64,
+                    poured_ml: truth.poured(v, a as f64),
+                });
+            }
+        }
+        let (o, g) = fit_stretch(glass, &samples).unwrap();
+        assert!(
+            (o.onset_shift_deg - 12.0).abs() < 0.2
+                && (o.shift_per_fill_deg - 25.0).abs() < 0.5
+                && (o.gain - 0.93).abs() < 0.005,
+            "{o:?}"
+        );
+        assert!(g.rmse_ml < 0.5, "{g:?}");
+        assert!(fit_stretch(glass, &samples[..3]).is_err());
     }
 }

@@ -168,17 +168,39 @@ impl Glass {
     }
 }
 
+/// How a correction moves the tilt angle before the glass geometry is read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AngleMap {
+    /// The geometry read at `θ − delay`: pours start later and end later, by the same angle.
+    #[default]
+    Shift,
+    /// Pours start `delay` later and still end at 90°: the angles from the delayed onset to 90°
+    /// are stretched over the geometry's from its onset to 90° (a granular pour starts late,
+    /// then catches up).
+    Stretch,
+}
+
 /// A correction of the quasi-static pour for a dynamic one, fitted from the particle scene:
-/// pouring starts `onset_shift_deg` later, and a pour that starts gives
-/// `gain · quasi-static + offset_ml` (never more than the glass holds).
+/// pouring starts `delay` degrees later than the liquid geometry says, where
+/// `delay = onset_shift_deg + shift_per_fill_deg · (fill − 0.5)` and `fill` is the fraction of
+/// the glass that is full; the angle is moved as [`AngleMap`] says, and a pour that starts gives
+/// `gain · geometry + offset_ml` (never more than the glass holds).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Overshoot {
-    /// Degrees added to the quasi-static pour-start angle (positive: starts later).
+    /// The onset delay at a half-full glass, in degrees (positive: starts later).
     pub onset_shift_deg: f64,
-    /// The factor on the quasi-static amount.
+    /// The factor on the geometry's amount.
     pub gain: f64,
     /// mL added to every pour that starts (liquid in flight, tilting speed).
     pub offset_ml: f64,
+    /// How much more the onset is delayed per unit of fill (degrees; 0 for the same delay at
+    /// every fill; absent from files written before it existed).
+    #[serde(default)]
+    pub shift_per_fill_deg: f64,
+    /// How the angle is moved (absent from files written before it existed: a shift).
+    #[serde(default)]
+    pub map: AngleMap,
 }
 
 impl Overshoot {
@@ -187,7 +209,19 @@ impl Overshoot {
         onset_shift_deg: 0.0,
         gain: 1.0,
         offset_ml: 0.0,
+        shift_per_fill_deg: 0.0,
+        map: AngleMap::Shift,
     };
+
+    /// The same onset delay at every fill, shifting the angle (the first family fitted).
+    pub fn shift(onset_shift_deg: f64, gain: f64, offset_ml: f64) -> Self {
+        Overshoot {
+            onset_shift_deg,
+            gain,
+            offset_ml,
+            ..Overshoot::NONE
+        }
+    }
 }
 
 /// The pouring model the planners use: the glass geometry, with a calibrated [`Overshoot`]
@@ -200,6 +234,9 @@ pub struct PourModel {
     pub overshoot: Overshoot,
 }
 
+/// The latest onset a stretched correction may put a pour at (degrees).
+const LATEST_STRETCHED_ONSET: f64 = 89.0;
+
 impl PourModel {
     /// The quasi-static model of `glass`.
     pub fn quasi_static(glass: Glass) -> Self {
@@ -209,16 +246,57 @@ impl PourModel {
         }
     }
 
-    /// The steepest useful tilt: 90°, plus the onset shift of a correction (a glass whose pours
-    /// start later empties later too).
+    /// The onset delay for a glass holding `volume` mL.
+    fn delay(&self, volume: f64) -> f64 {
+        let o = &self.overshoot;
+        let fill = volume / self.glass.volume();
+        o.onset_shift_deg + o.shift_per_fill_deg * (fill - 0.5)
+    }
+
+    /// For a stretched correction: the geometric and the delayed onsets.
+    fn onsets(&self, volume: f64) -> (f64, f64) {
+        let geometric = self.glass.pour_start_angle(volume);
+        let delayed = (geometric + self.delay(volume)).clamp(
+            geometric.min(LATEST_STRETCHED_ONSET),
+            LATEST_STRETCHED_ONSET,
+        );
+        (geometric, delayed)
+    }
+
+    /// The steepest useful tilt: 90°, plus the largest onset shift of a shifting correction (a
+    /// glass whose pours start later empties later too).
     pub fn max_tilt(&self) -> f64 {
-        90.0 + self.overshoot.onset_shift_deg.max(0.0)
+        let o = &self.overshoot;
+        match o.map {
+            AngleMap::Shift => {
+                90.0 + (o.onset_shift_deg + 0.5 * o.shift_per_fill_deg.abs()).max(0.0)
+            }
+            AngleMap::Stretch => 90.0,
+        }
+    }
+
+    /// The angle at which the geometry is read for a tilt of `angle_deg` (None: before the
+    /// onset of a stretched correction).
+    fn geometric_angle(&self, volume: f64, angle_deg: f64) -> Option<f64> {
+        match self.overshoot.map {
+            AngleMap::Shift => Some(angle_deg - self.delay(volume)),
+            AngleMap::Stretch => {
+                let (geometric, delayed) = self.onsets(volume);
+                if angle_deg <= delayed {
+                    return None;
+                }
+                Some(90.0 - (90.0 - angle_deg) * (90.0 - geometric) / (90.0 - delayed))
+            }
+        }
     }
 
     /// What a glass holding `volume` mL pours when tilted from upright to `angle_deg`.
     pub fn poured(&self, volume: f64, angle_deg: f64) -> f64 {
         let o = &self.overshoot;
-        let qs = self.glass.poured(volume, angle_deg - o.onset_shift_deg);
+        let Some(phi) = self.geometric_angle(volume, angle_deg) else {
+            return 0.0;
+        };
+        let qs = self.glass.poured(volume, phi);
         if qs <= 0.0 {
             0.0
         } else {
@@ -226,7 +304,7 @@ impl PourModel {
         }
     }
 
-    /// The tilt (degrees, in `[0, 90 + shift]`) that makes a glass holding `volume` mL pour
+    /// The tilt (degrees, in `[0, max_tilt]`) that makes a glass holding `volume` mL pour
     /// `amount` mL under this model; the pour-start angle for `amount ≤ 0` and the full tilt for
     /// `amount ≥ volume`.
     pub fn angle_for(&self, volume: f64, amount: f64) -> f64 {
@@ -236,7 +314,17 @@ impl PourModel {
         } else {
             ((amount - o.offset_ml) / o.gain).clamp(0.0, volume)
         };
-        self.glass.angle_for_capacity(volume - qs) + o.onset_shift_deg
+        let phi = self.glass.angle_for_capacity(volume - qs);
+        match o.map {
+            AngleMap::Shift => phi + self.delay(volume),
+            AngleMap::Stretch => {
+                let (geometric, delayed) = self.onsets(volume);
+                if geometric >= 90.0 {
+                    return 90.0;
+                }
+                90.0 - (90.0 - phi) * (90.0 - delayed) / (90.0 - geometric)
+            }
+        }
     }
 }
 
@@ -356,11 +444,7 @@ mod tests {
         let glass = Glass::new(3.5, 10.0).unwrap();
         let model = PourModel {
             glass,
-            overshoot: Overshoot {
-                onset_shift_deg: 8.0,
-                gain: 0.8,
-                offset_ml: 2.0,
-            },
+            overshoot: Overshoot::shift(8.0, 0.8, 2.0),
         };
         let v = 250.0;
         // pouring starts 8° later than the liquid's onset
@@ -375,5 +459,52 @@ mod tests {
             PourModel::quasi_static(glass).poured(v, 50.0),
             glass.poured(v, 50.0)
         );
+    }
+
+    #[test]
+    fn a_stretched_correction_starts_late_ends_at_ninety_and_inverts() {
+        let glass = Glass::new(3.5, 10.0).unwrap();
+        let m = PourModel {
+            glass,
+            overshoot: Overshoot {
+                onset_shift_deg: 15.0,
+                shift_per_fill_deg: 30.0,
+                gain: 0.9,
+                offset_ml: 0.0,
+                map: AngleMap::Stretch,
+            },
+        };
+        assert_eq!(m.max_tilt(), 90.0);
+        for fill in [0.2, 0.5, 0.8, 1.0] {
+            let v = fill * glass.volume();
+            let onset = glass.pour_start_angle(v) + 15.0 + 30.0 * (fill - 0.5);
+            let onset = onset.clamp(glass.pour_start_angle(v), 89.0);
+            assert_eq!(m.poured(v, onset - 0.01), 0.0, "fill {fill}");
+            assert!(m.poured(v, onset + 1.0) > 0.0, "fill {fill}");
+            assert!((m.poured(v, 90.0) - 0.9 * v).abs() < 1e-9, "fill {fill}");
+            let mut last = 0.0;
+            for a in 0..=90 {
+                let p = m.poured(v, a as f64);
+                assert!(p >= last - 1e-12, "fill {fill}: not monotone at {a}°");
+                last = p;
+            }
+            for share in [0.1, 0.3, 0.6, 0.85] {
+                let want = share * v;
+                let a = m.angle_for(v, want);
+                assert!(
+                    (m.poured(v, a) - want).abs() < 1e-6 * v,
+                    "fill {fill}, share {share}"
+                );
+            }
+            assert!((m.angle_for(v, 0.0) - onset).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn files_without_the_new_fields_read_as_a_shift() {
+        let o: Overshoot =
+            serde_json::from_str(r#"{"onset_shift_deg": 16.7, "gain": 1.1, "offset_ml": 0.0}"#)
+                .unwrap();
+        assert_eq!(o, Overshoot::shift(16.7, 1.1, 0.0));
     }
 }

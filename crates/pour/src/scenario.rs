@@ -70,6 +70,10 @@ struct OvershootFile {
     onset_shift_deg: f64,
     gain: f64,
     offset_ml: f64,
+    #[serde(default)]
+    shift_per_fill_deg: f64,
+    #[serde(default)]
+    map: crate::geometry::AngleMap,
 }
 
 /// The 1-based line and column of byte `offset` in `text`.
@@ -181,6 +185,8 @@ pub fn parse_scenario(text: &str, file: &str) -> Result<Scenario> {
                 onset_shift_deg: o.onset_shift_deg,
                 gain: o.gain,
                 offset_ml: o.offset_ml,
+                shift_per_fill_deg: o.shift_per_fill_deg,
+                map: o.map,
             }),
     };
     if let Some(file) = &parsed.calibration {

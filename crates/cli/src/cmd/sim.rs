@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use barkeep_pour::calibration::Calibration;
 use barkeep_pour::geometry::PourModel;
-use barkeep_pour_sim::calibrate::{fit, sweep, table, write_outputs, SweepConfig};
+use barkeep_pour_sim::calibrate::{fit, load_runs, sweep, table, write_outputs, SweepConfig};
 use barkeep_pour_sim::render::{write_frames, write_gif};
 use barkeep_pour_sim::scene::{Counts, Place, Scene, SceneConfig};
 use serde::Serialize;
@@ -253,6 +253,10 @@ pub struct CalibrateArgs {
     /// The seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Fit the pours of an earlier sweep (its runs.json) instead of running the scene again
+    /// (--particles should be that sweep's; --fills, --angles, --speeds and --seed are unused).
+    #[arg(long, value_name = "runs.json")]
+    pub runs: Option<PathBuf>,
 }
 
 /// Runs `calibrate`.
@@ -271,11 +275,17 @@ pub fn calibrate(a: CalibrateArgs) -> Result<(), Fail> {
             ..Default::default()
         },
     };
-    let total = cfg.fills.len() * cfg.angles.len() * cfg.speeds.len();
-    let bar = crate::progress::Progress::new(total as u64, "pours", false);
     let t = Instant::now();
-    let runs = sweep(&cfg, &|_, _| bar.tick()).map_err(sim_err)?;
-    bar.finish();
+    let runs = match &a.runs {
+        Some(path) => load_runs(path).map_err(Fail::input)?,
+        None => {
+            let total = cfg.fills.len() * cfg.angles.len() * cfg.speeds.len();
+            let bar = crate::progress::Progress::new(total as u64, "pours", false);
+            let runs = sweep(&cfg, &|_, _| bar.tick()).map_err(sim_err)?;
+            bar.finish();
+            runs
+        }
+    };
     let c = fit(&cfg.scene, &runs).map_err(sim_err)?;
     let files = write_outputs(&a.out, &c, &runs).map_err(sim_err)?;
     let mut text = table(&c);

@@ -254,11 +254,12 @@ impl Scenario {
         if !(o.gain > 0.0
             && o.gain.is_finite()
             && o.offset_ml.is_finite()
-            && o.onset_shift_deg.abs() < 90.0)
+            && o.onset_shift_deg.abs() < 90.0
+            && o.shift_per_fill_deg.abs() < 180.0)
         {
             return Err(PourError::invalid(
                 "model",
-                format!("overshoot {o:?}: expected a positive gain, finite offset, |shift| < 90°"),
+                format!("overshoot {o:?}: expected a positive gain, finite offset, |shift| < 90°, |shift per fill| < 180°"),
             ));
         }
         Ok(())
