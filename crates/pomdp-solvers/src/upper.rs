@@ -261,8 +261,13 @@ impl UpperBound {
                 self.index.insert(key, i);
                 // the most likely states first: their ratios tend to be the smallest, so the
                 // scan of a point that cannot win stops sooner
-                let mut inv: Vec<(u32, f64)> =
-                    b.entries.iter().map(|&(s, p)| (s, 1.0 / p)).collect();
+                // (a subnormal probability would give an infinite inverse, and 0 · ∞ is NaN,
+                // which the scan would skip, dropping a zero ratio: capped, 0 · MAX is 0)
+                let mut inv: Vec<(u32, f64)> = b
+                    .entries
+                    .iter()
+                    .map(|&(s, p)| (s, (1.0 / p).min(f64::MAX)))
+                    .collect();
                 inv.sort_by(|x, y| x.1.total_cmp(&y.1));
                 self.inverse.push(inv);
                 self.points.push((b.clone(), v, corner));
@@ -430,5 +435,21 @@ mod tests {
                 corner + plain
             );
         }
+    }
+
+    #[test]
+    fn a_subnormal_probability_does_not_lower_the_bound() {
+        // states 0 and 128 share a signature bit, so the scan reads the point's entries
+        let mut u = UpperBound::from_corners(vec![10.0; 129]);
+        let tiny = f64::from_bits(1); // the smallest subnormal: 1 / tiny overflows
+        let p = SparseBelief {
+            entries: vec![(0, 1.0 - tiny), (128, tiny)],
+        };
+        u.update(&p, 4.0);
+        // a belief without state 128 has a zero ratio to the point: the corners hold
+        let q = SparseBelief {
+            entries: vec![(0, 1.0)],
+        };
+        assert!((u.value(&q) - 10.0).abs() < 1e-12, "{}", u.value(&q));
     }
 }
