@@ -92,7 +92,10 @@ impl Blocks {
     fn dominating(&self, v: &[f64]) -> Vec<bool> {
         let mut out = Vec::with_capacity(self.len());
         for (bi, block) in self.blocks.iter().enumerate() {
-            let mut all = [true; LANES];
+            let lanes = LANES.min(self.len() - bi * LANES);
+            // lanes past the end start false, so that the early exit below can fire
+            let mut all = [false; LANES];
+            all[..lanes].fill(true);
             for (row, &x) in block.iter().zip(v) {
                 for l in 0..LANES {
                     all[l] &= row[l] >= x;
@@ -101,7 +104,6 @@ impl Blocks {
                     break;
                 }
             }
-            let lanes = LANES.min(self.len() - bi * LANES);
             out.extend_from_slice(&all[..lanes]);
         }
         out
@@ -111,7 +113,10 @@ impl Blocks {
     fn dominated_by(&self, v: &[f64]) -> Vec<bool> {
         let mut out = Vec::with_capacity(self.len());
         for (bi, block) in self.blocks.iter().enumerate() {
-            let mut all = [true; LANES];
+            let lanes = LANES.min(self.len() - bi * LANES);
+            // lanes past the end start false, so that the early exit below can fire
+            let mut all = [false; LANES];
+            all[..lanes].fill(true);
             for (row, &x) in block.iter().zip(v) {
                 for l in 0..LANES {
                     all[l] &= x >= row[l];
@@ -120,7 +125,6 @@ impl Blocks {
                     break;
                 }
             }
-            let lanes = LANES.min(self.len() - bi * LANES);
             out.extend_from_slice(&all[..lanes]);
         }
         out

@@ -124,11 +124,10 @@ impl Solver for Pbvi<'_> {
             self.backups += 1;
             fresh.push(bk.alpha);
         }
+        // the new vectors and the old ones, pruned to the best at each belief: where an old vector
+        // is still better it stays, so the bound never decreases at a belief of the set
+        fresh.extend(self.lower.alphas());
         next.replace(fresh);
-        // keep the old vectors where they are still better (the bound never decreases)
-        for a in self.lower.alphas() {
-            next.add(a.clone());
-        }
         next.prune(&self.beliefs);
         self.lower = next;
         self.sweeps += 1;
