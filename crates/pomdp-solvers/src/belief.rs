@@ -184,6 +184,30 @@ impl Workspace {
     }
 }
 
+/// A random belief over `n` states for the solvers' tests: each state gets a uniform weight with
+/// probability `density` (else none), one random state `boost` more, then normalised.
+#[cfg(test)]
+pub(crate) fn random_belief(
+    rng: &mut impl rand::Rng,
+    n: usize,
+    density: f64,
+    boost: f64,
+) -> SparseBelief {
+    let mut v: Vec<f64> = (0..n)
+        .map(|_| {
+            if rng.random_bool(density) {
+                rng.random::<f64>()
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    v[rng.random_range(0..n)] += boost;
+    let sum: f64 = v.iter().sum();
+    v.iter_mut().for_each(|x| *x /= sum);
+    SparseBelief::from_dense(&v)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -88,29 +88,19 @@ impl Blocks {
         self.blocks.truncate(j.div_ceil(LANES));
     }
 
-    /// Per vector of each block, whether it is at least `v` at every state.
+    /// Per vector, whether it is at least `v` at every state.
     fn dominating(&self, v: &[f64]) -> Vec<bool> {
-        let mut out = Vec::with_capacity(self.len());
-        for (bi, block) in self.blocks.iter().enumerate() {
-            let lanes = LANES.min(self.len() - bi * LANES);
-            // lanes past the end start false, so that the early exit below can fire
-            let mut all = [false; LANES];
-            all[..lanes].fill(true);
-            for (row, &x) in block.iter().zip(v) {
-                for l in 0..LANES {
-                    all[l] &= row[l] >= x;
-                }
-                if all == [false; LANES] {
-                    break;
-                }
-            }
-            out.extend_from_slice(&all[..lanes]);
-        }
-        out
+        self.everywhere(v, |a, x| a >= x)
     }
 
     /// Per vector, whether `v` is at least it at every state.
     fn dominated_by(&self, v: &[f64]) -> Vec<bool> {
+        self.everywhere(v, |a, x| x >= a)
+    }
+
+    /// Per vector `α`, whether `holds(α(s), v(s))` at every state `s`.
+    #[inline]
+    fn everywhere(&self, v: &[f64], holds: impl Fn(f64, f64) -> bool) -> Vec<bool> {
         let mut out = Vec::with_capacity(self.len());
         for (bi, block) in self.blocks.iter().enumerate() {
             let lanes = LANES.min(self.len() - bi * LANES);
@@ -119,7 +109,7 @@ impl Blocks {
             all[..lanes].fill(true);
             for (row, &x) in block.iter().zip(v) {
                 for l in 0..LANES {
-                    all[l] &= x >= row[l];
+                    all[l] &= holds(row[l], x);
                 }
                 if all == [false; LANES] {
                     break;
@@ -190,6 +180,9 @@ pub struct LowerBackup {
     pub value: f64,
     /// `Q_L(b, a)` for every action.
     pub q: Vec<f64>,
+    /// The bound's value at the belief before the backup (the new vector is worth keeping when
+    /// `value` exceeds it).
+    pub before: f64,
 }
 
 impl LowerBound {
@@ -339,7 +332,7 @@ impl LowerBound {
             choices.push(ch);
         }
         let a = (0..m.n_actions()).fold(0, |best, a| if q[a] > q[best] { a } else { best });
-        let fallback = at_b().0;
+        let (fallback, before) = at_b();
         let mut choice = vec![fallback; m.n_observations()];
         for &(o, i) in &choices[a] {
             choice[o] = i;
@@ -366,6 +359,7 @@ impl LowerBound {
             alpha: Alpha { action: a, values },
             value,
             q,
+            before,
         }
     }
 
@@ -476,19 +470,7 @@ mod tests {
     use rand::Rng;
 
     fn random_belief(rng: &mut impl Rng, n: usize) -> SparseBelief {
-        let mut v: Vec<f64> = (0..n)
-            .map(|_| {
-                if rng.random_bool(0.6) {
-                    rng.random::<f64>()
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        v[rng.random_range(0..n)] += 0.1;
-        let sum: f64 = v.iter().sum();
-        v.iter_mut().for_each(|x| *x /= sum);
-        SparseBelief::from_dense(&v)
+        crate::belief::random_belief(rng, n, 0.6, 0.1)
     }
 
     fn naive_best(alphas: &[Alpha], b: &SparseBelief) -> (usize, f64) {
@@ -565,6 +547,7 @@ mod tests {
             let since = lower.backup_since(&m, &b, &succ, &snap);
             assert_eq!(full.alpha, since.alpha);
             assert_eq!(full.q, since.q);
+            assert_eq!(full.before, since.before);
             assert_eq!(lower.best(&b), lower.best_since(&b, &snap));
             lower.compact();
         }

@@ -156,14 +156,11 @@ impl<'m> Sarsop<'m> {
     /// Backs up the lower bound at `b` and keeps the new vector if it raises the value there
     /// (from the descent's snapshot when there is one: the same backup, fewer products).
     fn improve_lower(&mut self, b: &SparseBelief, succ: &[Successors], snap: Option<&Snapshot>) {
-        let (lb, now) = match snap {
-            Some(snap) => (
-                self.lower.backup_since(self.m, b, succ, snap),
-                self.lower.best_since(b, snap).1,
-            ),
-            None => (self.lower.backup(self.m, b, succ), self.lower.value(b)),
+        let lb = match snap {
+            Some(snap) => self.lower.backup_since(self.m, b, succ, snap),
+            None => self.lower.backup(self.m, b, succ),
         };
-        if lb.value > now + 1e-12 {
+        if lb.value > lb.before + 1e-12 {
             self.lower.add_keeping_indices(lb.alpha);
         }
     }

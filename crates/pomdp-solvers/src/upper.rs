@@ -391,21 +391,8 @@ mod tests {
         use rand::Rng;
         let mut rng = barkeep_pomdp::rng::rng_for(3, 0);
         let n = 140; // past the 128 bits of the support signature
-        let random_belief = |rng: &mut barkeep_pomdp::rng::SimRng| {
-            let mut v: Vec<f64> = (0..n)
-                .map(|_| {
-                    if rng.random_bool(0.3) {
-                        rng.random::<f64>()
-                    } else {
-                        0.0
-                    }
-                })
-                .collect();
-            v[rng.random_range(0..n)] += 0.2;
-            let sum: f64 = v.iter().sum();
-            v.iter_mut().for_each(|x| *x /= sum);
-            b(&v)
-        };
+        let random_belief =
+            |rng: &mut barkeep_pomdp::rng::SimRng| crate::belief::random_belief(rng, n, 0.3, 0.2);
         let corners: Vec<f64> = (0..n).map(|_| rng.random_range(5.0..10.0)).collect();
         let mut u = UpperBound::from_corners(corners.clone());
         for _ in 0..300 {
