@@ -380,28 +380,34 @@ mod tests {
     use super::*;
     use barkeep_pour::geometry::Overshoot;
 
-    #[test]
-    fn the_calibration_recovers_a_known_synthetic_law() {
-        // runs generated from a known corrected geometry, not from the scene
-        let cfg = SceneConfig::default();
-        let truth = PourModel {
-            glass: cfg.source,
-            overshoot: Overshoot::shift(9.0, 0.8, 1.5),
-        };
+    /// Runs generated from a known corrected geometry, not from the scene: every fill at the
+    /// angles `from..=90` in steps of 5°.
+    fn synthetic_runs(model: &PourModel, fills: &[f64], from: usize) -> Vec<Run> {
         let mut runs = Vec::new();
-        for f in [0.3, 0.5, 0.7, 0.9] {
-            for a in (30..=90).step_by(5) {
-                let v = f * cfg.source.volume();
+        for &f in fills {
+            for a in (from..=90).step_by(5) {
+                let v = f * model.glass.volume();
                 runs.push(Run {
                     fill: f,
                     angle: a as f64,
                     speed: 30.0,
-                    poured_fraction: truth.poured(v, a as f64) / v,
+                    poured_fraction: model.poured(v, a as f64) / v,
                     received_fraction: 0.0,
                     spilled_fraction: 0.0,
                 });
             }
         }
+        runs
+    }
+
+    #[test]
+    fn the_calibration_recovers_a_known_synthetic_law() {
+        let cfg = SceneConfig::default();
+        let truth = PourModel {
+            glass: cfg.source,
+            overshoot: Overshoot::shift(9.0, 0.8, 1.5),
+        };
+        let runs = synthetic_runs(&truth, &[0.3, 0.5, 0.7, 0.9], 30);
         let c = fit(&cfg, &runs).unwrap();
         let o = c.overshoot;
         assert!(
@@ -441,20 +447,7 @@ mod tests {
             glass: cfg.source,
             overshoot: truth,
         };
-        let mut runs = Vec::new();
-        for f in [0.3, 0.5, 0.7, 0.9, 1.0] {
-            for a in (20..=90).step_by(5) {
-                let v = f * cfg.source.volume();
-                runs.push(Run {
-                    fill: f,
-                    angle: a as f64,
-                    speed: 30.0,
-                    poured_fraction: model.poured(v, a as f64) / v,
-                    received_fraction: 0.0,
-                    spilled_fraction: 0.0,
-                });
-            }
-        }
+        let runs = synthetic_runs(&model, &[0.3, 0.5, 0.7, 0.9, 1.0], 20);
         let c = fit(&cfg, &runs).unwrap();
         let o = c.overshoot;
         assert_eq!(o.map, AngleMap::Stretch, "{c:?}");

@@ -368,6 +368,26 @@ fn check_samples(samples: &[PourSample]) -> Result<()> {
 mod tests {
     use super::*;
 
+    /// What `model` pours at every fill, at the angles `from..=90` in steps of 5°.
+    fn synthetic_samples(
+        model: &crate::geometry::PourModel,
+        fills: &[f64],
+        from: usize,
+    ) -> Vec<PourSample> {
+        let mut samples = Vec::new();
+        for &f in fills {
+            for a in (from..=90).step_by(5) {
+                let v = f * model.glass.volume();
+                samples.push(PourSample {
+                    volume_ml: v,
+                    angle_deg: a as f64,
+                    poured_ml: model.poured(v, a as f64),
+                });
+            }
+        }
+        samples
+    }
+
     #[test]
     fn the_overshoot_fit_recovers_a_known_synthetic_law() {
         let glass = crate::geometry::Glass::new(3.5, 10.0).unwrap();
@@ -375,17 +395,7 @@ mod tests {
             glass,
             overshoot: crate::geometry::Overshoot::shift(7.0, 0.85, 3.0),
         };
-        let mut samples = Vec::new();
-        for f in [0.4, 0.6, 0.8, 1.0] {
-            for a in (30..=90).step_by(5) {
-                let v = f * glass.volume();
-                samples.push(PourSample {
-                    volume_ml: v,
-                    angle_deg: a as f64,
-                    poured_ml: truth.poured(v, a as f64),
-                });
-            }
-        }
+        let samples = synthetic_samples(&truth, &[0.4, 0.6, 0.8, 1.0], 30);
         let (o, g) = fit_overshoot(glass, &samples).unwrap();
         assert!(
             (o.onset_shift_deg - 7.0).abs() < 0.05
@@ -434,17 +444,7 @@ mod tests {
                 map: crate::geometry::AngleMap::Stretch,
             },
         };
-        let mut samples = Vec::new();
-        for f in [0.3, 0.5, 0.7, 0.9, 1.0] {
-            for a in (20..=90).step_by(5) {
-                let v = f * glass.volume();
-                samples.push(PourSample {
-                    volume_ml: v,
-                    angle_deg: a as f64,
-                    poured_ml: truth.poured(v, a as f64),
-                });
-            }
-        }
+        let samples = synthetic_samples(&truth, &[0.3, 0.5, 0.7, 0.9, 1.0], 20);
         let (o, g) = fit_stretch(glass, &samples).unwrap();
         assert!(
             (o.onset_shift_deg - 12.0).abs() < 0.2
