@@ -180,7 +180,29 @@ struct OvershootProblem<'d> {
     fixed_offset: bool,
 }
 
-impl OvershootProblem<'_> {
+impl<'d> OvershootProblem<'d> {
+    fn new(
+        glass: crate::geometry::Glass,
+        samples: &'d [PourSample],
+        family: Family,
+        p: nalgebra::Vector3<f64>,
+    ) -> Self {
+        OvershootProblem {
+            glass,
+            samples,
+            p,
+            family,
+            fixed_offset: false,
+        }
+    }
+
+    /// The correction at parameters `p`, with how well it explains the samples.
+    fn finish(&self, p: nalgebra::Vector3<f64>) -> (crate::geometry::Overshoot, Goodness) {
+        let model = self.model(&p);
+        let fit = goodness(self.samples, |s| model.poured(s.volume_ml, s.angle_deg));
+        (model.overshoot, fit)
+    }
+
     fn model(&self, p: &nalgebra::Vector3<f64>) -> crate::geometry::PourModel {
         let overshoot = match self.family {
             Family::Shift => crate::geometry::Overshoot::shift(p[0], p[1], p[2]),
@@ -256,30 +278,12 @@ pub fn fit_overshoot(
 ) -> Result<(crate::geometry::Overshoot, Goodness)> {
     check_samples(samples)?;
     // start from the onset shift that best explains the first pours, by a coarse scan
-    let mut best = (f64::INFINITY, 0.0);
-    for k in 0..=60 {
-        let shift = -10.0 + k as f64 * 0.5;
-        let p = nalgebra::Vector3::new(shift, 1.0, 0.0);
-        let problem = OvershootProblem {
-            glass,
-            samples,
-            p,
-            family: Family::Shift,
-            fixed_offset: false,
-        };
-        let r = problem.residuals_at(&p).norm_squared();
-        if r < best.0 {
-            best = (r, shift);
-        }
-    }
-    let start = nalgebra::Vector3::new(best.1, 1.0, 0.0);
+    let shifts = (0..=60).map(|k| nalgebra::Vector3::new(-10.0 + k as f64 * 0.5, 1.0, 0.0));
+    let (_, start) = best_start(glass, samples, Family::Shift, shifts);
     let fit_with = |fixed_offset| {
         let problem = OvershootProblem {
-            glass,
-            samples,
-            p: start,
-            family: Family::Shift,
             fixed_offset,
+            ..OvershootProblem::new(glass, samples, Family::Shift, start)
         };
         LevenbergMarquardt::new()
             .with_patience(200)
@@ -290,9 +294,7 @@ pub fn fit_overshoot(
     if problem.p[2] < 0.0 {
         problem = fit_with(true);
     }
-    let model = problem.model(&problem.p);
-    let fit = goodness(samples, |s| model.poured(s.volume_ml, s.angle_deg));
-    Ok((model.overshoot, fit))
+    Ok(problem.finish(problem.p))
 }
 
 /// Fits the stretched correction ([`AngleMap::Stretch`](crate::geometry::AngleMap)): pours
@@ -304,42 +306,46 @@ pub fn fit_stretch(
     samples: &[PourSample],
 ) -> Result<(crate::geometry::Overshoot, Goodness)> {
     check_samples(samples)?;
-    let mut best = (f64::INFINITY, nalgebra::Vector3::new(0.0, 0.0, 1.0));
-    for i in 0..=22 {
-        for j in 0..=20 {
-            let p = nalgebra::Vector3::new(-4.0 + 2.0 * i as f64, -40.0 + 5.0 * j as f64, 1.0);
-            let problem = OvershootProblem {
+    let grid = (0..=22).flat_map(|i| {
+        (0..=20).map(move |j| {
+            nalgebra::Vector3::new(-4.0 + 2.0 * i as f64, -40.0 + 5.0 * j as f64, 1.0)
+        })
+    });
+    let (r0, start) = best_start(glass, samples, Family::Stretch, grid);
+    let (problem, _) =
+        LevenbergMarquardt::new()
+            .with_patience(200)
+            .minimize(OvershootProblem::new(
                 glass,
                 samples,
-                p,
-                family: Family::Stretch,
-                fixed_offset: false,
-            };
-            let r = problem.residuals_at(&p).norm_squared();
-            if r < best.0 {
-                best = (r, p);
-            }
-        }
-    }
-    let problem = OvershootProblem {
-        glass,
-        samples,
-        p: best.1,
-        family: Family::Stretch,
-        fixed_offset: false,
-    };
-    let (problem, _) = LevenbergMarquardt::new()
-        .with_patience(200)
-        .minimize(problem);
+                Family::Stretch,
+                start,
+            ));
     // the descent may only have found a worse point than the grid's (the model has kinks)
-    let p = if problem.residuals_at(&problem.p).norm_squared() <= best.0 {
+    let p = if problem.residuals_at(&problem.p).norm_squared() <= r0 {
         problem.p
     } else {
-        best.1
+        start
     };
-    let model = problem.model(&p);
-    let fit = goodness(samples, |s| model.poured(s.volume_ml, s.angle_deg));
-    Ok((model.overshoot, fit))
+    Ok(problem.finish(p))
+}
+
+/// The candidate parameters with the smallest squared residual (the first of equals), and it.
+fn best_start(
+    glass: crate::geometry::Glass,
+    samples: &[PourSample],
+    family: Family,
+    candidates: impl IntoIterator<Item = nalgebra::Vector3<f64>>,
+) -> (f64, nalgebra::Vector3<f64>) {
+    let problem = OvershootProblem::new(glass, samples, family, nalgebra::Vector3::zeros());
+    let mut best = (f64::INFINITY, nalgebra::Vector3::zeros());
+    for p in candidates {
+        let r = problem.residuals_at(&p).norm_squared();
+        if r < best.0 {
+            best = (r, p);
+        }
+    }
+    best
 }
 
 fn check_samples(samples: &[PourSample]) -> Result<()> {
