@@ -1,8 +1,9 @@
-//! Calibration: pours swept over fill × angle (× speed) in the particle scene, then three models
+//! Calibration: pours swept over fill × angle (× speed) in the particle scene, then the models
 //! fitted to what left the glass —
 //! - the **liquid geometry** of the tilted glass, as it is (no parameter);
-//! - the **geometry with an overshoot correction** (onset shift, gain, offset), the model the
-//!   planners load;
+//! - the **geometry with a correction** in two families — a shifted onset (shift, gain, offset)
+//!   and a stretched one (an onset delay linear in the fill, still ending at 90°, gain) — of
+//!   which the better one is the model the planners load;
 //! - the **paper's family** `a·b^x` per fill category (f, g, h of Definition 1);
 //!
 //! with their residuals and R² in a table and the data against each in a plot. Each run is its
@@ -146,7 +147,8 @@ pub fn samples(cfg: &SceneConfig, runs: &[Run]) -> Vec<PourSample> {
         .collect()
 }
 
-/// Fits the three models to the runs.
+/// Fits the models to the runs: the liquid geometry, both corrections (the better one becomes
+/// the calibration's `overshoot`) and the paper's family per category.
 pub fn fit(cfg: &SceneConfig, runs: &[Run]) -> Result<Calibration> {
     let data = samples(cfg, runs);
     let glass = cfg.source;
