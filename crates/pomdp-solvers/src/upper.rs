@@ -229,15 +229,7 @@ impl UpperBound {
     /// Records `V_U(b) ≤ v` (corners are lowered directly). Returns the value now held at `b`.
     pub fn update(&mut self, b: &SparseBelief, v: f64) -> f64 {
         if let [(s, _)] = b.entries[..] {
-            let c = &mut self.corners[s as usize];
-            if v < *c {
-                *c = v;
-                // the points' corner values follow the corners
-                for (bi, _, ci) in &mut self.points {
-                    *ci = bi.dot(&self.corners);
-                }
-                self.resort();
-            }
+            self.update_corners(&[(s as usize, v)]);
             return self.corners[s as usize];
         }
         let current = self.value(b);
@@ -303,6 +295,7 @@ impl UpperBound {
             }
         }
         if fell > 0 {
+            // the points' corner values follow the corners
             for (bi, _, ci) in &mut self.points {
                 *ci = bi.dot(&self.corners);
             }
