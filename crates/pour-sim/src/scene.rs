@@ -272,6 +272,33 @@ pub struct Scene {
     frame_every: Option<f64>,
     next_frame: f64,
     steps: u64,
+    #[cfg(feature = "profile")]
+    stages: StageTimes,
+}
+
+/// Wall seconds spent in each of rapier's stages, summed over the steps since the scene was built
+/// or [`Scene::reset_stage_times`] was called (feature `profile`, which turns on rapier's timers).
+#[cfg(feature = "profile")]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StageTimes {
+    /// Whole steps.
+    pub step: f64,
+    /// Collision detection (broad and narrow phase).
+    pub collision: f64,
+    /// The broad phase.
+    pub broad_phase: f64,
+    /// The narrow phase.
+    pub narrow_phase: f64,
+    /// Constraint resolution and position update.
+    pub solver: f64,
+    /// Keeping the solver's contact graph in step with the pairs that changed.
+    pub constraints_collection: f64,
+    /// Islands and sleeping.
+    pub islands: f64,
+    /// Solver contacts, summed over the steps (divide by `steps` for the mean per step).
+    pub contacts: f64,
+    /// Steps summed.
+    pub steps: u64,
 }
 
 const CM: f32 = 0.01;
@@ -482,6 +509,8 @@ impl Scene {
             frame_every: None,
             next_frame: 0.0,
             steps: 0,
+            #[cfg(feature = "profile")]
+            stages: StageTimes::default(),
         };
         scene.run_for(scene.config.settle_s);
         let w = &mut scene.world;
@@ -511,6 +540,18 @@ impl Scene {
     /// Physics steps taken so far.
     pub fn steps(&self) -> u64 {
         self.steps
+    }
+
+    /// Time spent in each of rapier's stages so far (feature `profile`).
+    #[cfg(feature = "profile")]
+    pub fn stage_times(&self) -> StageTimes {
+        self.stages
+    }
+
+    /// Starts the stage timers from zero (feature `profile`).
+    #[cfg(feature = "profile")]
+    pub fn reset_stage_times(&mut self) {
+        self.stages = StageTimes::default();
     }
 
     /// Records a frame every `every` simulated seconds from now on (None: stop).
@@ -550,7 +591,24 @@ impl Scene {
     fn step(&mut self) {
         let pose = self.glass_pose(self.offset_cm, self.lift_cm, self.tilt_deg);
         self.world.bodies[self.glass].set_next_kinematic_position(pose);
+        #[cfg(feature = "profile")]
+        self.world.physics_pipeline.counters.enable();
         self.world.step();
+        #[cfg(feature = "profile")]
+        {
+            let c = &self.world.physics_pipeline.counters;
+            let st = &mut self.stages;
+            st.step += c.step_time_ms() / 1e3;
+            st.collision += c.stages.collision_detection_time.time_ms() / 1e3;
+            st.broad_phase += c.cd.broad_phase_time.time_ms() / 1e3;
+            st.narrow_phase += c.cd.narrow_phase_time.time_ms() / 1e3;
+            st.solver += c.stages.solver_time.time_ms() / 1e3;
+            st.constraints_collection +=
+                c.stages.island_constraints_collection_time.time_ms() / 1e3;
+            st.islands += c.stages.island_construction_time.time_ms() / 1e3;
+            st.contacts += c.solver.ncontacts as f64;
+            st.steps += 1;
+        }
         self.time += self.config.dt;
         self.steps += 1;
         if let Some(every) = self.frame_every {
