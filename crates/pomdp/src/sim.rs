@@ -1,5 +1,9 @@
 //! One simulation standard, written once, and seeded evaluation over many episodes.
 //!
+//! [`run_episode`] is the one episode loop. What acts in it is an [`Agent`]: an online planner
+//! that keeps its own belief, or a [`Policy`] on the beliefs of an [`Updater`]
+//! ([`BeliefAgent`], which [`simulate`] and [`evaluate`] build).
+//!
 //! Each step checks for a terminal state before acting, then adds `γ^t · r` to the return.
 //! Episode `i` of an evaluation draws its generator from `(seed, i)` and the returns are summed in
 //! episode order, so the figures are the same at any thread count.
@@ -24,7 +28,112 @@ pub struct Episode {
     pub steps: usize,
 }
 
-/// Runs one episode of at most `max_steps` steps.
+/// Something that acts and is told what happened: an online planner keeps its own belief this
+/// way, and a [`Policy`] with an [`Updater`] is one through [`BeliefAgent`].
+pub trait Agent<A, O> {
+    /// What can go wrong while acting or updating (the kernel's errors among them).
+    type Error: From<PomdpError>;
+    /// The next action. Randomised agents may draw from `rng`.
+    fn act(&mut self, rng: &mut SimRng) -> std::result::Result<A, Self::Error>;
+    /// `action` was taken and `observation` seen (not called after a terminal step).
+    fn observe(
+        &mut self,
+        action: &A,
+        observation: &O,
+        rng: &mut SimRng,
+    ) -> std::result::Result<(), Self::Error>;
+}
+
+/// A policy on the beliefs an updater keeps, as an [`Agent`]. Its initial belief is drawn at the
+/// first action, after the episode's initial state.
+pub struct BeliefAgent<'u, P, U: Updater> {
+    policy: P,
+    updater: &'u U,
+    belief: Option<U::Belief>,
+}
+
+impl<'u, P, U: Updater> BeliefAgent<'u, P, U> {
+    /// `policy` acting on the beliefs `updater` computes.
+    pub fn new(policy: P, updater: &'u U) -> Self {
+        BeliefAgent {
+            policy,
+            updater,
+            belief: None,
+        }
+    }
+}
+
+impl<P, U> Agent<U::Action, U::Observation> for BeliefAgent<'_, P, U>
+where
+    U: Updater,
+    P: Policy<U::Belief, Action = U::Action>,
+{
+    type Error = PomdpError;
+
+    fn act(&mut self, rng: &mut SimRng) -> Result<U::Action> {
+        let belief = match self.belief.take() {
+            Some(b) => b,
+            None => self.updater.initial_belief(rng)?,
+        };
+        let action = self.policy.action(&belief, rng);
+        self.belief = Some(belief);
+        Ok(action)
+    }
+
+    fn observe(
+        &mut self,
+        action: &U::Action,
+        observation: &U::Observation,
+        rng: &mut SimRng,
+    ) -> Result<()> {
+        let belief = match self.belief.take() {
+            Some(b) => b,
+            None => self.updater.initial_belief(rng)?,
+        };
+        self.belief = Some(self.updater.update(&belief, action, observation, rng)?);
+        Ok(())
+    }
+}
+
+/// Runs one episode of at most `max_steps` steps of `agent`.
+pub fn run_episode<M, G>(
+    model: &M,
+    agent: &mut G,
+    max_steps: usize,
+    rng: &mut SimRng,
+) -> std::result::Result<Episode, G::Error>
+where
+    M: Generative,
+    G: Agent<M::Action, M::Observation>,
+{
+    let gamma = model.discount();
+    let mut state = model.initial_state(rng);
+    let mut ep = Episode {
+        discounted_return: 0.0,
+        undiscounted_return: 0.0,
+        steps: 0,
+    };
+    let mut weight = 1.0;
+    while ep.steps < max_steps {
+        if model.is_terminal(&state) {
+            break;
+        }
+        let action = agent.act(rng)?;
+        let step = model.step(&state, &action, rng);
+        ep.discounted_return += weight * step.reward;
+        ep.undiscounted_return += step.reward;
+        weight *= gamma;
+        ep.steps += 1;
+        if step.terminal {
+            break;
+        }
+        agent.observe(&action, &step.observation, rng)?;
+        state = step.next_state;
+    }
+    Ok(ep)
+}
+
+/// Runs one episode of at most `max_steps` steps of `policy` on the beliefs of `updater`.
 pub fn simulate<M, P, U>(
     model: &M,
     policy: &mut P,
@@ -37,32 +146,12 @@ where
     U: Updater<Action = M::Action, Observation = M::Observation>,
     P: Policy<U::Belief, Action = M::Action>,
 {
-    let gamma = model.discount();
-    let mut state = model.initial_state(rng);
-    let mut belief = updater.initial_belief(rng)?;
-    let mut ep = Episode {
-        discounted_return: 0.0,
-        undiscounted_return: 0.0,
-        steps: 0,
-    };
-    let mut weight = 1.0;
-    while ep.steps < max_steps {
-        if model.is_terminal(&state) {
-            break;
-        }
-        let action = policy.action(&belief, rng);
-        let step = model.step(&state, &action, rng);
-        ep.discounted_return += weight * step.reward;
-        ep.undiscounted_return += step.reward;
-        weight *= gamma;
-        ep.steps += 1;
-        if step.terminal {
-            break;
-        }
-        belief = updater.update(&belief, &action, &step.observation, rng)?;
-        state = step.next_state;
-    }
-    Ok(ep)
+    run_episode(
+        model,
+        &mut BeliefAgent::new(policy, updater),
+        max_steps,
+        rng,
+    )
 }
 
 /// How to evaluate.
@@ -160,20 +249,44 @@ where
     P: Policy<U::Belief, Action = M::Action>,
     F: Fn(usize) -> P + Sync,
 {
+    evaluate_agents(
+        model,
+        |i| Ok(BeliefAgent::new(make_policy(i), updater)),
+        cfg,
+        progress,
+    )
+}
+
+/// Runs `cfg.episodes` episodes in parallel; `make_agent(i)` gives episode `i` its agent (an
+/// online planner seeds itself from `i`). Episode `i` draws the world from stream `i` of
+/// `cfg.seed` and the returns are summed in episode order, so the result is the same at any
+/// thread count.
+pub fn evaluate_agents<M, G, F>(
+    model: &M,
+    make_agent: F,
+    cfg: &EvalConfig,
+    progress: &(dyn Fn() + Sync),
+) -> std::result::Result<EvalResult, G::Error>
+where
+    M: Generative + Sync,
+    G: Agent<M::Action, M::Observation>,
+    G::Error: Send,
+    F: Fn(usize) -> std::result::Result<G, G::Error> + Sync,
+{
     if cfg.episodes == 0 {
-        return Err(PomdpError::invalid("episode count", "must be at least 1"));
+        return Err(PomdpError::invalid("episode count", "must be at least 1").into());
     }
     let episodes: Vec<Episode> = (0..cfg.episodes)
         .into_par_iter()
         .map(|i| {
             let mut rng = rng_for(cfg.seed, i as u64);
-            let mut policy = make_policy(i);
-            let ep = simulate(model, &mut policy, updater, cfg.max_steps, &mut rng);
+            let mut agent = make_agent(i)?;
+            let ep = run_episode(model, &mut agent, cfg.max_steps, &mut rng);
             progress();
             ep
         })
-        .collect::<Result<_>>()?;
-    summarise(&episodes)
+        .collect::<std::result::Result<_, _>>()?;
+    Ok(summarise(&episodes)?)
 }
 
 #[cfg(test)]

@@ -462,6 +462,32 @@ where
     }
 }
 
+/// POMCP as an agent for [`barkeep_pomdp::sim::evaluate_agents`]: each action is a search, each
+/// observation moves the root. (Its draws come from its own seeded generator, not the
+/// simulation's.)
+impl<M, R> barkeep_pomdp::sim::Agent<M::Action, M::Observation> for Pomcp<'_, M, R>
+where
+    M: Generative + DiscreteActions,
+    M::Action: PartialEq + Debug,
+    M::Observation: PartialEq + Debug,
+    R: RolloutPolicy<M::State, M::Action>,
+{
+    type Error = SolverError;
+
+    fn act(&mut self, _rng: &mut barkeep_pomdp::rng::SimRng) -> Result<M::Action> {
+        Ok(self.search()?.0)
+    }
+
+    fn observe(
+        &mut self,
+        action: &M::Action,
+        observation: &M::Observation,
+        _rng: &mut barkeep_pomdp::rng::SimRng,
+    ) -> Result<()> {
+        self.update(action, observation)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -529,6 +555,36 @@ mod tests {
         // random rollouts make POMCP's estimate pessimistic, never above the optimum 19.37
         assert!(i1.value < 19.4, "value {}", i1.value);
         assert!(i1.tree_nodes > 1000 && i1.max_depth >= 5, "{i1:?}");
+    }
+
+    #[test]
+    fn evaluated_as_agents_it_beats_listening_forever_at_any_thread_count() {
+        use barkeep_pomdp::sim::{evaluate_agents, EvalConfig};
+        let tiger = Builtin::Tiger.build().unwrap();
+        let cfg = EvalConfig {
+            episodes: 24,
+            max_steps: 30,
+            seed: 5,
+        };
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    evaluate_agents(
+                        &tiger,
+                        |i| Ok(planner(&tiger, 3_000, barkeep_pomdp::rng::mix64(i as u64))),
+                        &cfg,
+                        &|| {},
+                    )
+                    .unwrap()
+                })
+        };
+        let (one, two) = (run(1), run(2));
+        assert_eq!(one, two);
+        // listening forever earns -1 a step, -18.6 over 30 discounted steps (a random door: -45)
+        assert!(one.ci95[0] > -18.6, "{one:?}");
     }
 
     #[test]

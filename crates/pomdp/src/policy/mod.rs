@@ -18,3 +18,10 @@ pub trait Policy<B> {
     /// The action to take in `belief`. Randomised policies draw from `rng`.
     fn action(&mut self, belief: &B, rng: &mut SimRng) -> Self::Action;
 }
+
+impl<B, P: Policy<B> + ?Sized> Policy<B> for &mut P {
+    type Action = P::Action;
+    fn action(&mut self, belief: &B, rng: &mut SimRng) -> Self::Action {
+        (**self).action(belief, rng)
+    }
+}
