@@ -1,6 +1,7 @@
 //! How the CLI fails: one message and an exit code (2 for bad input, 1 for anything else).
 
 use barkeep_pomdp::PomdpError;
+use barkeep_pomdp_solvers::SolverError;
 
 /// A failure to report.
 #[derive(Debug)]
@@ -17,6 +18,14 @@ impl Fail {
         Fail {
             code: 2,
             message: message.to_string(),
+        }
+    }
+    /// A solver's error: bad parameters or a bad model are input (exit 2), the rest exit 1.
+    pub fn solver(e: SolverError) -> Self {
+        match e {
+            SolverError::Invalid { .. } => Fail::input(e),
+            SolverError::Pomdp(p) if p.is_bad_input() => Fail::input(p),
+            other => Fail::other(other),
         }
     }
     /// Something else went wrong (exit 1).

@@ -155,6 +155,99 @@ fn solve_then_eval() {
 }
 
 #[test]
+fn eval_plans_online_with_pomcp() {
+    let args = [
+        "eval",
+        "tiger",
+        "--planner",
+        "pomcp",
+        "--simulations",
+        "2000",
+        "--exploration",
+        "300",
+        "--sim-num",
+        "16",
+        "--sim-len",
+        "25",
+        "--seed",
+        "4",
+        "--json",
+    ];
+    let e = json(&ok(&args));
+    for key in [
+        "mean",
+        "std_error",
+        "ci95",
+        "episodes",
+        "steps",
+        "planner",
+        "simulations_per_step",
+        "exploration",
+        "depth",
+        "particles",
+        "simulations_per_s",
+    ] {
+        assert!(e.get(key).is_some(), "{key} missing in {e}");
+    }
+    assert_eq!(e["planner"], "pomcp");
+    assert_eq!(
+        (e["episodes"].as_u64(), e["depth"].as_u64()),
+        (Some(16), Some(20))
+    );
+    assert_eq!(e["exploration"].as_f64(), Some(300.0));
+    // Tiger never ends: every episode runs its 25 steps
+    assert_eq!(e["steps"], 16 * 25);
+    // listening forever earns -1 a step: -14.4 over 25 discounted steps; POMCP opens doors
+    let mean = e["mean"].as_f64().unwrap();
+    assert!(mean > -14.4, "{e}");
+    // the same seed gives the same returns, at one thread or two
+    let figures =
+        |v: &serde_json::Value| ["mean", "std_error", "ci95", "steps"].map(|k| v[k].to_string());
+    let one = json(&String::from_utf8(with_threads("1", &args).stdout).unwrap());
+    let two = json(&String::from_utf8(with_threads("2", &args).stdout).unwrap());
+    assert_eq!(figures(&one), figures(&e));
+    assert_eq!(figures(&two), figures(&e));
+    // the default exploration constant is the reward range: Tiger's 10 − (−100)
+    let d = json(&ok(&[
+        "eval",
+        "tiger",
+        "--planner",
+        "pomcp",
+        "--simulations",
+        "100",
+        "--sim-num",
+        "2",
+        "--sim-len",
+        "3",
+        "--json",
+    ]));
+    assert_eq!(d["exploration"].as_f64(), Some(110.0));
+    // a policy or a planner, never both or neither; planner settings are checked
+    fails(&["eval", "tiger"], 2);
+    fails(
+        &[
+            "eval",
+            "tiger",
+            "--planner",
+            "pomcp",
+            "--policy",
+            "x.policy",
+        ],
+        2,
+    );
+    let m = fails(
+        &["eval", "tiger", "--planner", "pomcp", "--simulations", "0"],
+        2,
+    );
+    assert!(m.contains("at least one simulation"), "{m}");
+    let m = fails(
+        &["eval", "tiger", "--planner", "pomcp", "--exploration=-1"],
+        2,
+    );
+    assert!(m.contains("exploration"), "{m}");
+}
+
+#[test]
 fn bad_input_exits_2_with_a_located_message() {
     let f = tmp("bad.pomdp");
     std::fs::write(

@@ -13,7 +13,7 @@ use barkeep_pomdp_solvers::executor::{run, Observer, Progress, StopConditions, T
 use barkeep_pomdp_solvers::pbvi::{Pbvi, PbviConfig};
 use barkeep_pomdp_solvers::perseus::{Perseus, PerseusConfig};
 use barkeep_pomdp_solvers::sarsop::{Sarsop, SarsopConfig};
-use barkeep_pomdp_solvers::{Solver, SolverError};
+use barkeep_pomdp_solvers::Solver;
 use serde::Serialize;
 
 use super::{json, load_model, write_output};
@@ -110,14 +110,6 @@ fn model_name(model: &str) -> String {
     Path::new(model)
         .file_name()
         .map_or(model.to_string(), |n| n.to_string_lossy().into_owned())
-}
-
-fn solver_fail(e: SolverError) -> Fail {
-    match e {
-        SolverError::Invalid { .. } => Fail::input(e),
-        SolverError::Pomdp(p) if p.is_bad_input() => Fail::input(p),
-        other => Fail::other(other),
-    }
 }
 
 /// Prints progress and writes periodic snapshots.
@@ -265,7 +257,7 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                             ..SarsopConfig::default()
                         },
                     )
-                    .map_err(solver_fail)?,
+                    .map_err(Fail::solver)?,
                 ),
                 Algo::Perseus => Box::new(
                     Perseus::new(
@@ -275,7 +267,7 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                             ..PerseusConfig::default()
                         },
                     )
-                    .map_err(solver_fail)?,
+                    .map_err(Fail::solver)?,
                 ),
                 _ => Box::new(
                     Pbvi::new(
@@ -285,7 +277,7 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                             ..PbviConfig::default()
                         },
                     )
-                    .map_err(solver_fail)?,
+                    .map_err(Fail::solver)?,
                 ),
             };
             let stop = StopConditions {
@@ -305,7 +297,7 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                 next_snapshot: a.policy_interval.unwrap_or(0.0),
                 header: false,
             };
-            let out = run(solver.as_mut(), &stop, &mut [&mut show]).map_err(solver_fail)?;
+            let out = run(solver.as_mut(), &stop, &mut [&mut show]).map_err(Fail::solver)?;
             let p = out.progress;
             let report = Report {
                 model: a.model.clone(),
