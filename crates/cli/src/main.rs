@@ -26,7 +26,8 @@ enum Command {
     Gen(cmd::gen::Args),
     /// Compute a policy and its bounds.
     Solve(cmd::solve::Args),
-    /// Simulate a policy and report its mean discounted return with a 95 % confidence interval.
+    /// Simulate a policy (or plan online with POMCP) and report the mean discounted return with a
+    /// 95 % confidence interval.
     Eval(cmd::eval::Args),
     /// Pour into K glasses with a hidden fill: run seeded episodes of one planner (or --sweep).
     Pour(cmd::pour::Args),

@@ -222,6 +222,48 @@ fn eval_plans_online_with_pomcp() {
         "--json",
     ]));
     assert_eq!(d["exploration"].as_f64(), Some(110.0));
+    assert_eq!(d["rollout"], "mdp");
+    // uniformly random rollouts, and a model MDP rollouts cannot serve (γ = 1)
+    let u = json(&ok(&[
+        "eval",
+        "tiger",
+        "--planner",
+        "pomcp",
+        "--rollout",
+        "uniform",
+        "--simulations",
+        "100",
+        "--sim-num",
+        "2",
+        "--sim-len",
+        "3",
+        "--json",
+    ]));
+    assert_eq!(u["rollout"], "uniform");
+    let undiscounted = tmp("undiscounted.pomdp");
+    std::fs::write(
+        &undiscounted,
+        "discount: 1.0\nvalues: reward\nstates: 2\nactions: 2\nobservations: 2\n\
+         T: * identity\nO: * uniform\nR: 0 : * : * : * 1\n",
+    )
+    .unwrap();
+    let u = undiscounted.to_str().unwrap();
+    let m = fails(&["eval", u, "--planner", "pomcp", "--sim-len", "3"], 2);
+    assert!(m.contains("--rollout uniform"), "{m}");
+    ok(&[
+        "eval",
+        u,
+        "--planner",
+        "pomcp",
+        "--rollout",
+        "uniform",
+        "--simulations",
+        "50",
+        "--sim-num",
+        "2",
+        "--sim-len",
+        "3",
+    ]);
     // a policy or a planner, never both or neither; planner settings are checked
     fails(&["eval", "tiger"], 2);
     fails(

@@ -11,7 +11,7 @@ use barkeep_pomdp::rng::{mix64, SimRng};
 use barkeep_pomdp::sim::{evaluate, evaluate_agents, Agent, EvalConfig, EvalResult};
 use barkeep_pomdp::{DiscreteActions, TabularPomdp};
 use barkeep_pomdp_solvers::online::pomcp::{Pomcp, PomcpConfig};
-use barkeep_pomdp_solvers::online::{Budget, UniformRollout};
+use barkeep_pomdp_solvers::online::{Budget, MdpRollout, RolloutPolicy, UniformRollout};
 use barkeep_pomdp_solvers::SolverError;
 use serde::Serialize;
 
@@ -22,9 +22,18 @@ use crate::progress::Progress;
 /// The online planners `eval` can run.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Planner {
-    /// POMCP (Silver & Veness 2010): a UCB1 tree search from the particles it collects, with
-    /// uniformly random rollouts.
+    /// POMCP (Silver & Veness 2010): a UCB1 tree search from the particles it collects, its new
+    /// nodes valued by rollouts (see --rollout).
     Pomcp,
+}
+
+/// How POMCP estimates a new node.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rollout {
+    /// The underlying MDP's best action for the sampled state (QMDP's vectors).
+    Mdp,
+    /// Uniformly random actions (POMCP as Silver & Veness give it, without domain knowledge).
+    Uniform,
 }
 
 /// Arguments of `eval`.
@@ -59,6 +68,9 @@ pub struct Args {
     /// POMCP: search depth, rollouts included (as POMDPs.jl's BasicPOMCP).
     #[arg(long, default_value_t = 20)]
     pub depth: usize,
+    /// POMCP: the rollout policy (`mdp` needs a discount below 1).
+    #[arg(long, value_enum, default_value = "mdp")]
+    pub rollout: Rollout,
     /// POMCP: particles drawn from the initial belief.
     #[arg(long, default_value_t = 1000)]
     pub particles: usize,
@@ -85,6 +97,7 @@ struct PlannerReport<'a> {
     #[serde(flatten)]
     result: &'a EvalResult,
     planner: &'static str,
+    rollout: &'static str,
     simulations_per_step: u64,
     exploration: f64,
     depth: usize,
@@ -94,13 +107,13 @@ struct PlannerReport<'a> {
 }
 
 /// POMCP counting the simulations and the time its searches took.
-struct Counted<'m, 'c> {
-    planner: Pomcp<'m, TabularPomdp, UniformRollout<usize>>,
+struct Counted<'m, 'c, R> {
+    planner: Pomcp<'m, TabularPomdp, R>,
     simulations: &'c AtomicU64,
     search_us: &'c AtomicU64,
 }
 
-impl Agent<usize, usize> for Counted<'_, '_> {
+impl<R: RolloutPolicy<usize, usize>> Agent<usize, usize> for Counted<'_, '_, R> {
     type Error = SolverError;
 
     fn act(&mut self, _rng: &mut SimRng) -> Result<usize, SolverError> {
@@ -115,6 +128,42 @@ impl Agent<usize, usize> for Counted<'_, '_> {
     fn observe(&mut self, a: &usize, o: &usize, _rng: &mut SimRng) -> Result<(), SolverError> {
         self.planner.update(a, o)
     }
+}
+
+/// Runs POMCP over the episodes: the returns, its simulations per second of search and the wall
+/// time.
+fn run_pomcp<R: RolloutPolicy<usize, usize> + Clone + Sync>(
+    m: &TabularPomdp,
+    config: &PomcpConfig,
+    rollout: R,
+    cfg: &EvalConfig,
+    progress: &Progress,
+) -> Result<(EvalResult, f64, f64), Fail> {
+    // the settings are checked once, before any episode
+    Pomcp::new(m, config.clone(), rollout.clone()).map_err(Fail::solver)?;
+    let (simulations, search_us) = (AtomicU64::new(0), AtomicU64::new(0));
+    let start = Instant::now();
+    let r = evaluate_agents(
+        m,
+        |i| {
+            let config = PomcpConfig {
+                seed: mix64(config.seed ^ mix64(i as u64)),
+                ..config.clone()
+            };
+            Ok(Counted {
+                planner: Pomcp::new(m, config, rollout.clone())?,
+                simulations: &simulations,
+                search_us: &search_us,
+            })
+        },
+        cfg,
+        &|| progress.tick(),
+    )
+    .map_err(Fail::solver)?;
+    let search_s = search_us.load(Ordering::Relaxed) as f64 / 1e6;
+    let sims = simulations.load(Ordering::Relaxed) as f64;
+    let rate = if search_s > 0.0 { sims / search_s } else { 0.0 };
+    Ok((r, rate, start.elapsed().as_secs_f64()))
 }
 
 /// Runs `eval`.
@@ -157,41 +206,19 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 seed: a.seed,
                 ..Default::default()
             };
-            let rollout = UniformRollout::new(m.actions()).map_err(Fail::solver)?;
-            // the settings are checked once, before any episode
-            Pomcp::new(&m, config.clone(), rollout.clone()).map_err(Fail::solver)?;
-            let (simulations, search_us) = (AtomicU64::new(0), AtomicU64::new(0));
-            let start = Instant::now();
-            let r = evaluate_agents(
-                &m,
-                |i| {
-                    let seed = mix64(a.seed ^ mix64(i as u64));
-                    let config = PomcpConfig {
-                        seed,
-                        ..config.clone()
-                    };
-                    Ok(Counted {
-                        planner: Pomcp::new(&m, config, rollout.clone())?,
-                        simulations: &simulations,
-                        search_us: &search_us,
-                    })
-                },
-                &cfg,
-                &|| progress.tick(),
-            )
-            .map_err(Fail::solver)?;
-            let search_s = search_us.load(Ordering::Relaxed) as f64 / 1e6;
-            let sims = simulations.load(Ordering::Relaxed);
-            let report = (
-                config,
-                if search_s > 0.0 {
-                    sims as f64 / search_s
-                } else {
-                    0.0
-                },
-                start.elapsed().as_secs_f64(),
-            );
-            (r, Some(report))
+            let (r, rate, wall) = match a.rollout {
+                Rollout::Uniform => {
+                    let rollout = UniformRollout::new(m.actions()).map_err(Fail::solver)?;
+                    run_pomcp(&m, &config, rollout, &cfg, &progress)?
+                }
+                Rollout::Mdp => {
+                    let rollout = MdpRollout::for_model(&m).map_err(|e| {
+                        Fail::input(format!("--rollout mdp: {e} (try --rollout uniform)"))
+                    })?;
+                    run_pomcp(&m, &config, rollout, &cfg, &progress)?
+                }
+            };
+            (r, Some((config, rate, wall)))
         }
         (None, None) => return Err(Fail::input("give --policy FILE or --planner NAME")),
     };
@@ -203,6 +230,10 @@ pub fn run(a: Args) -> Result<(), Fail> {
             json(&PlannerReport {
                 result: &r,
                 planner: "pomcp",
+                rollout: match a.rollout {
+                    Rollout::Uniform => "uniform",
+                    Rollout::Mdp => "mdp",
+                },
                 simulations_per_step: a.simulations,
                 exploration: config.exploration,
                 depth: config.max_depth,
@@ -218,8 +249,8 @@ pub fn run(a: Args) -> Result<(), Fail> {
             );
             if let Some((config, rate, wall)) = &report {
                 println!(
-                    "POMCP: {} simulations per step, exploration {}, depth {}, {} particles; {:.0} simulations/s per search thread, {:.1} s",
-                    a.simulations, config.exploration, config.max_depth, config.initial_particles, rate, wall
+                    "POMCP: {} simulations per step, {:?} rollouts, exploration {}, depth {}, {} particles; {:.0} simulations/s per search thread, {:.1} s",
+                    a.simulations, a.rollout, config.exploration, config.max_depth, config.initial_particles, rate, wall
                 );
             }
         }

@@ -159,6 +159,59 @@ impl<S, A: Clone> RolloutPolicy<S, A> for UniformRollout<A> {
     }
 }
 
+/// A rollout that acts as if it saw the state: in state `s` the action with the highest MDP
+/// value `Q(s, a)` (QMDP's vectors), the domain-independent stand-in for Silver & Veness's
+/// hand-written "preferred actions". Ties go to the lowest action index.
+#[derive(Debug, Clone)]
+pub struct MdpRollout {
+    best: Vec<usize>,
+}
+
+impl MdpRollout {
+    /// From one vector of `Q(·, a)` per action (any order; each names its action).
+    pub fn from_vectors(vectors: &[barkeep_pomdp::policy::AlphaVector]) -> crate::Result<Self> {
+        let n = vectors.first().map_or(0, |v| v.values.len());
+        if n == 0 || vectors.iter().any(|v| v.values.len() != n) {
+            return Err(crate::SolverError::invalid(
+                "MDP rollout",
+                "needs Q-vectors of one non-zero length",
+            ));
+        }
+        let best = (0..n)
+            .map(|s| {
+                let mut top = &vectors[0];
+                for v in &vectors[1..] {
+                    if v.values[s] > top.values[s]
+                        || (v.values[s] == top.values[s] && v.action < top.action)
+                    {
+                        top = v;
+                    }
+                }
+                top.action
+            })
+            .collect();
+        Ok(MdpRollout { best })
+    }
+
+    /// The MDP policy of a tabular model (value iteration on its states, as QMDP).
+    pub fn for_model(m: &barkeep_pomdp::TabularPomdp) -> crate::Result<Self> {
+        let q = barkeep_pomdp::bounds::qmdp_upper_bound(m, &Default::default())?;
+        Self::from_vectors(q.policy.vectors())
+    }
+
+    /// The action taken in state `s`.
+    pub fn best(&self, s: usize) -> usize {
+        self.best[s]
+    }
+}
+
+impl RolloutPolicy<usize, usize> for MdpRollout {
+    #[inline]
+    fn action(&mut self, &state: &usize, _rng: &mut PlannerRng) -> usize {
+        self.best[state]
+    }
+}
+
 /// `ln n` and `1/√n` for small visit counts, so that UCB1 costs no transcendental call in the
 /// deep, rarely visited part of a tree.
 pub(crate) struct UcbTables {

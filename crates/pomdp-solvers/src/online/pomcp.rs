@@ -588,6 +588,25 @@ mod tests {
     }
 
     #[test]
+    fn mdp_rollouts_open_the_door_the_sampled_state_says_is_safe() {
+        use crate::online::MdpRollout;
+        let tiger = Builtin::Tiger.build().unwrap();
+        let r = MdpRollout::for_model(&tiger).unwrap();
+        let state = |n: &str| (0..2).find(|&s| tiger.state_name(s).unwrap() == n).unwrap();
+        let name = |a: usize| tiger.action_name(a).unwrap();
+        assert_eq!(name(r.best(state("tiger-left"))), "open-right");
+        assert_eq!(name(r.best(state("tiger-right"))), "open-left");
+        // and POMCP with them still listens first: the tree, not the rollout, decides
+        let config = PomcpConfig {
+            budget: Budget::Simulations(20_000),
+            exploration: 110.0,
+            ..Default::default()
+        };
+        let (a, _) = Pomcp::new(&tiger, config, r).unwrap().search().unwrap();
+        assert_eq!(name(a), "listen");
+    }
+
+    #[test]
     fn a_terminal_root_is_an_error_not_a_panic() {
         let text = "discount: 0.95\nvalues: reward\nstates: 1\nactions: 1\nobservations: 1\n\
                     start: uniform\nT: * identity\nO: * uniform\nR: * : * : * : * 0\n";
