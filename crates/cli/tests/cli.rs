@@ -264,6 +264,29 @@ fn eval_plans_online_with_pomcp() {
         "--sim-len",
         "3",
     ]);
+    // POMCPOW with its particle filter: the same keys, the same figures at one thread or two
+    let w = [
+        "eval",
+        "tiger",
+        "--planner",
+        "pomcpow",
+        "--simulations",
+        "300",
+        "--sim-num",
+        "4",
+        "--sim-len",
+        "10",
+        "--seed",
+        "2",
+        "--json",
+    ];
+    let p1 = json(&String::from_utf8(with_threads("1", &w).stdout).unwrap());
+    let p2 = json(&String::from_utf8(with_threads("2", &w).stdout).unwrap());
+    assert_eq!(
+        (&p1["planner"], &p1["steps"]),
+        (&serde_json::json!("pomcpow"), &serde_json::json!(40))
+    );
+    assert_eq!(figures(&p1), figures(&p2));
     // a policy or a planner, never both or neither; planner settings are checked
     fails(&["eval", "tiger"], 2);
     fails(

@@ -6,12 +6,18 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use barkeep_pomdp::belief::ExactUpdater;
+use barkeep_pomdp::belief::ParticleFilter;
 use barkeep_pomdp::policy::read_policy_file;
 use barkeep_pomdp::rng::{mix64, SimRng};
 use barkeep_pomdp::sim::{evaluate, evaluate_agents, Agent, EvalConfig, EvalResult};
 use barkeep_pomdp::{DiscreteActions, TabularPomdp};
 use barkeep_pomdp_solvers::online::pomcp::{Pomcp, PomcpConfig};
-use barkeep_pomdp_solvers::online::{Budget, MdpRollout, RolloutPolicy, UniformRollout};
+use barkeep_pomdp_solvers::online::pomcpow::{
+    ActionsInOrder, Pomcpow, PomcpowAgent, PomcpowConfig,
+};
+use barkeep_pomdp_solvers::online::{
+    Budget, MdpRollout, RolloutPolicy, SearchInfo, UniformRollout,
+};
 use barkeep_pomdp_solvers::SolverError;
 use serde::Serialize;
 
@@ -25,14 +31,27 @@ pub enum Planner {
     /// POMCP (Silver & Veness 2010): a UCB1 tree search from the particles it collects, its new
     /// nodes valued by rollouts (see --rollout).
     Pomcp,
+    /// POMCPOW (Sunberg & Kochenderfer 2018): progressive widening over actions (tried in order)
+    /// and observations, weighted particle beliefs in its nodes, a particle filter of --particles
+    /// at the root; widening as POMCPOW.jl's defaults (k = 10, α = 0.5).
+    Pomcpow,
 }
 
-/// How POMCP estimates a new node.
+impl Planner {
+    fn name(self) -> &'static str {
+        match self {
+            Planner::Pomcp => "pomcp",
+            Planner::Pomcpow => "pomcpow",
+        }
+    }
+}
+
+/// How the planners estimate a new node.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Rollout {
     /// The underlying MDP's best action for the sampled state (QMDP's vectors).
     Mdp,
-    /// Uniformly random actions (POMCP as Silver & Veness give it, without domain knowledge).
+    /// Uniformly random actions (as Silver & Veness give POMCP, without domain knowledge).
     Uniform,
 }
 
@@ -57,21 +76,21 @@ pub struct Args {
     /// Seed of the simulation (episode i uses stream i) and of the planner.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// POMCP: simulations per step (POMDPs.jl's tree_queries).
+    /// Planner: simulations per step (POMDPs.jl's tree_queries).
     #[arg(long, default_value_t = 10_000)]
     pub simulations: u64,
-    /// POMCP: UCB1's exploration constant (default: the model's reward range, max R − min R).
+    /// Planner: UCB1's exploration constant (default: the model's reward range, max R − min R).
     /// Silver & Veness set it to the range of the returns seen, which random rollouts can make
     /// far wider than one step's rewards: tune it.
     #[arg(long)]
     pub exploration: Option<f64>,
-    /// POMCP: search depth, rollouts included (as POMDPs.jl's BasicPOMCP).
+    /// Planner: search depth, rollouts included (as POMDPs.jl's BasicPOMCP).
     #[arg(long, default_value_t = 20)]
     pub depth: usize,
-    /// POMCP: the rollout policy (`mdp` needs a discount below 1).
+    /// Planner: the rollout policy (`mdp` needs a discount below 1).
     #[arg(long, value_enum, default_value = "mdp")]
     pub rollout: Rollout,
-    /// POMCP: particles drawn from the initial belief.
+    /// Planner: particles drawn from the initial belief (POMCP's first root, POMCPOW's filter).
     #[arg(long, default_value_t = 1000)]
     pub particles: usize,
     /// Print JSON: mean, std_error, ci95, episodes, steps (and, with --planner, the planner's
@@ -106,18 +125,44 @@ struct PlannerReport<'a> {
     wall_s: f64,
 }
 
-/// POMCP counting the simulations and the time its searches took.
-struct Counted<'m, 'c, R> {
-    planner: Pomcp<'m, TabularPomdp, R>,
+/// One search and one update of an online planner on a tabular model.
+trait Searching {
+    fn search_step(&mut self, rng: &mut SimRng) -> Result<(usize, SearchInfo), SolverError>;
+    fn observe_step(&mut self, a: &usize, o: &usize, rng: &mut SimRng) -> Result<(), SolverError>;
+}
+
+impl<R: RolloutPolicy<usize, usize>> Searching for Pomcp<'_, TabularPomdp, R> {
+    fn search_step(&mut self, _rng: &mut SimRng) -> Result<(usize, SearchInfo), SolverError> {
+        self.search()
+    }
+    fn observe_step(&mut self, a: &usize, o: &usize, _: &mut SimRng) -> Result<(), SolverError> {
+        self.update(a, o)
+    }
+}
+
+impl<R: RolloutPolicy<usize, usize>> Searching
+    for PomcpowAgent<'_, TabularPomdp, ActionsInOrder<usize>, R, ParticleFilter<'_, TabularPomdp>>
+{
+    fn search_step(&mut self, rng: &mut SimRng) -> Result<(usize, SearchInfo), SolverError> {
+        self.search(rng)
+    }
+    fn observe_step(&mut self, a: &usize, o: &usize, rng: &mut SimRng) -> Result<(), SolverError> {
+        self.observe(a, o, rng)
+    }
+}
+
+/// A planner counting the simulations and the time its searches took.
+struct Counted<'c, S> {
+    planner: S,
     simulations: &'c AtomicU64,
     search_us: &'c AtomicU64,
 }
 
-impl<R: RolloutPolicy<usize, usize>> Agent<usize, usize> for Counted<'_, '_, R> {
+impl<S: Searching> Agent<usize, usize> for Counted<'_, S> {
     type Error = SolverError;
 
-    fn act(&mut self, _rng: &mut SimRng) -> Result<usize, SolverError> {
-        let (action, info) = self.planner.search()?;
+    fn act(&mut self, rng: &mut SimRng) -> Result<usize, SolverError> {
+        let (action, info) = self.planner.search_step(rng)?;
         self.simulations
             .fetch_add(info.simulations, Ordering::Relaxed);
         self.search_us
@@ -125,33 +170,43 @@ impl<R: RolloutPolicy<usize, usize>> Agent<usize, usize> for Counted<'_, '_, R> 
         Ok(action)
     }
 
-    fn observe(&mut self, a: &usize, o: &usize, _rng: &mut SimRng) -> Result<(), SolverError> {
-        self.planner.update(a, o)
+    fn observe(&mut self, a: &usize, o: &usize, rng: &mut SimRng) -> Result<(), SolverError> {
+        self.planner.observe_step(a, o, rng)
     }
 }
 
-/// Runs POMCP over the episodes: the returns, its simulations per second of search and the wall
-/// time.
-fn run_pomcp<R: RolloutPolicy<usize, usize> + Clone + Sync>(
+/// The online settings `eval` passes to either planner.
+#[derive(Debug, Clone)]
+struct Online {
+    depth: usize,
+    exploration: f64,
+    simulations: u64,
+    particles: usize,
+    seed: u64,
+}
+
+/// Runs a planner over the episodes, `make(seed)` building episode `i`'s with its own seed:
+/// the returns, the simulations per second of search and the wall time.
+fn run_planner<S, F>(
     m: &TabularPomdp,
-    config: &PomcpConfig,
-    rollout: R,
+    seed: u64,
+    make: F,
     cfg: &EvalConfig,
     progress: &Progress,
-) -> Result<(EvalResult, f64, f64), Fail> {
+) -> Result<(EvalResult, f64, f64), Fail>
+where
+    S: Searching,
+    F: Fn(u64) -> Result<S, SolverError> + Sync,
+{
     // the settings are checked once, before any episode
-    Pomcp::new(m, config.clone(), rollout.clone()).map_err(Fail::solver)?;
+    make(seed).map_err(Fail::solver)?;
     let (simulations, search_us) = (AtomicU64::new(0), AtomicU64::new(0));
     let start = Instant::now();
     let r = evaluate_agents(
         m,
         |i| {
-            let config = PomcpConfig {
-                seed: mix64(config.seed ^ mix64(i as u64)),
-                ..config.clone()
-            };
             Ok(Counted {
-                planner: Pomcp::new(m, config, rollout.clone())?,
+                planner: make(mix64(seed ^ mix64(i as u64)))?,
                 simulations: &simulations,
                 search_us: &search_us,
             })
@@ -164,6 +219,57 @@ fn run_pomcp<R: RolloutPolicy<usize, usize> + Clone + Sync>(
     let sims = simulations.load(Ordering::Relaxed) as f64;
     let rate = if search_s > 0.0 { sims / search_s } else { 0.0 };
     Ok((r, rate, start.elapsed().as_secs_f64()))
+}
+
+/// Runs `planner` with the rollout `rollout` over the episodes.
+fn run_online<R: RolloutPolicy<usize, usize> + Clone + Sync>(
+    m: &TabularPomdp,
+    planner: Planner,
+    o: &Online,
+    rollout: R,
+    cfg: &EvalConfig,
+    progress: &Progress,
+) -> Result<(EvalResult, f64, f64), Fail> {
+    match planner {
+        Planner::Pomcp => {
+            let config = PomcpConfig {
+                max_depth: o.depth,
+                exploration: o.exploration,
+                budget: Budget::Simulations(o.simulations),
+                initial_particles: o.particles,
+                ..Default::default()
+            };
+            let make = |seed| {
+                let config = PomcpConfig {
+                    seed,
+                    ..config.clone()
+                };
+                Pomcp::new(m, config, rollout.clone())
+            };
+            run_planner(m, o.seed, make, cfg, progress)
+        }
+        Planner::Pomcpow => {
+            let config = PomcpowConfig {
+                max_depth: o.depth,
+                exploration: o.exploration,
+                budget: Budget::Simulations(o.simulations),
+                ..Default::default()
+            };
+            let make = |seed| {
+                let config = PomcpowConfig {
+                    seed,
+                    ..config.clone()
+                };
+                let proposal = ActionsInOrder::new(m.actions())?;
+                let planner = Pomcpow::new(m, config, proposal, rollout.clone())?;
+                Ok(PomcpowAgent::new(
+                    planner,
+                    ParticleFilter::new(m, o.particles)?,
+                ))
+            };
+            run_planner(m, o.seed, make, cfg, progress)
+        }
+    }
 }
 
 /// Runs `eval`.
@@ -196,48 +302,47 @@ pub fn run(a: Args) -> Result<(), Fail> {
             let r = evaluate(&m, |_| &policy, &updater, &cfg, &|| progress.tick()).input()?;
             (r, None)
         }
-        (None, Some(Planner::Pomcp)) => {
+        (None, Some(planner)) => {
             let (lo, hi) = m.reward_range();
-            let config = PomcpConfig {
-                max_depth: a.depth,
+            let online = Online {
+                depth: a.depth,
                 exploration: a.exploration.unwrap_or(hi - lo),
-                budget: Budget::Simulations(a.simulations),
-                initial_particles: a.particles,
+                simulations: a.simulations,
+                particles: a.particles,
                 seed: a.seed,
-                ..Default::default()
             };
             let (r, rate, wall) = match a.rollout {
                 Rollout::Uniform => {
                     let rollout = UniformRollout::new(m.actions()).map_err(Fail::solver)?;
-                    run_pomcp(&m, &config, rollout, &cfg, &progress)?
+                    run_online(&m, planner, &online, rollout, &cfg, &progress)?
                 }
                 Rollout::Mdp => {
                     let rollout = MdpRollout::for_model(&m).map_err(|e| {
                         Fail::input(format!("--rollout mdp: {e} (try --rollout uniform)"))
                     })?;
-                    run_pomcp(&m, &config, rollout, &cfg, &progress)?
+                    run_online(&m, planner, &online, rollout, &cfg, &progress)?
                 }
             };
-            (r, Some((config, rate, wall)))
+            (r, Some((planner, online, rate, wall)))
         }
         (None, None) => return Err(Fail::input("give --policy FILE or --planner NAME")),
     };
     progress.finish();
     match (&report, a.json) {
         (None, true) => print!("{}", json(&r)),
-        (Some((config, rate, wall)), true) => print!(
+        (Some((planner, online, rate, wall)), true) => print!(
             "{}",
             json(&PlannerReport {
                 result: &r,
-                planner: "pomcp",
+                planner: planner.name(),
                 rollout: match a.rollout {
                     Rollout::Uniform => "uniform",
                     Rollout::Mdp => "mdp",
                 },
-                simulations_per_step: a.simulations,
-                exploration: config.exploration,
-                depth: config.max_depth,
-                particles: config.initial_particles,
+                simulations_per_step: online.simulations,
+                exploration: online.exploration,
+                depth: online.depth,
+                particles: online.particles,
                 simulations_per_s: *rate,
                 wall_s: *wall,
             })
@@ -247,10 +352,10 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 "mean discounted return {:.4} ± {:.4} (s.e.), 95% CI [{:.4}, {:.4}] over {} episodes of at most {} steps ({} steps in all)",
                 r.mean, r.std_error, r.ci95[0], r.ci95[1], r.episodes, cfg.max_steps, r.steps
             );
-            if let Some((config, rate, wall)) = &report {
+            if let Some((planner, o, rate, wall)) = &report {
                 println!(
-                    "POMCP: {} simulations per step, {:?} rollouts, exploration {}, depth {}, {} particles; {:.0} simulations/s per search thread, {:.1} s",
-                    a.simulations, a.rollout, config.exploration, config.max_depth, config.initial_particles, rate, wall
+                    "{}: {} simulations per step, {:?} rollouts, exploration {}, depth {}, {} particles; {:.0} simulations/s per search thread, {:.1} s",
+                    planner.name(), o.simulations, a.rollout, o.exploration, o.depth, o.particles, rate, wall
                 );
             }
         }

@@ -19,8 +19,8 @@
 use std::fmt::Debug;
 use std::time::Instant;
 
-use barkeep_pomdp::belief::ParticleBelief;
-use barkeep_pomdp::rng::rng_for;
+use barkeep_pomdp::belief::{ParticleBelief, Updater};
+use barkeep_pomdp::rng::{rng_for, SimRng};
 use barkeep_pomdp::{Generative, ObsWeight, TransitionReward};
 use rand::Rng;
 
@@ -504,6 +504,113 @@ fn pick(weights: &[f64], total: f64, u: f64) -> usize {
     weights.len() - 1
 }
 
+/// Proposes a finite list of actions in order, one new action each time a node widens; once all
+/// are tried, widening adds nothing. For models with a few discrete actions.
+#[derive(Debug, Clone)]
+pub struct ActionsInOrder<A> {
+    actions: Vec<A>,
+}
+
+impl<A: Clone> ActionsInOrder<A> {
+    /// The list (which must not be empty).
+    pub fn new(actions: Vec<A>) -> Result<Self> {
+        if actions.is_empty() {
+            return Err(SolverError::invalid(
+                "proposal actions",
+                "the list is empty",
+            ));
+        }
+        Ok(ActionsInOrder { actions })
+    }
+}
+
+impl<S, A: Clone> ActionProposal<S, A> for ActionsInOrder<A> {
+    fn propose(&mut self, belief: NodeBelief<'_, S>, _depth: usize, _rng: &mut PlannerRng) -> A {
+        self.actions[belief.tried.min(self.actions.len() - 1)].clone()
+    }
+}
+
+/// POMCPOW with the particle filter that keeps its root belief: an agent for
+/// [`barkeep_pomdp::sim::evaluate_agents`]. The filter draws from the simulation's generator,
+/// the planner from its own.
+pub struct PomcpowAgent<'m, M: Generative, P, R, U: Updater> {
+    planner: Pomcpow<'m, M, P, R>,
+    filter: U,
+    belief: Option<U::Belief>,
+}
+
+impl<'m, M, P, R, U> PomcpowAgent<'m, M, P, R, U>
+where
+    M: Generative + ObsWeight + TransitionReward,
+    M::Action: PartialEq + Debug,
+    M::Observation: PartialEq + Debug,
+    P: ActionProposal<M::State, M::Action>,
+    R: RolloutPolicy<M::State, M::Action>,
+    U: Updater<Belief = ParticleBelief<M::State>, Action = M::Action, Observation = M::Observation>,
+{
+    /// `planner` searching from the beliefs `filter` keeps.
+    pub fn new(planner: Pomcpow<'m, M, P, R>, filter: U) -> Self {
+        PomcpowAgent {
+            planner,
+            filter,
+            belief: None,
+        }
+    }
+
+    /// One search from the current belief (the filter's initial one at first).
+    pub fn search(&mut self, rng: &mut SimRng) -> Result<(M::Action, SearchInfo)> {
+        let belief = match self.belief.take() {
+            Some(b) => b,
+            None => self.filter.initial_belief(rng)?,
+        };
+        let out = self.planner.search(&belief);
+        self.belief = Some(belief);
+        out
+    }
+
+    /// The filter's update and the tree's.
+    pub fn observe(
+        &mut self,
+        action: &M::Action,
+        observation: &M::Observation,
+        rng: &mut SimRng,
+    ) -> Result<()> {
+        let belief = match self.belief.take() {
+            Some(b) => b,
+            None => self.filter.initial_belief(rng)?,
+        };
+        self.belief = Some(self.filter.update(&belief, action, observation, rng)?);
+        self.planner.update(action, observation);
+        Ok(())
+    }
+}
+
+impl<M, P, R, U> barkeep_pomdp::sim::Agent<M::Action, M::Observation>
+    for PomcpowAgent<'_, M, P, R, U>
+where
+    M: Generative + ObsWeight + TransitionReward,
+    M::Action: PartialEq + Debug,
+    M::Observation: PartialEq + Debug,
+    P: ActionProposal<M::State, M::Action>,
+    R: RolloutPolicy<M::State, M::Action>,
+    U: Updater<Belief = ParticleBelief<M::State>, Action = M::Action, Observation = M::Observation>,
+{
+    type Error = SolverError;
+
+    fn act(&mut self, rng: &mut SimRng) -> Result<M::Action> {
+        Ok(self.search(rng)?.0)
+    }
+
+    fn observe(
+        &mut self,
+        action: &M::Action,
+        observation: &M::Observation,
+        rng: &mut SimRng,
+    ) -> Result<()> {
+        PomcpowAgent::observe(self, action, observation, rng)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -537,6 +644,43 @@ mod tests {
             UniformRollout::new(m.actions()).unwrap(),
         )
         .unwrap()
+    }
+
+    #[test]
+    fn an_agent_with_its_filter_listens_then_opens_the_safe_door() {
+        use barkeep_pomdp::belief::ParticleFilter;
+        let tiger = Builtin::Tiger.build().unwrap();
+        let name = |a: usize| tiger.action_name(a).unwrap();
+        let listen = (0..3).find(|&a| name(a) == "listen").unwrap();
+        let left = (0..2)
+            .find(|&o| tiger.observation_name(o).unwrap() == "obs-left")
+            .unwrap();
+        let config = PomcpowConfig {
+            budget: Budget::Simulations(5_000),
+            exploration: 110.0,
+            seed: 4,
+            ..Default::default()
+        };
+        let proposal = ActionsInOrder::new(tiger.actions()).unwrap();
+        let rollout = crate::online::MdpRollout::for_model(&tiger).unwrap();
+        let planner = Pomcpow::new(&tiger, config, proposal, rollout).unwrap();
+        let mut agent = PomcpowAgent::new(planner, ParticleFilter::new(&tiger, 500).unwrap());
+        let mut rng = rng_for(1, 0);
+        let (a, info) = agent.search(&mut rng).unwrap();
+        assert_eq!(name(a), "listen");
+        assert_eq!(info.simulations, 5_000);
+        // growls on the left, one after another: it opens the right door, never the left
+        let mut opened = None;
+        for heard in 1..=6 {
+            agent.observe(&listen, &left, &mut rng).unwrap();
+            let (a, _) = agent.search(&mut rng).unwrap();
+            if name(a) != "listen" {
+                opened = Some((name(a), heard));
+                break;
+            }
+        }
+        let (door, heard) = opened.expect("it opens a door within six agreeing growls");
+        assert_eq!(door, "open-right", "after {heard} growls on the left");
     }
 
     fn uniform() -> ParticleBelief<usize> {
