@@ -44,26 +44,74 @@ pub trait Agent<A, O> {
     ) -> std::result::Result<(), Self::Error>;
 }
 
-/// A policy on the beliefs an updater keeps, as an [`Agent`]. Its initial belief is drawn at the
-/// first action, after the episode's initial state.
-pub struct BeliefAgent<'u, P, U: Updater> {
-    policy: P,
-    updater: &'u U,
+/// The belief an updater keeps over an episode, drawn from its initial belief when first needed.
+pub struct TrackedBelief<U: Updater> {
+    updater: U,
     belief: Option<U::Belief>,
 }
 
-impl<'u, P, U: Updater> BeliefAgent<'u, P, U> {
-    /// `policy` acting on the beliefs `updater` computes.
-    pub fn new(policy: P, updater: &'u U) -> Self {
-        BeliefAgent {
-            policy,
+impl<U: Updater> TrackedBelief<U> {
+    /// Tracks the beliefs of `updater`, from its initial belief.
+    pub fn new(updater: U) -> Self {
+        TrackedBelief {
             updater,
             belief: None,
         }
     }
+
+    /// The current belief (the initial one, drawn from `rng`, until the first update).
+    pub fn current(&mut self, rng: &mut SimRng) -> Result<&U::Belief> {
+        let belief = self.take(rng)?;
+        Ok(self.belief.insert(belief))
+    }
+
+    /// Moves the belief on by `action` and `observation` (on an error it stays as it was).
+    pub fn update(
+        &mut self,
+        action: &U::Action,
+        observation: &U::Observation,
+        rng: &mut SimRng,
+    ) -> Result<()> {
+        let belief = self.take(rng)?;
+        match self.updater.update(&belief, action, observation, rng) {
+            Ok(next) => {
+                self.belief = Some(next);
+                Ok(())
+            }
+            Err(e) => {
+                self.belief = Some(belief);
+                Err(e)
+            }
+        }
+    }
+
+    /// The belief, moved out (the initial one when there is none yet).
+    fn take(&mut self, rng: &mut SimRng) -> Result<U::Belief> {
+        match self.belief.take() {
+            Some(b) => Ok(b),
+            None => self.updater.initial_belief(rng),
+        }
+    }
 }
 
-impl<P, U> Agent<U::Action, U::Observation> for BeliefAgent<'_, P, U>
+/// A policy on the beliefs an updater keeps, as an [`Agent`]. Its initial belief is drawn at the
+/// first action, after the episode's initial state.
+pub struct BeliefAgent<P, U: Updater> {
+    policy: P,
+    belief: TrackedBelief<U>,
+}
+
+impl<P, U: Updater> BeliefAgent<P, U> {
+    /// `policy` acting on the beliefs `updater` computes.
+    pub fn new(policy: P, updater: U) -> Self {
+        BeliefAgent {
+            policy,
+            belief: TrackedBelief::new(updater),
+        }
+    }
+}
+
+impl<P, U> Agent<U::Action, U::Observation> for BeliefAgent<P, U>
 where
     U: Updater,
     P: Policy<U::Belief, Action = U::Action>,
@@ -71,13 +119,8 @@ where
     type Error = PomdpError;
 
     fn act(&mut self, rng: &mut SimRng) -> Result<U::Action> {
-        let belief = match self.belief.take() {
-            Some(b) => b,
-            None => self.updater.initial_belief(rng)?,
-        };
-        let action = self.policy.action(&belief, rng);
-        self.belief = Some(belief);
-        Ok(action)
+        let belief = self.belief.current(rng)?;
+        Ok(self.policy.action(belief, rng))
     }
 
     fn observe(
@@ -86,12 +129,7 @@ where
         observation: &U::Observation,
         rng: &mut SimRng,
     ) -> Result<()> {
-        let belief = match self.belief.take() {
-            Some(b) => b,
-            None => self.updater.initial_belief(rng)?,
-        };
-        self.belief = Some(self.updater.update(&belief, action, observation, rng)?);
-        Ok(())
+        self.belief.update(action, observation, rng)
     }
 }
 

@@ -21,6 +21,7 @@ use std::time::Instant;
 
 use barkeep_pomdp::belief::{ParticleBelief, Updater};
 use barkeep_pomdp::rng::{rng_for, SimRng};
+use barkeep_pomdp::sim::TrackedBelief;
 use barkeep_pomdp::{Generative, ObsWeight, TransitionReward};
 use rand::Rng;
 
@@ -535,8 +536,7 @@ impl<S, A: Clone> ActionProposal<S, A> for ActionsInOrder<A> {
 /// the planner from its own.
 pub struct PomcpowAgent<'m, M: Generative, P, R, U: Updater> {
     planner: Pomcpow<'m, M, P, R>,
-    filter: U,
-    belief: Option<U::Belief>,
+    belief: TrackedBelief<U>,
 }
 
 impl<'m, M, P, R, U> PomcpowAgent<'m, M, P, R, U>
@@ -552,20 +552,13 @@ where
     pub fn new(planner: Pomcpow<'m, M, P, R>, filter: U) -> Self {
         PomcpowAgent {
             planner,
-            filter,
-            belief: None,
+            belief: TrackedBelief::new(filter),
         }
     }
 
     /// One search from the current belief (the filter's initial one at first).
     pub fn search(&mut self, rng: &mut SimRng) -> Result<(M::Action, SearchInfo)> {
-        let belief = match self.belief.take() {
-            Some(b) => b,
-            None => self.filter.initial_belief(rng)?,
-        };
-        let out = self.planner.search(&belief);
-        self.belief = Some(belief);
-        out
+        self.planner.search(self.belief.current(rng)?)
     }
 
     /// The filter's update and the tree's.
@@ -575,11 +568,7 @@ where
         observation: &M::Observation,
         rng: &mut SimRng,
     ) -> Result<()> {
-        let belief = match self.belief.take() {
-            Some(b) => b,
-            None => self.filter.initial_belief(rng)?,
-        };
-        self.belief = Some(self.filter.update(&belief, action, observation, rng)?);
+        self.belief.update(action, observation, rng)?;
         self.planner.update(action, observation);
         Ok(())
     }

@@ -31,3 +31,23 @@ pub trait Updater {
         rng: &mut SimRng,
     ) -> Result<Self::Belief>;
 }
+
+impl<U: Updater + ?Sized> Updater for &U {
+    type Belief = U::Belief;
+    type Action = U::Action;
+    type Observation = U::Observation;
+
+    fn initial_belief(&self, rng: &mut SimRng) -> Result<Self::Belief> {
+        (**self).initial_belief(rng)
+    }
+
+    fn update(
+        &self,
+        belief: &Self::Belief,
+        action: &Self::Action,
+        observation: &Self::Observation,
+        rng: &mut SimRng,
+    ) -> Result<Self::Belief> {
+        (**self).update(belief, action, observation, rng)
+    }
+}
