@@ -1,12 +1,12 @@
-//! `barkeep eval MODEL (--policy FILE.policy | --planner pomcp) [--sim-num N] [--sim-len L]
-//! [--seed S] [--json]`, with POMCP's `--simulations`, `--exploration`, `--depth`, `--particles`.
+//! `barkeep eval MODEL (--policy FILE.policy | --planner pomcp|pomcpow) [--sim-num N]
+//! [--sim-len L] [--seed S] [--json]`, with the planners' `--simulations`, `--rollout`,
+//! `--exploration`, `--depth` and `--particles`.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-use barkeep_pomdp::belief::ExactUpdater;
-use barkeep_pomdp::belief::ParticleFilter;
+use barkeep_pomdp::belief::{ExactUpdater, ParticleFilter};
 use barkeep_pomdp::policy::read_policy_file;
 use barkeep_pomdp::rng::{mix64, SimRng};
 use barkeep_pomdp::sim::{evaluate, evaluate_agents, Agent, EvalConfig, EvalResult};
