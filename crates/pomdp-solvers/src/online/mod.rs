@@ -162,6 +162,27 @@ impl<S, A: Clone> RolloutPolicy<S, A> for UniformRollout<A> {
 /// A rollout that acts as if it saw the state: in state `s` the action with the highest MDP
 /// value `Q(s, a)` (QMDP's vectors), the domain-independent stand-in for Silver & Veness's
 /// hand-written "preferred actions". Ties go to the lowest action index.
+///
+/// POMCP with these rollouts, evaluated over seeded episodes:
+/// ```
+/// use barkeep_pomdp::gen::Builtin;
+/// use barkeep_pomdp::sim::{evaluate_agents, EvalConfig};
+/// use barkeep_pomdp_solvers::online::{pomcp::{Pomcp, PomcpConfig}, Budget, MdpRollout};
+///
+/// let tiger = Builtin::Tiger.build().unwrap();
+/// let rollout = MdpRollout::for_model(&tiger).unwrap();
+/// let config = PomcpConfig { budget: Budget::Simulations(2_000), exploration: 110.0, ..Default::default() };
+/// let cfg = EvalConfig { episodes: 8, max_steps: 20, seed: 1 };
+/// let r = evaluate_agents(
+///     &tiger,
+///     |i| Pomcp::new(&tiger, PomcpConfig { seed: i as u64, ..config.clone() }, rollout.clone()),
+///     &cfg,
+///     &|| {},
+/// )
+/// .unwrap();
+/// assert_eq!(r.episodes, 8);
+/// assert!(r.ci95[0] <= r.mean && r.mean <= r.ci95[1]);
+/// ```
 #[derive(Debug, Clone)]
 pub struct MdpRollout {
     best: Vec<usize>,
