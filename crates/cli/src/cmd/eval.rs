@@ -55,6 +55,15 @@ pub enum Rollout {
     Uniform,
 }
 
+impl Rollout {
+    fn name(self) -> &'static str {
+        match self {
+            Rollout::Mdp => "mdp",
+            Rollout::Uniform => "uniform",
+        }
+    }
+}
+
 /// Arguments of `eval`.
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("agent").required(true).args(["policy", "planner"])))]
@@ -335,10 +344,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
             json(&PlannerReport {
                 result: &r,
                 planner: planner.name(),
-                rollout: match a.rollout {
-                    Rollout::Uniform => "uniform",
-                    Rollout::Mdp => "mdp",
-                },
+                rollout: a.rollout.name(),
                 simulations_per_step: online.simulations,
                 exploration: online.exploration,
                 depth: online.depth,
@@ -354,8 +360,8 @@ pub fn run(a: Args) -> Result<(), Fail> {
             );
             if let Some((planner, o, rate, wall)) = &report {
                 println!(
-                    "{}: {} simulations per step, {:?} rollouts, exploration {}, depth {}, {} particles; {:.0} simulations/s per search thread, {:.1} s",
-                    planner.name(), o.simulations, a.rollout, o.exploration, o.depth, o.particles, rate, wall
+                    "{}: {} simulations per step, {} rollouts, exploration {}, depth {}, {} particles; {:.0} simulations/s per search thread, {:.1} s",
+                    planner.name(), o.simulations, a.rollout.name(), o.exploration, o.depth, o.particles, rate, wall
                 );
             }
         }
