@@ -438,13 +438,7 @@ mod tests {
     #[test]
     fn a_stretched_law_is_found_and_chosen() {
         let cfg = SceneConfig::default();
-        let truth = Overshoot {
-            onset_shift_deg: 15.0,
-            shift_per_fill_deg: 30.0,
-            gain: 0.9,
-            offset_ml: 0.0,
-            map: AngleMap::Stretch,
-        };
+        let truth = Overshoot::stretch(15.0, 30.0, 0.9);
         let model = PourModel {
             glass: cfg.source,
             overshoot: truth,

@@ -206,13 +206,7 @@ impl<'d> OvershootProblem<'d> {
     fn model(&self, p: &nalgebra::Vector3<f64>) -> crate::geometry::PourModel {
         let overshoot = match self.family {
             Family::Shift => crate::geometry::Overshoot::shift(p[0], p[1], p[2]),
-            Family::Stretch => crate::geometry::Overshoot {
-                onset_shift_deg: p[0],
-                shift_per_fill_deg: p[1],
-                gain: p[2],
-                offset_ml: 0.0,
-                map: crate::geometry::AngleMap::Stretch,
-            },
+            Family::Stretch => crate::geometry::Overshoot::stretch(p[0], p[1], p[2]),
         };
         crate::geometry::PourModel {
             glass: self.glass,
@@ -442,13 +436,7 @@ mod tests {
         let glass = crate::geometry::Glass::new(3.5, 10.0).unwrap();
         let truth = crate::geometry::PourModel {
             glass,
-            overshoot: crate::geometry::Overshoot {
-                onset_shift_deg: 12.0,
-                shift_per_fill_deg: 25.0,
-                gain: 0.93,
-                offset_ml: 0.0,
-                map: crate::geometry::AngleMap::Stretch,
-            },
+            overshoot: crate::geometry::Overshoot::stretch(12.0, 25.0, 0.93),
         };
         let samples = synthetic_samples(&truth, &[0.3, 0.5, 0.7, 0.9, 1.0], 20);
         let (o, g) = fit_stretch(glass, &samples).unwrap();

@@ -222,6 +222,19 @@ impl Overshoot {
             ..Overshoot::NONE
         }
     }
+
+    /// An onset delay linear in the fill (`onset_shift_deg` at half full, `shift_per_fill_deg`
+    /// more per unit of fill), the angles from it to 90° stretched over the liquid's, and a gain
+    /// on the amount (the second family fitted; no offset).
+    pub fn stretch(onset_shift_deg: f64, shift_per_fill_deg: f64, gain: f64) -> Self {
+        Overshoot {
+            onset_shift_deg,
+            shift_per_fill_deg,
+            gain,
+            offset_ml: 0.0,
+            map: AngleMap::Stretch,
+        }
+    }
 }
 
 /// The pouring model the planners use: the glass geometry, with a calibrated [`Overshoot`]
@@ -466,13 +479,7 @@ mod tests {
         let glass = Glass::new(3.5, 10.0).unwrap();
         let m = PourModel {
             glass,
-            overshoot: Overshoot {
-                onset_shift_deg: 15.0,
-                shift_per_fill_deg: 30.0,
-                gain: 0.9,
-                offset_ml: 0.0,
-                map: AngleMap::Stretch,
-            },
+            overshoot: Overshoot::stretch(15.0, 30.0, 0.9),
         };
         assert_eq!(m.max_tilt(), 90.0);
         for fill in [0.2, 0.5, 0.8, 1.0] {
