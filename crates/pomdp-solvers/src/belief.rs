@@ -136,6 +136,14 @@ impl Workspace {
         self.touched.sort_unstable();
     }
 
+    /// [`Workspace::successors`] of `(b, a)` for every action, in action order: what a backup
+    /// at `b` reads.
+    pub fn all_successors(&mut self, m: &TabularPomdp, b: &SparseBelief) -> Vec<Successors> {
+        (0..m.n_actions())
+            .map(|a| self.successors(m, b, a))
+            .collect()
+    }
+
     /// The observation distribution and posteriors of `(b, a)`.
     pub fn successors(&mut self, m: &TabularPomdp, b: &SparseBelief, a: usize) -> Successors {
         self.predict(m, b, a);

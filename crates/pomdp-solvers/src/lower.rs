@@ -526,16 +526,12 @@ mod tests {
         let mut lower = LowerBound::from_blind(&m).unwrap();
         for round in 0..40 {
             let b = random_belief(&mut rng, 9);
-            let succ: Vec<_> = (0..m.n_actions())
-                .map(|a| ws.successors(&m, &b, a))
-                .collect();
+            let succ = ws.all_successors(&m, &b);
             let snap = lower.snapshot(&b, &succ);
             // vectors appear after the snapshot (and, every fourth round, one is removed)
             for _ in 0..3 {
                 let c = random_belief(&mut rng, 9);
-                let sc: Vec<_> = (0..m.n_actions())
-                    .map(|a| ws.successors(&m, &c, a))
-                    .collect();
+                let sc = ws.all_successors(&m, &c);
                 let bk = lower.backup(&m, &c, &sc);
                 lower.add_keeping_indices(bk.alpha);
             }

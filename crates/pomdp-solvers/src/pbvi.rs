@@ -117,9 +117,7 @@ impl Solver for Pbvi<'_> {
         let mut next = LowerBound::clone(&self.lower);
         let mut fresh = Vec::with_capacity(self.beliefs.len());
         for b in &self.beliefs {
-            let succ: Vec<_> = (0..self.m.n_actions())
-                .map(|a| self.ws.successors(self.m, b, a))
-                .collect();
+            let succ = self.ws.all_successors(self.m, b);
             let bk = self.lower.backup(self.m, b, &succ);
             self.backups += 1;
             fresh.push(bk.alpha);

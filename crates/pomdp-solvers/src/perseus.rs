@@ -110,9 +110,7 @@ impl Solver for Perseus<'_> {
             let pick = self.rng.random_range(0..todo.len());
             let i = todo[pick];
             let b = &self.beliefs[i];
-            let succ: Vec<_> = (0..self.m.n_actions())
-                .map(|a| self.ws.successors(self.m, b, a))
-                .collect();
+            let succ = self.ws.all_successors(self.m, b);
             let bk = self.lower.backup(self.m, b, &succ);
             self.backups += 1;
             let alpha = if bk.value >= old[i] {

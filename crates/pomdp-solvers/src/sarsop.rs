@@ -135,9 +135,7 @@ impl<'m> Sarsop<'m> {
     }
 
     fn expand(&mut self, b: SparseBelief) -> Node {
-        let succ = (0..self.m.n_actions())
-            .map(|a| self.ws.successors(self.m, &b, a))
-            .collect();
+        let succ = self.ws.all_successors(self.m, &b);
         Node {
             b,
             succ,
@@ -188,9 +186,7 @@ impl<'m> Sarsop<'m> {
             let b = SparseBelief {
                 entries: vec![(s as u32, 1.0)],
             };
-            let succ: Vec<Successors> = (0..self.m.n_actions())
-                .map(|a| self.ws.successors(self.m, &b, a))
-                .collect();
+            let succ = self.ws.all_successors(self.m, &b);
             let up = self.upper.child_values_lazy(self.m, &b, &succ);
             let q = UpperBound::q_from(self.m, &b, &succ, &up);
             let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -292,9 +288,7 @@ impl<'m> Sarsop<'m> {
             }
             let i = rand::Rng::random_range(&mut self.rng, 0..self.sampled.len());
             let b = self.sampled[i].clone();
-            let succ: Vec<Successors> = (0..self.m.n_actions())
-                .map(|a| self.ws.successors(self.m, &b, a))
-                .collect();
+            let succ = self.ws.all_successors(self.m, &b);
             self.improve_lower(&b, &succ, None);
             self.backups += 1;
         }

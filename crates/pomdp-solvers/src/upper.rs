@@ -40,6 +40,13 @@ struct ScanEntry {
     point: u32,
 }
 
+/// The support of `b` as 128 bits (bit `s mod 128` for each state `s` it holds).
+fn support_signature(b: &SparseBelief) -> u128 {
+    b.entries
+        .iter()
+        .fold(0u128, |acc, &(s, _)| acc | 1u128 << (s % 128))
+}
+
 impl UpperBound {
     /// Corner values from the fast informed bound: `V(e_s) = max_a α_a(s)`.
     pub fn from_fib(m: &TabularPomdp) -> Result<Self> {
@@ -98,11 +105,10 @@ impl UpperBound {
         if self.points.is_empty() {
             return corner;
         }
-        let mut sig = 0u128;
         for &(s, p) in &b.entries {
             self.scratch[s as usize] = p;
-            sig |= 1u128 << (s % 128);
         }
+        let sig = support_signature(b);
         let mut best = 0.0f64;
         for e in &self.order {
             let delta = e.delta;
@@ -238,10 +244,7 @@ impl UpperBound {
         }
         let corner = b.dot(&self.corners);
         let key = b.key();
-        let signature = b
-            .entries
-            .iter()
-            .fold(0u128, |acc, &(s, _)| acc | 1u128 << (s % 128));
+        let signature = support_signature(b);
         let i = match self.index.get(&key) {
             Some(&i) => {
                 self.points[i].1 = v;
@@ -362,9 +365,7 @@ mod tests {
                 u.update(&post, v);
             }
         }
-        let succ: Vec<_> = (0..m.n_actions())
-            .map(|a| ws.successors(&m, &b0, a))
-            .collect();
+        let succ = ws.all_successors(&m, &b0);
         let full = u.child_values(&succ);
         let lazy = u.child_values_lazy(&m, &b0, &succ);
         let max = |v: &[Vec<f64>]| {
