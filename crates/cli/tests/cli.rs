@@ -207,38 +207,30 @@ fn eval_plans_online_with_pomcp() {
     let two = json(&String::from_utf8(with_threads("2", &args).stdout).unwrap());
     assert_eq!(figures(&one), figures(&e));
     assert_eq!(figures(&two), figures(&e));
+    // a short run of POMCP on Tiger with `extra` flags
+    let quick = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "tiger",
+            "--planner",
+            "pomcp",
+            "--simulations",
+            "100",
+            "--sim-num",
+            "2",
+            "--sim-len",
+            "3",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        json(&ok(&args))
+    };
     // the default exploration constant is the reward range: Tiger's 10 − (−100)
-    let d = json(&ok(&[
-        "eval",
-        "tiger",
-        "--planner",
-        "pomcp",
-        "--simulations",
-        "100",
-        "--sim-num",
-        "2",
-        "--sim-len",
-        "3",
-        "--json",
-    ]));
+    let d = quick(&[]);
     assert_eq!(d["exploration"].as_f64(), Some(110.0));
     assert_eq!(d["rollout"], "mdp");
     // uniformly random rollouts, and a model MDP rollouts cannot serve (γ = 1)
-    let u = json(&ok(&[
-        "eval",
-        "tiger",
-        "--planner",
-        "pomcp",
-        "--rollout",
-        "uniform",
-        "--simulations",
-        "100",
-        "--sim-num",
-        "2",
-        "--sim-len",
-        "3",
-        "--json",
-    ]));
+    let u = quick(&["--rollout", "uniform"]);
     assert_eq!(u["rollout"], "uniform");
     let undiscounted = tmp("undiscounted.pomdp");
     std::fs::write(
