@@ -560,18 +560,6 @@ where
     pub fn search(&mut self, rng: &mut SimRng) -> Result<(M::Action, SearchInfo)> {
         self.planner.search(self.belief.current(rng)?)
     }
-
-    /// The filter's update and the tree's.
-    pub fn observe(
-        &mut self,
-        action: &M::Action,
-        observation: &M::Observation,
-        rng: &mut SimRng,
-    ) -> Result<()> {
-        self.belief.update(action, observation, rng)?;
-        self.planner.update(action, observation);
-        Ok(())
-    }
 }
 
 impl<M, P, R, U> barkeep_pomdp::sim::Agent<M::Action, M::Observation>
@@ -590,13 +578,16 @@ where
         Ok(self.search(rng)?.0)
     }
 
+    /// The filter's update and the tree's.
     fn observe(
         &mut self,
         action: &M::Action,
         observation: &M::Observation,
         rng: &mut SimRng,
     ) -> Result<()> {
-        PomcpowAgent::observe(self, action, observation, rng)
+        self.belief.update(action, observation, rng)?;
+        self.planner.update(action, observation);
+        Ok(())
     }
 }
 
@@ -638,6 +629,7 @@ mod tests {
     #[test]
     fn an_agent_with_its_filter_listens_then_opens_the_safe_door() {
         use barkeep_pomdp::belief::ParticleFilter;
+        use barkeep_pomdp::sim::Agent;
         let tiger = Builtin::Tiger.build().unwrap();
         let name = |a: usize| tiger.action_name(a).unwrap();
         let listen = (0..3).find(|&a| name(a) == "listen").unwrap();
