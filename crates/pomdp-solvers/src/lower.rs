@@ -1,9 +1,20 @@
 //! The lower bound: a set of alpha vectors, initialised from the blind policy, improved by
 //! point-based backups, pruned pointwise and at sampled beliefs.
+//!
+//! Every vector is the value of a plan: its action, then, for each observation, the plan of one
+//! other vector of the set (its *links*). The set is kept closed under those links: a vector that
+//! pruning would drop stays while a kept vector's plan continues with it, and a vector removed
+//! because another dominates it pointwise hands its place in every plan to that one. So the
+//! policy that takes, at each belief, the action of the best vector there is worth at least the
+//! bound: `V_L(b) ≤ R(b, a) + γ Σ_o P(o | b, a) V_L(b_ao)` at every belief, and the bound is a
+//! floor under the policy's own value, not only under the optimum. (Pruning by beliefs alone broke
+//! this: a 5-s RockSample 5,7 policy with a bound of 24.66 simulated to 21.5.)
 
 use barkeep_pomdp::bounds::{blind_lower_bound, BoundOptions};
 use barkeep_pomdp::policy::{AlphaVector, AlphaVectorPolicy};
 use barkeep_pomdp::TabularPomdp;
+
+use std::collections::HashMap;
 
 use crate::belief::{SparseBelief, Successors, Workspace};
 use crate::error::Result;
@@ -15,6 +26,23 @@ pub struct Alpha {
     pub action: usize,
     /// Its values, one per state.
     pub values: Vec<f64>,
+    /// Its identity in the bound that made it (`None` until it joins one).
+    pub id: Option<u64>,
+    /// The vectors (by id) whose plans this vector's plan continues with, distinct and sorted;
+    /// empty for a vector that continues with itself (the blind vectors) or comes from outside.
+    pub links: Vec<u64>,
+}
+
+impl Alpha {
+    /// A vector that is no backup of the bound's vectors (it links to none).
+    pub fn new(action: usize, values: Vec<f64>) -> Self {
+        Alpha {
+            action,
+            values,
+            id: None,
+            links: Vec::new(),
+        }
+    }
 }
 
 /// Vectors per block of [`Blocks`].
@@ -26,6 +54,8 @@ const LANES: usize = 8;
 #[derive(Debug, Clone)]
 struct Blocks {
     actions: Vec<usize>,
+    ids: Vec<u64>,
+    links: Vec<Box<[u64]>>,
     blocks: Vec<Box<[[f64; LANES]]>>,
     n_states: usize,
 }
@@ -34,6 +64,8 @@ impl Blocks {
     fn new(n_states: usize) -> Self {
         Blocks {
             actions: Vec::new(),
+            ids: Vec::new(),
+            links: Vec::new(),
             blocks: Vec::new(),
             n_states,
         }
@@ -59,14 +91,25 @@ impl Blocks {
         }
     }
 
-    fn push(&mut self, action: usize, values: &[f64]) {
+    fn push(&mut self, action: usize, values: &[f64], id: u64, links: Box<[u64]>) {
         let i = self.len();
         if i % LANES == 0 {
             self.blocks
                 .push(vec![[0.0; LANES]; self.n_states].into_boxed_slice());
         }
         self.actions.push(action);
+        self.ids.push(id);
+        self.links.push(links);
         self.set_column(i, values.iter().copied());
+    }
+
+    /// Index of each id.
+    fn index(&self) -> HashMap<u64, usize> {
+        self.ids
+            .iter()
+            .enumerate()
+            .map(|(i, &id)| (id, i))
+            .collect()
     }
 
     /// Keeps the vectors for which `keep(i)` holds, in their order.
@@ -80,10 +123,14 @@ impl Blocks {
                 let column = self.values(i);
                 self.set_column(j, column.into_iter());
                 self.actions[j] = self.actions[i];
+                self.ids[j] = self.ids[i];
+                self.links.swap(i, j);
             }
             j += 1;
         }
         self.actions.truncate(j);
+        self.ids.truncate(j);
+        self.links.truncate(j);
         // lanes past the end are never read, and a push writes its whole column
         self.blocks.truncate(j.div_ceil(LANES));
     }
@@ -145,6 +192,14 @@ impl Blocks {
     }
 }
 
+/// The vector that stands for `id` after the removals in `forward`.
+fn resolve(forward: &HashMap<u64, u64>, mut id: u64) -> u64 {
+    while let Some(&to) = forward.get(&id) {
+        id = to;
+    }
+    id
+}
+
 /// The lower bound `V_L(b) = max_α α · b`.
 #[derive(Debug, Clone)]
 pub struct LowerBound {
@@ -157,6 +212,14 @@ pub struct LowerBound {
     /// be removed by [`LowerBound::compact`].
     fresh: Vec<usize>,
     work: std::cell::Cell<u64>,
+    /// The next vector's id.
+    next_id: u64,
+    /// Vectors removed because another dominates them pointwise: removed id → that one's id
+    /// (links to a removed vector are read through this until they are rewritten).
+    forward: HashMap<u64, u64>,
+    /// Vectors pruned from the set that a plan of the set still continues with. The solver never
+    /// reads them; the policy holds them, so that following it is worth the bound.
+    archive: Blocks,
 }
 
 /// What the bound said at a belief and at its posteriors when it had `len` vectors: with no
@@ -196,18 +259,111 @@ impl LowerBound {
                 max_iterations: 10_000,
             },
         )?;
+        // each blind vector's plan repeats its action for ever: it links to itself (no link)
         let mut alphas = Blocks::new(m.n_states());
-        for v in blind.policy.vectors() {
-            alphas.push(v.action, &v.values);
+        for (id, v) in blind.policy.vectors().iter().enumerate() {
+            alphas.push(v.action, &v.values, id as u64, Box::new([]));
         }
         Ok(LowerBound {
             n_states: m.n_states(),
             n_actions: m.n_actions(),
+            next_id: alphas.len() as u64,
             alphas,
             epoch: 0,
             fresh: Vec::new(),
             work: std::cell::Cell::new(0),
+            forward: HashMap::new(),
+            archive: Blocks::new(m.n_states()),
         })
+    }
+
+    /// Appends `alpha`, giving it an id if it has none.
+    fn push(&mut self, alpha: &Alpha) {
+        let id = alpha.id.unwrap_or_else(|| {
+            self.next_id += 1;
+            self.next_id - 1
+        });
+        self.alphas.push(
+            alpha.action,
+            &alpha.values,
+            id,
+            alpha.links.clone().into_boxed_slice(),
+        );
+    }
+
+    /// The vector that stands for `id` (itself, or the one that dominated it).
+    fn resolve(&self, id: u64) -> u64 {
+        resolve(&self.forward, id)
+    }
+
+    /// Removes the vectors for which `gone(i)`, each dominated pointwise by vector `by(i)`, which
+    /// takes its place in every plan.
+    fn remove_dominated(&mut self, gone: &[bool], by: &[usize]) {
+        for (i, &g) in gone.iter().enumerate() {
+            if g {
+                self.forward
+                    .insert(self.alphas.ids[i], self.alphas.ids[by[i]]);
+            }
+        }
+        self.retain(|i| !gone[i]);
+    }
+
+    /// Moves the vectors for which `out(i)` from the set to the archive, then keeps in the archive
+    /// only the vectors that a plan of the set continues with, directly or through archived ones
+    /// (through removed vectors to those that dominated them), and rewrites the links to ids that
+    /// are there.
+    fn collect(&mut self, out: &[bool]) {
+        for (i, &o) in out.iter().enumerate() {
+            if o {
+                self.archive.push(
+                    self.alphas.actions[i],
+                    &self.alphas.values(i),
+                    self.alphas.ids[i],
+                    self.alphas.links[i].clone(),
+                );
+            }
+        }
+        self.retain(|i| !out[i]);
+        let hot = self.alphas.index();
+        let mut cold: HashMap<u64, usize> = HashMap::new();
+        for (j, &id) in self.archive.ids.iter().enumerate() {
+            // a vector that came back to the set (Perseus, PBVI) keeps only its copy there
+            if !hot.contains_key(&id) {
+                cold.insert(id, j);
+            }
+        }
+        let mut live = vec![false; self.archive.len()];
+        let mut todo: Vec<(bool, usize)> = (0..self.len()).map(|i| (true, i)).collect();
+        while let Some((in_set, i)) = todo.pop() {
+            let links = if in_set {
+                &self.alphas.links[i]
+            } else {
+                &self.archive.links[i]
+            };
+            for &id in links.iter() {
+                let id = self.resolve(id);
+                if let Some(&j) = cold.get(&id) {
+                    if !live[j] {
+                        live[j] = true;
+                        todo.push((false, j));
+                    }
+                }
+            }
+        }
+        self.archive.retain(|j| live[j]);
+        if !self.forward.is_empty() {
+            let rewrite = |blocks: &mut Blocks, forward: &HashMap<u64, u64>| {
+                for l in blocks.links.iter_mut() {
+                    let mut links: Vec<u64> = l.iter().map(|&id| resolve(forward, id)).collect();
+                    links.sort_unstable();
+                    links.dedup();
+                    *l = links.into_boxed_slice();
+                }
+            };
+            rewrite(&mut self.alphas, &self.forward);
+            rewrite(&mut self.archive, &self.forward);
+            self.forward.clear();
+        }
     }
 
     /// Number of vectors.
@@ -225,6 +381,8 @@ impl LowerBound {
         Alpha {
             action: self.alphas.actions[i],
             values: self.alphas.values(i),
+            id: Some(self.alphas.ids[i]),
+            links: self.alphas.links[i].to_vec(),
         }
     }
 
@@ -355,8 +513,16 @@ impl LowerBound {
             *v = r + g * *v;
         }
         let value = b.dot(&values);
+        let mut links: Vec<u64> = choice.iter().map(|&i| self.alphas.ids[i]).collect();
+        links.sort_unstable();
+        links.dedup();
         LowerBackup {
-            alpha: Alpha { action: a, values },
+            alpha: Alpha {
+                action: a,
+                values,
+                id: None,
+                links,
+            },
             value,
             q,
             before,
@@ -371,10 +537,13 @@ impl LowerBound {
             return false;
         }
         let gone = self.alphas.dominated_by(&alpha.values);
+        self.push(&alpha);
         if gone.contains(&true) {
-            self.retain(|i| !gone[i]);
+            let new = self.len() - 1;
+            let mut gone = gone;
+            gone.push(false);
+            self.remove_dominated(&gone, &vec![new; gone.len()]);
         }
-        self.alphas.push(alpha.action, &alpha.values);
         true
     }
 
@@ -385,7 +554,7 @@ impl LowerBound {
             return false;
         }
         self.fresh.push(self.len());
-        self.alphas.push(alpha.action, &alpha.values);
+        self.push(&alpha);
         true
     }
 
@@ -395,6 +564,7 @@ impl LowerBound {
             return;
         }
         let mut gone = vec![false; self.len()];
+        let mut by = vec![0; self.len()];
         for &f in &self.fresh {
             if gone[f] {
                 // a later vector dominates it, and so everything it dominates
@@ -402,12 +572,16 @@ impl LowerBound {
             }
             let dominated = self.alphas.dominated_by(&self.alphas.values(f));
             for (i, d) in dominated.into_iter().enumerate() {
-                gone[i] |= d && i != f;
+                if d && i != f && !gone[i] {
+                    gone[i] = true;
+                    by[i] = f;
+                }
             }
         }
         self.fresh.clear();
         if gone.contains(&true) {
-            self.retain(|i| !gone[i]);
+            // a vector's dominator may itself be gone: it forwards in turn
+            self.remove_dominated(&gone, &by);
         }
     }
 
@@ -417,39 +591,49 @@ impl LowerBound {
     }
 
     /// Keeps only the vectors that are the best at one of `beliefs` (the belief-based pruning of
-    /// SARSOP and Perseus). Never leaves the set empty.
+    /// SARSOP and Perseus); the others go to the archive while a plan continues with them. Never
+    /// leaves the set empty.
     pub fn prune(&mut self, beliefs: &[SparseBelief]) {
         if beliefs.is_empty() {
             return;
         }
         self.compact();
-        let mut keep = vec![false; self.alphas.len()];
+        let mut out = vec![true; self.alphas.len()];
         for b in beliefs {
-            keep[self.best(b).0] = true;
+            out[self.best(b).0] = false;
         }
         self.fresh.clear();
-        self.retain(|i| keep[i]);
+        self.collect(&out);
     }
 
-    /// Replaces the whole set (Perseus builds a new one per iteration).
+    /// Replaces the whole set (Perseus builds a new one per iteration) by `alphas`; the old
+    /// vectors go to the archive while a plan continues with them. A vector with an id is the
+    /// old vector of that id (a copy the caller kept).
     pub fn replace(&mut self, alphas: Vec<Alpha>) {
-        if !alphas.is_empty() {
-            let mut blocks = Blocks::new(self.n_states);
-            for a in &alphas {
-                blocks.push(a.action, &a.values);
-            }
-            self.alphas = blocks;
-            self.fresh.clear();
-            self.epoch += 1;
+        if alphas.is_empty() {
+            return;
         }
+        self.compact();
+        let old_len = self.len();
+        for a in &alphas {
+            self.push(a);
+        }
+        let out: Vec<bool> = (0..self.len()).map(|i| i < old_len).collect();
+        self.fresh.clear();
+        self.collect(&out);
     }
 
-    /// The bound as a policy.
+    /// The bound as a policy: the set's vectors, then the archived ones its plans continue with
+    /// (they are never better than the set at the beliefs it was pruned at, and they make the
+    /// policy worth the bound everywhere).
     pub fn policy(&self) -> AlphaVectorPolicy {
-        let vectors = (0..self.len())
-            .map(|i| AlphaVector {
-                action: self.alphas.actions[i],
-                values: self.alphas.values(i),
+        let vectors = [&self.alphas, &self.archive]
+            .into_iter()
+            .flat_map(|blocks| {
+                (0..blocks.len()).map(|i| AlphaVector {
+                    action: blocks.actions[i],
+                    values: blocks.values(i),
+                })
             })
             .collect();
         // the vectors come from the model, so they have its sizes and finite values
@@ -459,7 +643,33 @@ impl LowerBound {
 
     /// Bytes held by the vectors.
     pub fn memory_bytes(&self) -> usize {
-        self.alphas.blocks.len() * LANES * self.n_states * 8 + self.alphas.len() * 8
+        [&self.alphas, &self.archive]
+            .iter()
+            .map(|b| {
+                b.blocks.len() * LANES * self.n_states * 8
+                    + b.len() * 40
+                    + b.links.iter().map(|l| l.len() * 8).sum::<usize>()
+            })
+            .sum::<usize>()
+            + self.forward.len() * 32
+    }
+
+    /// Vectors in the archive: pruned from the set, kept because a plan continues with them.
+    pub fn archived(&self) -> usize {
+        self.archive.len()
+    }
+
+    /// Whether every link of every vector leads to a vector of the set (through removed vectors
+    /// to those that dominated them): the invariant that makes the bound a floor under its
+    /// policy's value.
+    pub fn is_closed(&self) -> bool {
+        let mut index = self.alphas.index();
+        index.extend(self.archive.index());
+        [&self.alphas, &self.archive].iter().all(|b| {
+            b.links
+                .iter()
+                .all(|l| l.iter().all(|&id| index.contains_key(&self.resolve(id))))
+        })
     }
 }
 
@@ -493,10 +703,13 @@ mod tests {
         // 1..=21 vectors: partial and full blocks of eight
         for _ in 0..18 {
             let values: Vec<f64> = (0..13).map(|_| rng.random_range(-5.0..5.0)).collect();
-            let alpha = Alpha { action: 1, values };
+            let alpha = Alpha::new(1, values);
             lower.replace(plain.iter().cloned().chain([alpha.clone()]).collect());
             plain.push(alpha);
-            assert_eq!(lower.alphas(), plain);
+            let plain_values = |v: &[Alpha]| -> Vec<(usize, Vec<f64>)> {
+                v.iter().map(|a| (a.action, a.values.clone())).collect()
+            };
+            assert_eq!(plain_values(&lower.alphas()), plain_values(&plain));
             for _ in 0..10 {
                 let b = random_belief(&mut rng, 13);
                 let (i, v) = lower.best(&b);
@@ -511,7 +724,10 @@ mod tests {
         let kept = lower.alphas();
         let mut it = plain.iter();
         for a in &kept {
-            assert!(it.any(|p| p == a), "pruning reordered the vectors");
+            assert!(
+                it.any(|p| p.values == a.values),
+                "pruning reordered the vectors"
+            );
         }
         for b in &beliefs {
             assert!((lower.value(b) - naive_best(&plain, b).1).abs() < 1e-12);
@@ -554,29 +770,61 @@ mod tests {
         let m = random_pomdp(2, 3, 2, 2, 0.9).unwrap();
         let mut lower = LowerBound::from_blind(&m).unwrap();
         lower.replace(vec![
-            Alpha {
-                action: 0,
-                values: vec![0.0, 0.0, 0.0],
-            },
-            Alpha {
-                action: 1,
-                values: vec![5.0, -5.0, 0.0],
-            },
+            Alpha::new(0, vec![0.0, 0.0, 0.0]),
+            Alpha::new(1, vec![5.0, -5.0, 0.0]),
         ]);
-        assert!(lower.add_keeping_indices(Alpha {
-            action: 1,
-            values: vec![1.0, 1.0, 1.0]
-        }));
+        assert!(lower.add_keeping_indices(Alpha::new(1, vec![1.0, 1.0, 1.0])));
         // indices hold until compaction
         assert_eq!(lower.len(), 3);
         assert_eq!(lower.alpha(0).values, vec![0.0, 0.0, 0.0]);
         // a dominated vector is refused
-        assert!(!lower.add_keeping_indices(Alpha {
-            action: 0,
-            values: vec![0.5, 0.5, 0.5]
-        }));
+        assert!(!lower.add_keeping_indices(Alpha::new(0, vec![0.5, 0.5, 0.5])));
         lower.compact();
         let left: Vec<_> = lower.alphas().into_iter().map(|a| a.values).collect();
         assert_eq!(left, vec![vec![5.0, -5.0, 0.0], vec![1.0, 1.0, 1.0]]);
+    }
+
+    #[test]
+    fn the_set_stays_closed_under_plans() {
+        let m = random_pomdp(21, 8, 3, 3, 0.95).unwrap();
+        let mut ws = Workspace::new(&m);
+        let mut rng = barkeep_pomdp::rng::rng_for(21, 0);
+        let mut lower = LowerBound::from_blind(&m).unwrap();
+        let mut witnesses = Vec::new();
+        for round in 0..60 {
+            let b = random_belief(&mut rng, 8);
+            let succ = ws.all_successors(&m, &b);
+            let bk = lower.backup(&m, &b, &succ);
+            if round % 3 == 0 {
+                lower.add(bk.alpha);
+            } else {
+                lower.add_keeping_indices(bk.alpha);
+                lower.compact();
+            }
+            witnesses.push(b);
+            assert!(lower.is_closed(), "round {round}");
+            if round % 7 == 6 {
+                // prune at two beliefs only: most vectors leave the set, their plans stay
+                let keep: Vec<_> = witnesses.iter().rev().take(2).cloned().collect();
+                let at: Vec<f64> = keep.iter().map(|w| lower.value(w)).collect();
+                lower.prune(&keep);
+                assert!(lower.is_closed(), "after pruning, round {round}");
+                for (w, v) in keep.iter().zip(at) {
+                    assert_eq!(lower.value(w), v);
+                }
+            }
+            if round % 11 == 10 {
+                // Perseus: a new set of backups and copies
+                let mut next = vec![lower.alpha(0)];
+                for _ in 0..3 {
+                    let c = random_belief(&mut rng, 8);
+                    let sc = ws.all_successors(&m, &c);
+                    next.push(lower.backup(&m, &c, &sc).alpha);
+                }
+                lower.replace(next);
+                assert!(lower.is_closed(), "after replacing, round {round}");
+            }
+        }
+        assert!(lower.archived() > 0);
     }
 }

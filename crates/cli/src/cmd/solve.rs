@@ -98,6 +98,8 @@ struct Report {
     cpu_s: f64,
     wall_s: f64,
     alphas: usize,
+    /// Vectors in the written policy: the bound's, and those their plans continue with.
+    policy_alphas: usize,
     beliefs: usize,
     backups: u64,
     iterations: u64,
@@ -196,6 +198,7 @@ fn bound_solve(m: &TabularPomdp, a: &Args) -> Result<(AlphaVectorPolicy, Report)
         cpu_s: cpu.elapsed().as_secs_f64(),
         wall_s: wall.elapsed().as_secs_f64(),
         alphas: result.policy.vectors().len(),
+        policy_alphas: result.policy.vectors().len(),
         beliefs: 0,
         backups: 0,
         iterations: result.iterations as u64,
@@ -308,13 +311,19 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                 cpu_s: p.cpu_s,
                 wall_s: p.wall_s,
                 alphas: p.stats.alphas,
+                policy_alphas: 0,
                 beliefs: p.stats.beliefs,
                 backups: p.stats.backups,
                 iterations: p.iteration,
                 termination: out.termination,
                 value_convention: "",
             };
-            (solver.policy(), report)
+            let policy = solver.policy();
+            let report = Report {
+                policy_alphas: policy.vectors().len(),
+                ..report
+            };
+            (policy, report)
         }
     };
     report.value_convention = match m.value_kind() {

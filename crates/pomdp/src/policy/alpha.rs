@@ -12,7 +12,7 @@ pub struct AlphaVector {
 }
 
 impl AlphaVector {
-    /// `α · b`, visiting only the belief's non-zero entries.
+    /// `α · b` over every state (see [`AlphaVectorPolicy::best`] for the sparse form).
     #[inline]
     pub fn dot(&self, b: &[f64]) -> f64 {
         self.values.iter().zip(b).map(|(v, p)| v * p).sum()
@@ -80,16 +80,37 @@ impl AlphaVectorPolicy {
         self.n_actions
     }
 
-    /// The maximising vector's index and value at `b`.
+    /// The maximising vector's index and value at `b` (the first of equals). Only the belief's
+    /// support is read: a simulated belief is usually sparse (RockSample's spans at most 2^k of
+    /// its states), so each vector costs its support, not |S|.
     pub fn best(&self, b: &[f64]) -> (usize, f64) {
         let mut best = (0, f64::NEG_INFINITY);
-        for (i, v) in self.vectors.iter().enumerate() {
-            let x = v.dot(b);
+        self.for_each_value(b, |i, x| {
             if x > best.1 {
                 best = (i, x);
             }
-        }
+        });
         best
+    }
+
+    /// Calls `f(i, α_i · b)` for every vector in order, reading only the support of `b` when it is
+    /// sparse.
+    fn for_each_value(&self, b: &[f64], mut f: impl FnMut(usize, f64)) {
+        let support: Vec<(usize, f64)> = b
+            .iter()
+            .enumerate()
+            .filter(|(_, &p)| p != 0.0)
+            .map(|(s, &p)| (s, p))
+            .collect();
+        if support.len() * 2 > b.len() {
+            for (i, v) in self.vectors.iter().enumerate() {
+                f(i, v.dot(b));
+            }
+        } else {
+            for (i, v) in self.vectors.iter().enumerate() {
+                f(i, support.iter().map(|&(s, p)| v.values[s] * p).sum());
+            }
+        }
     }
 
     /// `V(b) = max_α α · b`.
@@ -105,12 +126,12 @@ impl AlphaVectorPolicy {
     /// For each action, the best value of its vectors at `b` (−∞ for an action with none).
     pub fn action_values(&self, b: &[f64]) -> Vec<f64> {
         let mut out = vec![f64::NEG_INFINITY; self.n_actions];
-        for v in &self.vectors {
-            let x = v.dot(b);
-            if x > out[v.action] {
-                out[v.action] = x;
+        self.for_each_value(b, |i, x| {
+            let a = self.vectors[i].action;
+            if x > out[a] {
+                out[a] = x;
             }
-        }
+        });
         out
     }
 }
