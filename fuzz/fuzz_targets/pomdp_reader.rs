@@ -14,6 +14,7 @@ fuzz_target!(|data: &[u8]| {
             max_observations: 4096,
             max_rows: 1 << 16,
             max_entries: 1 << 18,
+            max_bytes: 256 << 20,
         },
         ..ReadOptions::default()
     };

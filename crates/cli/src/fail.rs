@@ -22,10 +22,25 @@ impl Fail {
     }
     /// A solver's error: bad parameters or a bad model are input (exit 2), the rest exit 1.
     pub fn solver(e: SolverError) -> Self {
-        match e {
-            SolverError::Invalid { .. } => Fail::input(e),
-            SolverError::Pomdp(p) if p.is_bad_input() => Fail::input(p),
-            other => Fail::other(other),
+        Fail::kind(e.is_bad_input(), e)
+    }
+    /// A pouring error, by its kind.
+    pub fn pour(e: barkeep_pour::PourError) -> Self {
+        Fail::kind(e.is_bad_input(), e)
+    }
+    /// A particle-scene error, by its kind.
+    pub fn sim(e: barkeep_pour_sim::SimError) -> Self {
+        Fail::kind(e.is_bad_input(), e)
+    }
+    /// A kernel error, by its kind.
+    pub fn pomdp(e: PomdpError) -> Self {
+        Fail::kind(e.is_bad_input(), e)
+    }
+    fn kind(bad_input: bool, e: impl std::fmt::Display) -> Self {
+        if bad_input {
+            Fail::input(e)
+        } else {
+            Fail::other(e)
         }
     }
     /// Something else went wrong (exit 1).
@@ -46,8 +61,9 @@ pub trait InputContext<T> {
 }
 
 impl<T> InputContext<T> for Result<T, PomdpError> {
+    /// Bad input, unless the error says it is a failure at run time (I/O, depletion).
     fn input(self) -> Result<T, Fail> {
-        self.map_err(Fail::input)
+        self.map_err(Fail::pomdp)
     }
     fn output(self) -> Result<T, Fail> {
         self.map_err(Fail::other)

@@ -4,7 +4,9 @@
 
 mod cmd;
 mod fail;
+mod out;
 mod progress;
+mod stop;
 
 use clap::{Parser, Subcommand};
 
@@ -55,7 +57,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
 fn main() {
     let cli = Cli::parse();
     if let Err(f) = run(cli) {
-        eprintln!("barkeep: {}", f.message);
+        out::note(format_args!("barkeep: {}", f.message));
         std::process::exit(f.code);
     }
 }

@@ -296,7 +296,7 @@ fn eval_plans_online_with_pomcp() {
         &["eval", "tiger", "--planner", "pomcp", "--simulations", "0"],
         2,
     );
-    assert!(m.contains("at least one simulation"), "{m}");
+    assert!(m.contains("--simulations") && m.contains("1..="), "{m}");
     let m = fails(
         &["eval", "tiger", "--planner", "pomcp", "--exploration=-1"],
         2,
@@ -420,7 +420,7 @@ fn point_based_solvers_report_and_write_policies() {
             "{algo}: [{lo}, {up}]"
         );
         assert!(
-            ["precision", "iterations"].contains(&r["termination"].as_str().unwrap()),
+            ["precision", "iterations", "converged"].contains(&r["termination"].as_str().unwrap()),
             "{r}"
         );
         let e = json(&ok(&[
@@ -479,7 +479,7 @@ fn interrupt_leaves_a_valid_policy_and_says_so() {
             "120",
             "--quiet",
             "--policy-interval",
-            "0.2",
+            "0.5",
         ])
         .args([
             "--output",
@@ -551,13 +551,19 @@ fn solve_limits_and_flags_are_checked() {
         "--algo",
         "sarsop",
         "--memory",
-        "1",
+        "15",
+        "--timeout",
+        "60",
         "--quiet",
         "--report",
         report.to_str().unwrap(),
     ]);
     let r = json(&std::fs::read_to_string(&report).unwrap());
     assert_eq!(r["termination"], "memory", "{r}");
+    assert!(r["peak_rss_mb"].as_f64().unwrap() <= 15.0 * 1.1, "{r}");
+    // a budget below what the model itself takes is refused before solving
+    let m = fails(&["solve", "tag", "--algo", "sarsop", "--memory", "2"], 2);
+    assert!(m.contains("below the model's own footprint"), "{m}");
 }
 
 /// Runs barkeep with `RAYON_NUM_THREADS` set.

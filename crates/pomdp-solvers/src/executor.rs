@@ -24,6 +24,15 @@ pub enum Termination {
     Interrupt,
     /// The iteration cap was reached.
     Iterations,
+    /// The solver converged by its own criterion while the gap stays open (PBVI and Perseus,
+    /// whose upper bound is fixed: the lower bound stopped rising by more than the precision).
+    Converged,
+}
+
+/// How far the lower bound may pass the upper one (rounding) before the run is an error:
+/// `1e-7 · (1 + |upper|)`.
+pub fn crossing_tolerance(upper: f64) -> f64 {
+    1e-7 * (1.0 + upper.abs())
 }
 
 /// When to stop. Unset limits do not apply; the precision target always does.
@@ -145,8 +154,19 @@ pub fn run(
     };
     let termination = loop {
         let p = progress(iteration, &*solver);
+        let tolerance = crossing_tolerance(p.stats.upper);
+        if p.stats.lower > p.stats.upper + tolerance {
+            return Err(SolverError::BoundsCrossed {
+                lower: p.stats.lower,
+                upper: p.stats.upper,
+                tolerance,
+            });
+        }
         if p.gap <= stop.precision {
             break Termination::Precision;
+        }
+        if iteration > 0 && solver.converged(stop.precision) {
+            break Termination::Converged;
         }
         if stop
             .interrupt
@@ -163,7 +183,9 @@ pub fn run(
         }
         if let (Some(budget), Some(rss)) = (stop.memory_mb, p.rss_mb) {
             // stop before the next iteration, at the pace memory has been growing, could pass it
-            if rss + last_growth.max(0.0) * 2.0 >= budget {
+            // (or once within 5 % of it: a long step may have stopped early to stay inside)
+            let jump = solver.next_iteration_bytes() as f64 / 1e6;
+            if rss + (last_growth.max(0.0) * 2.0).max(jump) >= budget || rss >= 0.95 * budget {
                 break Termination::Memory;
             }
         }

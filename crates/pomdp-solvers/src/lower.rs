@@ -10,7 +10,7 @@
 //! floor under the policy's own value, not only under the optimum. (Pruning by beliefs alone broke
 //! this: a 5-s RockSample 5,7 policy with a bound of 24.66 simulated to 21.5.)
 
-use barkeep_pomdp::bounds::{blind_lower_bound, BoundOptions};
+use barkeep_pomdp::bounds::{blind_lower_bound, BoundOptions, Cancel};
 use barkeep_pomdp::policy::{AlphaVector, AlphaVectorPolicy};
 use barkeep_pomdp::TabularPomdp;
 
@@ -252,11 +252,18 @@ impl LowerBound {
     /// The blind-policy vectors (one per action), iterated to a loose tolerance: every iterate is a
     /// lower bound.
     pub fn from_blind(m: &TabularPomdp) -> Result<Self> {
+        Self::from_blind_until(m, Cancel::NEVER)
+    }
+
+    /// [`LowerBound::from_blind`], stopping the iteration early (with looser vectors, still a
+    /// bound) when `cancel` says so.
+    pub fn from_blind_until(m: &TabularPomdp, cancel: Cancel) -> Result<Self> {
         let blind = blind_lower_bound(
             m,
             &BoundOptions {
                 tolerance: 1e-6,
                 max_iterations: 10_000,
+                cancel,
             },
         )?;
         // each blind vector's plan repeats its action for ever: it links to itself (no link)
@@ -652,6 +659,30 @@ impl LowerBound {
             })
             .sum::<usize>()
             + self.forward.len() * 32
+    }
+
+    /// Streams the policy ([`LowerBound::policy`]) as APPL XML without copying the vectors.
+    pub fn write_policy(&self, w: &mut dyn std::io::Write, model: &str) -> std::io::Result<()> {
+        let mut xml = barkeep_pomdp::policy::PolicyWriter::start(
+            w,
+            self.n_states,
+            self.alphas.len() + self.archive.len(),
+            model,
+        )?;
+        for blocks in [&self.alphas, &self.archive] {
+            for i in 0..blocks.len() {
+                xml.vector(
+                    blocks.actions[i],
+                    (0..self.n_states).map(|s| blocks.get(i, s)),
+                )?;
+            }
+        }
+        xml.finish()
+    }
+
+    /// Bytes of the set's vectors (what a pruning or a replacement may copy to the archive).
+    pub fn set_bytes(&self) -> usize {
+        self.alphas.blocks.len() * LANES * self.n_states * 8
     }
 
     /// Vectors in the archive: pruned from the set, kept because a plan continues with them.

@@ -2,6 +2,7 @@
 //! simulation with exploratory action (SSEA): each belief adds the successor, over its actions,
 //! farthest (L1) from the set.
 
+use barkeep_pomdp::bounds::Cancel;
 use barkeep_pomdp::policy::AlphaVectorPolicy;
 use barkeep_pomdp::rng::{rng_for, SimRng};
 use barkeep_pomdp::TabularPomdp;
@@ -10,7 +11,7 @@ use rand::Rng;
 use crate::belief::{SparseBelief, Workspace};
 use crate::error::{Result, SolverError};
 use crate::lower::LowerBound;
-use crate::solver::{Solver, Stats};
+use crate::solver::{bellman_residual, Solver, Stats};
 use crate::upper::UpperBound;
 
 /// Parameters of [`Pbvi`].
@@ -22,6 +23,8 @@ pub struct PbviConfig {
     pub max_beliefs: usize,
     /// The seed of the expansion's sampling.
     pub seed: u64,
+    /// Checked while the initial bounds are computed.
+    pub cancel: Cancel,
 }
 
 impl Default for PbviConfig {
@@ -31,6 +34,7 @@ impl Default for PbviConfig {
             sweeps_per_expansion: 10,
             max_beliefs: 100_000,
             seed: 0,
+            cancel: Cancel::NEVER,
         }
     }
 }
@@ -46,6 +50,10 @@ pub struct Pbvi<'m> {
     rng: SimRng,
     sweeps: u64,
     backups: u64,
+    /// The most the last sweep raised a belief's value.
+    last_gain: f64,
+    /// Whether the last expansion added a belief (true before the first).
+    grew: bool,
 }
 
 impl<'m> Pbvi<'m> {
@@ -59,24 +67,28 @@ impl<'m> Pbvi<'m> {
             ));
         }
         let b0 = SparseBelief::from_dense(m.initial_belief());
-        let upper_at_b0 = UpperBound::from_fib(m)?.value(&b0);
+        let upper_at_b0 = UpperBound::from_fib_until(m, cfg.cancel)?.value(&b0);
         Ok(Pbvi {
             m,
             cfg,
-            lower: LowerBound::from_blind(m)?,
+            lower: LowerBound::from_blind_until(m, cfg.cancel)?,
             upper_at_b0,
             ws: Workspace::new(m),
             beliefs: vec![b0],
             rng: rng_for(cfg.seed, 0),
             sweeps: 0,
             backups: 0,
+            last_gain: f64::INFINITY,
+            grew: true,
         })
     }
 
     fn expand(&mut self) {
         let mut added = Vec::new();
         for b in &self.beliefs {
-            if self.beliefs.len() + added.len() >= self.cfg.max_beliefs {
+            if self.beliefs.len() + added.len() >= self.cfg.max_beliefs
+                || self.cfg.cancel.requested()
+            {
                 break;
             }
             let mut best: Option<(f64, SparseBelief)> = None;
@@ -104,6 +116,7 @@ impl<'m> Pbvi<'m> {
                 added.push(c);
             }
         }
+        self.grew = !added.is_empty() && self.beliefs.len() < self.cfg.max_beliefs;
         self.beliefs.extend(added);
     }
 }
@@ -114,9 +127,14 @@ impl Solver for Pbvi<'_> {
     }
     fn next_iter(&mut self) -> Result<()> {
         // one synchronous sweep: every belief backed up against the current set
+        let old: Vec<f64> = self.beliefs.iter().map(|b| self.lower.value(b)).collect();
         let mut next = LowerBound::clone(&self.lower);
         let mut fresh = Vec::with_capacity(self.beliefs.len());
         for b in &self.beliefs {
+            if self.cfg.cancel.requested() {
+                // a sweep cut short is dropped: the bound stays what the last whole sweep made it
+                return Ok(());
+            }
             let succ = self.ws.all_successors(self.m, b);
             let bk = self.lower.backup(self.m, b, &succ);
             self.backups += 1;
@@ -129,6 +147,12 @@ impl Solver for Pbvi<'_> {
         next.prune(&self.beliefs);
         self.lower = next;
         self.sweeps += 1;
+        self.last_gain = self
+            .beliefs
+            .iter()
+            .zip(&old)
+            .map(|(b, o)| self.lower.value(b) - o)
+            .fold(0.0, f64::max);
         if self.sweeps % self.cfg.sweeps_per_expansion as u64 == 0 {
             self.expand();
         }
@@ -145,5 +169,25 @@ impl Solver for Pbvi<'_> {
     }
     fn policy(&self) -> AlphaVectorPolicy {
         self.lower.policy()
+    }
+    fn write_policy(&self, w: &mut dyn std::io::Write, model: &str) -> std::io::Result<()> {
+        self.lower.write_policy(w, model)
+    }
+    fn policy_len(&self) -> usize {
+        self.lower.len() + self.lower.archived()
+    }
+    fn next_iteration_bytes(&self) -> usize {
+        // a sweep builds the next bound beside the current one
+        self.lower.memory_bytes() + 2 * self.lower.set_bytes()
+    }
+    /// The belief set stopped growing (its last expansion found no new belief, or it is full)
+    /// and the values on it have converged: the last sweep raised none by more than `precision`
+    /// and no backup at any belief of the set would. The FIB upper bound is fixed, so the gap does
+    /// not close. (On models whose reachable beliefs never repeat, Tiger's, the set grows until
+    /// its cap: PBVI then stops on time or iterations.)
+    fn converged(&mut self, precision: f64) -> bool {
+        !self.grew
+            && self.last_gain <= precision
+            && bellman_residual(self.m, &self.lower, &self.beliefs, &mut self.ws) <= precision
     }
 }

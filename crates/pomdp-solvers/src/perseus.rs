@@ -2,6 +2,7 @@
 //! gathered by random exploration; each iteration backs up beliefs in random order until every
 //! belief's value has improved or held.
 
+use barkeep_pomdp::bounds::Cancel;
 use barkeep_pomdp::policy::AlphaVectorPolicy;
 use barkeep_pomdp::rng::{rng_for, SimRng};
 use barkeep_pomdp::TabularPomdp;
@@ -10,7 +11,7 @@ use rand::Rng;
 use crate::belief::{SparseBelief, Workspace};
 use crate::error::{Result, SolverError};
 use crate::lower::{Alpha, LowerBound};
-use crate::solver::{Solver, Stats};
+use crate::solver::{bellman_residual, Solver, Stats};
 use crate::upper::UpperBound;
 
 /// Parameters of [`Perseus`].
@@ -22,6 +23,8 @@ pub struct PerseusConfig {
     pub trajectory_len: usize,
     /// The seed of exploration and of the backup order.
     pub seed: u64,
+    /// Checked while the belief set and the initial bounds are computed.
+    pub cancel: Cancel,
 }
 
 impl Default for PerseusConfig {
@@ -31,6 +34,7 @@ impl Default for PerseusConfig {
             beliefs: 1000,
             trajectory_len: 30,
             seed: 0,
+            cancel: Cancel::NEVER,
         }
     }
 }
@@ -38,6 +42,7 @@ impl Default for PerseusConfig {
 /// The solver's state.
 pub struct Perseus<'m> {
     m: &'m TabularPomdp,
+    cancel: Cancel,
     lower: LowerBound,
     upper_at_b0: f64,
     ws: Workspace,
@@ -45,6 +50,8 @@ pub struct Perseus<'m> {
     rng: SimRng,
     iterations: u64,
     backups: u64,
+    /// The most the last iteration raised a belief's value.
+    last_gain: f64,
 }
 
 impl<'m> Perseus<'m> {
@@ -57,14 +64,14 @@ impl<'m> Perseus<'m> {
             ));
         }
         let b0 = SparseBelief::from_dense(m.initial_belief());
-        let upper_at_b0 = UpperBound::from_fib(m)?.value(&b0);
+        let upper_at_b0 = UpperBound::from_fib_until(m, cfg.cancel)?.value(&b0);
         let mut ws = Workspace::new(m);
         let mut rng = rng_for(cfg.seed, 0);
         let mut beliefs = vec![b0.clone()];
         let mut keys = std::collections::HashSet::new();
         keys.insert(b0.key());
         let mut attempts = 0;
-        while beliefs.len() < cfg.beliefs && attempts < cfg.beliefs * 4 {
+        while beliefs.len() < cfg.beliefs && attempts < cfg.beliefs * 4 && !cfg.cancel.requested() {
             attempts += 1;
             let mut b = b0.clone();
             for _ in 0..cfg.trajectory_len {
@@ -85,13 +92,15 @@ impl<'m> Perseus<'m> {
         }
         Ok(Perseus {
             m,
-            lower: LowerBound::from_blind(m)?,
+            cancel: cfg.cancel,
+            lower: LowerBound::from_blind_until(m, cfg.cancel)?,
             upper_at_b0,
             ws,
             beliefs,
             rng: rng_for(cfg.seed, 1),
             iterations: 0,
             backups: 0,
+            last_gain: f64::INFINITY,
         })
     }
 }
@@ -107,6 +116,10 @@ impl Solver for Perseus<'_> {
         let mut now = vec![f64::NEG_INFINITY; self.beliefs.len()];
         let mut todo: Vec<usize> = (0..self.beliefs.len()).collect();
         while !todo.is_empty() {
+            if self.cancel.requested() {
+                // an iteration cut short is dropped: the bound stays the last whole one's
+                return Ok(());
+            }
             let pick = self.rng.random_range(0..todo.len());
             let i = todo[pick];
             let b = &self.beliefs[i];
@@ -127,6 +140,12 @@ impl Solver for Perseus<'_> {
             todo.retain(|&j| now[j] < old[j]);
         }
         self.lower.replace(next);
+        self.last_gain = self
+            .beliefs
+            .iter()
+            .zip(&old)
+            .map(|(b, o)| self.lower.value(b) - o)
+            .fold(0.0, f64::max);
         self.iterations += 1;
         Ok(())
     }
@@ -141,5 +160,23 @@ impl Solver for Perseus<'_> {
     }
     fn policy(&self) -> AlphaVectorPolicy {
         self.lower.policy()
+    }
+    fn write_policy(&self, w: &mut dyn std::io::Write, model: &str) -> std::io::Result<()> {
+        self.lower.write_policy(w, model)
+    }
+    fn policy_len(&self) -> usize {
+        self.lower.len() + self.lower.archived()
+    }
+    fn next_iteration_bytes(&self) -> usize {
+        // the new set beside the old, which then moves to the archive
+        2 * self.lower.set_bytes()
+    }
+    /// The values on the belief set have converged: the last iteration raised none by more than
+    /// `precision`, and no backup at any of them would (Perseus backs up only some beliefs per
+    /// iteration, so the first test alone can be fooled). The upper bound is the fixed FIB value,
+    /// so the gap does not close.
+    fn converged(&mut self, precision: f64) -> bool {
+        self.last_gain <= precision
+            && bellman_residual(self.m, &self.lower, &self.beliefs, &mut self.ws) <= precision
     }
 }

@@ -4,6 +4,7 @@
 
 use std::collections::HashSet;
 
+use barkeep_pomdp::bounds::Cancel;
 use barkeep_pomdp::policy::AlphaVectorPolicy;
 use barkeep_pomdp::TabularPomdp;
 
@@ -33,6 +34,9 @@ pub struct SarsopConfig {
     pub extra_backup_work: f64,
     /// The seed of those draws.
     pub seed: u64,
+    /// Checked while the initial bounds are computed, so that a deadline or Ctrl-C stops a slow
+    /// initialisation (the bounds are then looser, still bounds).
+    pub cancel: Cancel,
 }
 
 impl Default for SarsopConfig {
@@ -46,6 +50,7 @@ impl Default for SarsopConfig {
             prune_every: 16,
             extra_backup_work: 0.0,
             seed: 0,
+            cancel: Cancel::NEVER,
         }
     }
 }
@@ -112,8 +117,8 @@ impl<'m> Sarsop<'m> {
     /// Initialises the bounds (blind lower, FIB upper).
     pub fn new(m: &'m TabularPomdp, cfg: SarsopConfig) -> Result<Self> {
         cfg.validate()?;
-        let lower = LowerBound::from_blind(m)?;
-        let mut upper = UpperBound::from_fib(m)?;
+        let lower = LowerBound::from_blind_until(m, cfg.cancel)?;
+        let mut upper = UpperBound::from_fib_until(m, cfg.cancel)?;
         let b0 = SparseBelief::from_dense(m.initial_belief());
         let bounds = (lower.value(&b0), upper.value(&b0));
         Ok(Sarsop {
@@ -216,7 +221,12 @@ impl<'m> Sarsop<'m> {
             // upper bound cannot lift the root's lower target, and the upper target is met
             let gap_small = u_b - l_b <= eps * scale;
             let no_gain = u_b <= lt && u_b <= ut.max(l_b + eps * scale);
-            if depth >= self.cfg.max_depth || gap_small || (depth > 0 && no_gain && !self.stalled) {
+            // a deadline or Ctrl-C ends the descent here: the path so far is backed up as usual
+            if depth >= self.cfg.max_depth
+                || gap_small
+                || (depth > 0 && no_gain && !self.stalled)
+                || (depth > 0 && self.cfg.cancel.requested())
+            {
                 node.lower = Some(snap);
                 path.push(node);
                 break;
@@ -323,7 +333,8 @@ impl<'m> Sarsop<'m> {
             (self.kappa * 0.5).max(1e-6)
         };
         self.stalled = !progressed;
-        self.bounds = (l, u.max(l));
+        // the raw bounds: if they ever crossed, the executor says so instead of a zero gap
+        self.bounds = (l, u);
     }
 }
 
@@ -354,5 +365,18 @@ impl Solver for Sarsop<'_> {
     }
     fn policy(&self) -> AlphaVectorPolicy {
         self.lower.policy()
+    }
+    fn write_policy(&self, w: &mut dyn std::io::Write, model: &str) -> std::io::Result<()> {
+        self.lower.write_policy(w, model)
+    }
+    fn policy_len(&self) -> usize {
+        self.lower.len() + self.lower.archived()
+    }
+    fn next_iteration_bytes(&self) -> usize {
+        if (self.trials + 1) % self.cfg.prune_every == 0 {
+            self.lower.set_bytes()
+        } else {
+            0
+        }
     }
 }

@@ -42,7 +42,8 @@ impl Stats {
             trials: iterations,
             backups,
             lower: l,
-            upper: upper_at_b0.max(l),
+            // raw: a lower bound above it is a defect the executor reports
+            upper: upper_at_b0,
             alphas: lower.len(),
             beliefs: beliefs.len(),
             memory_bytes: lower.memory_bytes()
@@ -52,6 +53,24 @@ impl Stats {
                     .sum::<usize>(),
         }
     }
+}
+
+/// The Bellman residual of `lower` on `beliefs`: the most a point-based backup would raise the
+/// bound at one of them. At most `precision` means the bound has converged on the set.
+pub fn bellman_residual(
+    m: &barkeep_pomdp::TabularPomdp,
+    lower: &LowerBound,
+    beliefs: &[SparseBelief],
+    ws: &mut crate::belief::Workspace,
+) -> f64 {
+    beliefs
+        .iter()
+        .map(|b| {
+            let succ = ws.all_successors(m, b);
+            let bk = lower.backup(m, b, &succ);
+            bk.value - bk.before
+        })
+        .fold(0.0, f64::max)
 }
 
 /// An offline solver as an anytime iteration (the shape of argmin's solvers): the executor calls
@@ -65,4 +84,24 @@ pub trait Solver {
     fn stats(&self) -> Stats;
     /// The lower bound's policy now.
     fn policy(&self) -> AlphaVectorPolicy;
+    /// Bytes the next iteration may add at once beyond its usual growth (vectors copied when the
+    /// set is pruned or replaced), so that a memory budget can stop the run before it, not after.
+    fn next_iteration_bytes(&self) -> usize {
+        0
+    }
+    /// Vectors in [`Solver::policy`].
+    fn policy_len(&self) -> usize {
+        self.policy().vectors().len()
+    }
+    /// Streams the policy as APPL `.policy` XML (`model` is the model's name for the file).
+    /// Solvers override this to write from their own storage, without a copy of the vectors.
+    fn write_policy(&self, w: &mut dyn std::io::Write, model: &str) -> std::io::Result<()> {
+        barkeep_pomdp::policy::write_policy_to(w, &self.policy(), model)
+    }
+    /// Whether the solver has converged by its own criterion although the gap may stay open (a
+    /// solver whose upper bound is fixed); the executor then stops with
+    /// [`Termination::Converged`](crate::executor::Termination::Converged).
+    fn converged(&mut self, _precision: f64) -> bool {
+        false
+    }
 }

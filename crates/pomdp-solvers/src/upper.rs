@@ -3,7 +3,7 @@
 
 use std::collections::HashMap;
 
-use barkeep_pomdp::bounds::{fib_upper_bound, BoundOptions};
+use barkeep_pomdp::bounds::{fib_upper_bound, BoundOptions, Cancel};
 use barkeep_pomdp::TabularPomdp;
 
 use crate::belief::{SparseBelief, Successors, Workspace};
@@ -50,11 +50,18 @@ fn support_signature(b: &SparseBelief) -> u128 {
 impl UpperBound {
     /// Corner values from the fast informed bound: `V(e_s) = max_a α_a(s)`.
     pub fn from_fib(m: &TabularPomdp) -> Result<Self> {
+        Self::from_fib_until(m, Cancel::NEVER)
+    }
+
+    /// [`UpperBound::from_fib`], stopping the iteration early (with looser corners, still a
+    /// bound) when `cancel` says so.
+    pub fn from_fib_until(m: &TabularPomdp, cancel: Cancel) -> Result<Self> {
         let fib = fib_upper_bound(
             m,
             &BoundOptions {
                 tolerance: 1e-6,
                 max_iterations: 10_000,
+                cancel,
             },
         )?;
         let n = m.n_states();

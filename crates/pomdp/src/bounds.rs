@@ -21,6 +21,42 @@ pub struct BoundResult {
     pub residual: f64,
     /// True when `residual` fell below the tolerance (rather than hitting the sweep cap).
     pub converged: bool,
+    /// True when [`BoundOptions::cancel`] asked the iteration to stop (the bound is still valid,
+    /// only looser).
+    pub cancelled: bool,
+}
+
+/// A check that a long computation makes between its steps, to stop early when it says so (a
+/// deadline passed, the user pressed Ctrl-C). A plain function, so that options stay `Copy`.
+#[derive(Clone, Copy, Default)]
+pub struct Cancel(pub Option<fn() -> bool>);
+
+impl Cancel {
+    /// No check: run to the end.
+    pub const NEVER: Cancel = Cancel(None);
+
+    /// Whether the computation should stop now.
+    #[inline]
+    pub fn requested(&self) -> bool {
+        self.0.is_some_and(|f| f())
+    }
+}
+
+impl PartialEq for Cancel {
+    /// Checks are not data: two options are equal whatever their checks.
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for Cancel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.is_some() {
+            "Cancel(check)"
+        } else {
+            "Cancel(never)"
+        })
+    }
 }
 
 /// Options for the bound iterations.
@@ -30,14 +66,17 @@ pub struct BoundOptions {
     pub tolerance: f64,
     /// Stop after this many sweeps at the latest.
     pub max_iterations: usize,
+    /// Checked before every sweep: stop early (with a valid, looser bound) when it says so.
+    pub cancel: Cancel,
 }
 
 impl Default for BoundOptions {
-    /// Tolerance 1e-9, at most 100 000 sweeps.
+    /// Tolerance 1e-9, at most 100 000 sweeps, no cancellation.
     fn default() -> Self {
         BoundOptions {
             tolerance: 1e-9,
             max_iterations: 100_000,
+            cancel: Cancel::NEVER,
         }
     }
 }
@@ -70,6 +109,7 @@ fn into_policy(
         iterations,
         residual,
         converged: residual <= opts.tolerance,
+        cancelled: residual > opts.tolerance && iterations < opts.max_iterations,
     })
 }
 
@@ -90,7 +130,7 @@ pub fn blind_lower_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundR
         .collect();
     let mut next = vec![0.0; ns];
     let (mut it, mut residual) = (0, f64::INFINITY);
-    while it < opts.max_iterations && residual > opts.tolerance {
+    while it < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
         residual = 0.0;
         for (a, alpha) in alphas.iter_mut().enumerate() {
             m.transition(a).mul_vec(alpha, &mut next);
@@ -115,7 +155,7 @@ fn mdp_values(m: &TabularPomdp, opts: &BoundOptions) -> Result<(Vec<f64>, usize,
     let mut v = vec![hi / (1.0 - g); ns];
     let mut q = vec![0.0; ns];
     let (mut it, mut residual) = (0, f64::INFINITY);
-    while it < opts.max_iterations && residual > opts.tolerance {
+    while it < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
         let mut best = vec![f64::NEG_INFINITY; ns];
         for a in 0..na {
             m.transition(a).mul_vec(&v, &mut q);
@@ -166,7 +206,7 @@ pub fn fib_upper_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundRes
     let mut touched: Vec<usize> = Vec::new();
     let mut seen = vec![false; no];
     let (mut it, mut residual) = (0, f64::INFINITY);
-    while it < opts.max_iterations && residual > opts.tolerance {
+    while it < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
         residual = 0.0;
         let mut next = vec![vec![0.0; ns]; na];
         for (a, next_a) in next.iter_mut().enumerate() {

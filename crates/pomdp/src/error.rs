@@ -68,6 +68,16 @@ pub enum PomdpError {
         #[source]
         source: std::io::Error,
     },
+    /// An input file could not be opened or read (it does not exist, it is a symbolic-link loop,
+    /// it may not be read): the user's input, unlike an output that cannot be written.
+    #[error("{}: {source}", path.display())]
+    Input {
+        /// The file concerned.
+        path: PathBuf,
+        /// What the operating system said.
+        #[source]
+        source: std::io::Error,
+    },
     /// A model or policy file does not follow its grammar; every problem is listed with its place.
     #[error("{0}")]
     Parse(ParseError),
@@ -136,9 +146,16 @@ impl PomdpError {
     }
 
     /// True when the error comes from the user's input (a file, a parameter) rather than the
-    /// environment; the CLI maps these to exit code 2.
+    /// environment or a failure at run time (an I/O error, a particle filter that depleted, an
+    /// observation the simulated world produced and the belief cannot explain); the CLI maps
+    /// these to exit code 2, the others to 1.
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, PomdpError::Io { .. })
+        !matches!(
+            self,
+            PomdpError::Io { .. }
+                | PomdpError::ParticleDepletion { .. }
+                | PomdpError::ImpossibleObservation { .. }
+        )
     }
 }
 

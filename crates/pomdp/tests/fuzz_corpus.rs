@@ -30,6 +30,7 @@ fn pomdp_reader_corpus() {
             max_observations: 4096,
             max_rows: 1 << 16,
             max_entries: 1 << 18,
+            max_bytes: 256 << 20,
         },
         ..ReadOptions::default()
     };

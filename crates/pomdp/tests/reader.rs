@@ -288,7 +288,7 @@ fn huge_declared_sizes_are_refused_before_allocation() {
     let e = errors(
         "discount: 0.9 values: reward states: 100000000000000000000 actions: 1 observations: 1",
     );
-    assert!(e.contains("exceed the limit"), "{e}");
+    assert!(e.contains("too large to count"), "{e}");
     let e = errors("discount: 0.9 values: reward states: 16000000 actions: 1000 observations: 1");
     assert!(e.contains("too large"), "{e}");
     // a uniform matrix that would hold more entries than the limit allows
@@ -317,4 +317,56 @@ fn writer_round_trips_generated_models() {
         let text = write_pomdp(&m);
         assert_eq!(read(&text), m, "{b:?}");
     }
+}
+
+#[test]
+fn the_byte_estimate_refuses_models_beyond_the_memory_budget() {
+    // 120 bytes, inside every count limit, about 12 GB to read: refused by a 1 GB budget, first
+    // at the preamble (the rows alone), then at the entries, before anything is allocated
+    let opts = |mb: u64| ReadOptions {
+        limits: Limits {
+            max_bytes: mb * 1_000_000,
+            ..Limits::default()
+        },
+        ..ReadOptions::default()
+    };
+    let text = "discount: 0.95\nvalues: reward\nstates: 16777216\nactions: 2\nobservations: 2\nT: * identity\nO: * uniform\nR: * : * : * : * 1\n";
+    let e = read_pomdp_with(text.as_bytes(), "big", &opts(1000))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("too large") && e.contains("memory budget"),
+        "{e}"
+    );
+    let e = read_pomdp_with(text.as_bytes(), "big", &opts(6000))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("big:6:") && e.contains("non-zero entries so far"),
+        "{e}"
+    );
+    assert!(Limits::estimate_bytes(16_777_216, 2, 100_663_296) > 8_900_000_000);
+}
+
+#[test]
+fn preamble_messages_name_the_real_problem() {
+    // an illegal character in a state list is named, not reported as a missing `actions:`
+    let e = errors("discount: 0.9\nvalues: reward\nstates: a b$c\nactions: 2\nobservations: 2\n");
+    assert!(
+        e.contains("3:12") && e.contains("illegal character '$'"),
+        "{e}"
+    );
+    assert!(!e.contains("lacks"), "{e}");
+    // a bad discount is one problem, not two
+    let e = errors("discount: 1.5\nvalues: reward\nstates: 2\nactions: 2\nobservations: 2\n");
+    assert!(
+        e.contains("must be in [0, 1]") && !e.contains("lacks"),
+        "{e}"
+    );
+    // a count past 64 bits is not shown as 18446744073709551615
+    let e = errors("discount: 0.9\nvalues: reward\nstates: 2\nactions: 99999999999999999999\nobservations: 2\n");
+    assert!(
+        e.contains("too large to count") && !e.contains("18446744073709551615"),
+        "{e}"
+    );
 }

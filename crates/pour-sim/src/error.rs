@@ -52,6 +52,16 @@ impl SimError {
             message: message.into(),
         }
     }
+
+    /// True when the error comes from the caller's input (a parameter, a file that is not what
+    /// it should be) rather than a failure at run time (I/O, drawing).
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            SimError::Invalid { .. } | SimError::Format { .. } => true,
+            SimError::Pour(p) => p.is_bad_input(),
+            SimError::Io { .. } | SimError::Plot { .. } => false,
+        }
+    }
 }
 
 /// The particle scene's result type.

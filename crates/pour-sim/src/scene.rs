@@ -27,6 +27,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, SimError};
 
+/// The slowest tilt (°/s): slower pours would run for many simulated minutes.
+pub const MIN_SPEED_DEG_S: f64 = 1.0;
+/// The least fill of the held glass (a fraction): below it the balls, whose size follows the fill,
+/// become so small that the scene's broad phase needs gigabytes.
+pub const MIN_FILL: f64 = 0.01;
+/// The most simulated seconds one pour may take.
+pub const MAX_SIM_S: f64 = 600.0;
+
 /// The scene's parameters. Lengths in cm, angles in degrees, times in s.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SceneConfig {
@@ -95,19 +103,27 @@ impl Default for SceneConfig {
 
 impl SceneConfig {
     /// Checks every field, naming the first one out of range.
+    /// Checks every field against its documented range: wall 0.05–5 cm, packing 0.05–0.74,
+    /// speeds 1–3600 °/s, dt 1e-4–0.02 s, fill 0.01–1, 1–20 000 balls, 1–8 receivers, times
+    /// 0–60 s, and a pour to 135° within [`MAX_SIM_S`] simulated seconds.
     pub fn validate(&self) -> Result<()> {
-        let positive = [
-            ("wall_cm", self.wall_cm),
-            ("packing", self.packing),
-            ("speed_deg_s", self.speed_deg_s),
-            ("return_speed_deg_s", self.return_speed_deg_s),
-            ("dt", self.dt),
+        let ranged = [
+            ("wall_cm", self.wall_cm, 0.05, 5.0),
+            ("packing", self.packing, 0.05, 0.74),
+            ("speed_deg_s", self.speed_deg_s, MIN_SPEED_DEG_S, 3600.0),
+            (
+                "return_speed_deg_s",
+                self.return_speed_deg_s,
+                MIN_SPEED_DEG_S,
+                3600.0,
+            ),
+            ("dt", self.dt, 1e-4, 0.02),
         ];
-        for (what, v) in positive {
-            if !(v > 0.0 && v.is_finite()) {
+        for (what, v, lo, hi) in ranged {
+            if !(lo..=hi).contains(&v) {
                 return Err(SimError::invalid(
                     what,
-                    format!("{v}: expected a positive number"),
+                    format!("{v:?}: expected a number in [{lo}, {hi}]"),
                 ));
             }
         }
@@ -115,10 +131,10 @@ impl SceneConfig {
             .map_err(|e| SimError::invalid("source", e.to_string()))?;
         Glass::new(self.receiver.radius, self.receiver.height)
             .map_err(|e| SimError::invalid("receiver", e.to_string()))?;
-        if !(self.fill > 0.0 && self.fill <= 1.0) {
+        if !(self.fill >= MIN_FILL && self.fill <= 1.0) {
             return Err(SimError::invalid(
                 "fill",
-                format!("{}: expected a fraction in (0, 1]", self.fill),
+                format!("{:?}: expected a fraction in [{MIN_FILL}, 1]", self.fill),
             ));
         }
         if !(1..=20_000).contains(&self.particles) {
@@ -150,10 +166,10 @@ impl SceneConfig {
             ("settle_s", self.settle_s),
             ("after_s", self.after_s),
         ] {
-            if !(v >= 0.0 && v.is_finite()) {
+            if !(0.0..=60.0).contains(&v) {
                 return Err(SimError::invalid(
                     what,
-                    format!("{v}: expected a non-negative time"),
+                    format!("{v:?} s: expected a time in [0, 60] s"),
                 ));
             }
         }
@@ -163,10 +179,16 @@ impl SceneConfig {
                 format!("{}: expected 1 to 32", self.solver_iterations),
             ));
         }
-        if self.dt > 0.02 {
+        // the longest pour (to 135°) must end within the cap on simulated time
+        let longest = 135.0 / self.speed_deg_s
+            + self.hold_s
+            + 135.0 / self.return_speed_deg_s
+            + self.settle_s
+            + self.after_s;
+        if longest > MAX_SIM_S {
             return Err(SimError::invalid(
-                "dt",
-                format!("{} s: at most 0.02 s", self.dt),
+                "speed_deg_s",
+                format!("a pour to 135° would take {longest:.0} simulated seconds, more than the cap of {MAX_SIM_S} s: tilt faster or hold for less"),
             ));
         }
         Ok(())

@@ -87,15 +87,64 @@ impl Calibration {
 
     /// Reads a calibration file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| PourError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        serde_json::from_str(&text).map_err(|e| PourError::Scenario {
+        let text = barkeep_pomdp::io::read_capped(path, 64 << 20)?;
+        let c: Calibration = serde_json::from_str(&text).map_err(|e| PourError::Scenario {
             file: path.display().to_string(),
             line: e.line(),
             column: e.column(),
             message: format!("not a calibration file: {e}"),
-        })
+        })?;
+        c.validate().map_err(|message| PourError::Scenario {
+            file: path.display().to_string(),
+            line: 1,
+            column: 1,
+            message: format!("not a usable calibration: {message}"),
+        })?;
+        Ok(c)
+    }
+
+    /// Checks what a planner will use: the glass, the correction (gain in (0, 10], |offset| at
+    /// most the glass's volume, |onset shift| < 90°, |shift per fill| < 180°), the ball count,
+    /// the speed and the samples. Names the first field out of range.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        Glass::new(self.source.radius, self.source.height).map_err(|e| format!("source: {e}"))?;
+        let volume = self.source.volume();
+        let check = |what: &str, o: &Overshoot| -> std::result::Result<(), String> {
+            if o.gain > 0.0
+                && o.gain <= 10.0
+                && o.offset_ml.abs() <= volume
+                && o.onset_shift_deg.abs() < 90.0
+                && o.shift_per_fill_deg.abs() < 180.0
+            {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{what}: gain {:?}, offset {:?} mL, onset shift {:?}°, shift per fill {:?}°: expected a gain in (0, 10], |offset| ≤ {volume:.0} mL, |shift| < 90°, |shift per fill| < 180°",
+                    o.gain, o.offset_ml, o.onset_shift_deg, o.shift_per_fill_deg
+                ))
+            }
+        };
+        check("overshoot", &self.overshoot)?;
+        for (i, f) in self.families.iter().enumerate() {
+            check(&format!("families[{i}].overshoot"), &f.overshoot)?;
+        }
+        if !(1..=20_000).contains(&self.particles) {
+            return Err(format!(
+                "particles: {} (expected 1 to 20000)",
+                self.particles
+            ));
+        }
+        if !(1.0..=3600.0).contains(&self.speed_deg_s) {
+            return Err(format!(
+                "speed_deg_s: {:?} (expected 1 to 3600 °/s)",
+                self.speed_deg_s
+            ));
+        }
+        if let Some(i) = self.samples.iter().position(|s| {
+            !(s.volume_ml.is_finite() && s.angle_deg.is_finite() && s.poured_ml.is_finite())
+        }) {
+            return Err(format!("samples[{i}]: a value is not a finite number"));
+        }
+        Ok(())
     }
 }

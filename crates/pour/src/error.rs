@@ -19,6 +19,9 @@ pub enum PourError {
     /// The POMDP kernel refused something.
     #[error(transparent)]
     Pomdp(#[from] PomdpError),
+    /// A planner's solver or search failed (or refused its parameters).
+    #[error(transparent)]
+    Solver(#[from] barkeep_pomdp_solvers::SolverError),
     /// A file could not be written.
     #[error("{}: {source}", path.display())]
     Io {
@@ -56,6 +59,17 @@ impl PourError {
         PourError::Invalid {
             what: what.into(),
             message: message.into(),
+        }
+    }
+
+    /// True when the error comes from the caller's input (a parameter, a scenario or calibration
+    /// file) rather than a failure at run time (I/O, a planner's search, a figure).
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            PourError::Invalid { .. } | PourError::Scenario { .. } => true,
+            PourError::Pomdp(p) => p.is_bad_input(),
+            PourError::Solver(s) => s.is_bad_input(),
+            PourError::Io { .. } | PourError::Plot { .. } => false,
         }
     }
 }

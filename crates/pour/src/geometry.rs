@@ -14,6 +14,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{PourError, Result};
 
+/// The shortest radius or height of a [`Glass`] (cm).
+pub const MIN_CM: f64 = 0.5;
+/// The longest radius or height of a [`Glass`] (cm).
+pub const MAX_CM: f64 = 100.0;
+
 /// An upright open cylinder: inner radius and height in cm.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Glass {
@@ -24,13 +29,14 @@ pub struct Glass {
 }
 
 impl Glass {
-    /// A glass of inner radius and height in cm; both must be positive and finite.
+    /// A glass of radius and height in [0.5, 100] cm (a shot glass to a bucket: the angles and
+    /// volumes stay well conditioned).
     pub fn new(radius: f64, height: f64) -> Result<Self> {
         for (what, v) in [("radius", radius), ("height", height)] {
-            if !(v > 0.0 && v.is_finite()) {
+            if !(MIN_CM..=MAX_CM).contains(&v) {
                 return Err(PourError::invalid(
                     format!("glass {what}"),
-                    format!("{v} cm is not a positive length"),
+                    format!("{v:?} cm: expected a length in [{MIN_CM}, {MAX_CM}] cm"),
                 ));
             }
         }

@@ -223,10 +223,8 @@ pub fn parse_scenario(text: &str, file: &str) -> Result<Scenario> {
 
 /// Reads and parses a scenario file.
 pub fn load_scenario(path: &Path) -> Result<Scenario> {
-    let text = std::fs::read_to_string(path).map_err(|source| PourError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    // a scenario is a few lines: 16 MiB is generous
+    let text = barkeep_pomdp::io::read_capped(path, 16 << 20)?;
     parse_scenario(&text, &path.display().to_string())
 }
 
@@ -255,7 +253,11 @@ mod tests {
                 2,
                 "0 < min",
             ),
-            ("[source]\nradius_cm = -1\nheight_cm = 10\n", 2, "positive"),
+            (
+                "[source]\nradius_cm = -1\nheight_cm = 10\n",
+                2,
+                "expected a length",
+            ),
             ("pour_noise = 0.7\n", 1, "pour_noise"),
         ];
         for (text, line, needle) in cases {

@@ -76,32 +76,34 @@ pub struct Args {
     /// Plan online at every step instead of following a policy file.
     #[arg(long, value_enum)]
     pub planner: Option<Planner>,
-    /// Number of episodes (default 1000 with --policy, 100 with --planner).
-    #[arg(long)]
-    pub sim_num: Option<usize>,
-    /// Steps per episode; by default enough for γ^L < 1e-3 (100 when γ = 1), at most 10 000.
-    #[arg(long)]
-    pub sim_len: Option<usize>,
+    /// Number of episodes (default 1000 with --policy, 100 with --planner), 1 to 10^7.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
+    pub sim_num: Option<u64>,
+    /// Steps per episode, 1 to 10^6; by default enough for γ^L < 1e-3 (100 when γ = 1), at most
+    /// 10 000.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub sim_len: Option<u64>,
     /// Seed of the simulation (episode i uses stream i) and of the planner.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Planner: simulations per step (POMDPs.jl's tree_queries).
-    #[arg(long, default_value_t = 10_000)]
+    /// Planner: simulations per step (POMDPs.jl's tree_queries), 1 to 10^9.
+    #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     pub simulations: u64,
     /// Planner: UCB1's exploration constant (default: the model's reward range, max R − min R).
     /// Silver & Veness set it to the range of the returns seen, which random rollouts can make
     /// far wider than one step's rewards: tune it.
     #[arg(long)]
     pub exploration: Option<f64>,
-    /// Planner: search depth, rollouts included (as POMDPs.jl's BasicPOMCP).
-    #[arg(long, default_value_t = 20)]
-    pub depth: usize,
+    /// Planner: search depth, rollouts included (as POMDPs.jl's BasicPOMCP), 1 to 10 000.
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=10_000))]
+    pub depth: u64,
     /// Planner: the rollout policy (`mdp` needs a discount below 1).
     #[arg(long, value_enum, default_value = "mdp")]
     pub rollout: Rollout,
-    /// Planner: particles drawn from the initial belief (POMCP's first root, POMCPOW's filter).
-    #[arg(long, default_value_t = 1000)]
-    pub particles: usize,
+    /// Planner: particles drawn from the initial belief (POMCP's first root, POMCPOW's filter),
+    /// 1 to 10^7 (at most 80 MB of states per episode thread).
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
+    pub particles: u64,
     /// Print JSON: mean, std_error, ci95, episodes, steps (and, with --planner, the planner's
     /// settings and its simulations per second).
     #[arg(long)]
@@ -109,6 +111,38 @@ pub struct Args {
     /// No progress bar.
     #[arg(short, long)]
     pub quiet: bool,
+}
+
+/// Warns when the policy's `model="…"` names another model file than the one it is run on (the
+/// sizes already agree, or reading it failed: a renamed file is common, so this is no error).
+fn warn_if_other_model(policy: &std::path::Path, model: &str) {
+    use std::io::Read;
+    let mut head = [0u8; 4096];
+    let n = std::fs::File::open(policy)
+        .and_then(|mut f| f.read(&mut head))
+        .unwrap_or(0);
+    // the file may be Latin-1 (as its declaration says): read a byte as a character then
+    let text: String = match std::str::from_utf8(&head[..n]) {
+        Ok(t) => t.to_string(),
+        Err(e) if e.error_len().is_none() => String::from_utf8_lossy(&head[..n]).into_owned(),
+        Err(_) => head[..n].iter().map(|&b| b as char).collect(),
+    };
+    let Some(start) = text.find(" model=\"").map(|i| i + 8) else {
+        return;
+    };
+    let Some(len) = text[start..].find('"') else {
+        return;
+    };
+    let named = &text[start..start + len];
+    let ours = std::path::Path::new(model)
+        .file_name()
+        .map_or(model.to_string(), |n| n.to_string_lossy().into_owned());
+    if !named.is_empty() && named != ours {
+        crate::out::note(format_args!(
+            "barkeep: warning: {} was solved for the model `{named}`, and is run on `{ours}` (their sizes agree)",
+            policy.display()
+        ));
+    }
 }
 
 /// The default episode length for discount `g`.
@@ -286,19 +320,26 @@ pub fn run(a: Args) -> Result<(), Fail> {
     let m = load_model(&a.model)?;
     let episodes = a
         .sim_num
-        .unwrap_or(if a.planner.is_some() { 100 } else { 1000 });
-    if episodes == 0 {
-        return Err(Fail::input("--sim-num must be at least 1"));
+        .map_or(if a.planner.is_some() { 100 } else { 1000 }, |n| n as usize);
+    if let Some(x) = a.exploration {
+        if !(x.is_finite() && (0.0..=1e12).contains(&x)) {
+            return Err(Fail::input(format!(
+                "--exploration must be a number in [0, 1e12], found {x}"
+            )));
+        }
     }
     let cfg = EvalConfig {
         episodes,
-        max_steps: a.sim_len.unwrap_or_else(|| default_len(m.discount())),
+        max_steps: a
+            .sim_len
+            .map_or_else(|| default_len(m.discount()), |n| n as usize),
         seed: a.seed,
     };
     let progress = Progress::new(cfg.episodes as u64, "episodes", a.quiet || a.json);
     let (r, report) = match (&a.policy, a.planner) {
         (Some(path), _) => {
             let policy = read_policy_file(path, m.n_actions()).input()?;
+            warn_if_other_model(path, &a.model);
             if policy.n_states() != m.n_states() {
                 return Err(Fail::input(format!(
                     "{}: the policy's vectors have {} entries, the model has {} states",
@@ -314,10 +355,10 @@ pub fn run(a: Args) -> Result<(), Fail> {
         (None, Some(planner)) => {
             let (lo, hi) = m.reward_range();
             let online = Online {
-                depth: a.depth,
+                depth: a.depth as usize,
                 exploration: a.exploration.unwrap_or(hi - lo),
                 simulations: a.simulations,
-                particles: a.particles,
+                particles: a.particles as usize,
                 seed: a.seed,
             };
             let (r, rate, wall) = match a.rollout {
@@ -338,31 +379,28 @@ pub fn run(a: Args) -> Result<(), Fail> {
     };
     progress.finish();
     match (&report, a.json) {
-        (None, true) => print!("{}", json(&r)),
-        (Some((planner, online, rate, wall)), true) => print!(
-            "{}",
-            json(&PlannerReport {
-                result: &r,
-                planner: planner.name(),
-                rollout: a.rollout.name(),
-                simulations_per_step: online.simulations,
-                exploration: online.exploration,
-                depth: online.depth,
-                particles: online.particles,
-                simulations_per_s: *rate,
-                wall_s: *wall,
-            })
-        ),
+        (None, true) => crate::out::print(json(&r))?,
+        (Some((planner, online, rate, wall)), true) => crate::out::print(json(&PlannerReport {
+            result: &r,
+            planner: planner.name(),
+            rollout: a.rollout.name(),
+            simulations_per_step: online.simulations,
+            exploration: online.exploration,
+            depth: online.depth,
+            particles: online.particles,
+            simulations_per_s: *rate,
+            wall_s: *wall,
+        }))?,
         (_, false) => {
-            println!(
+            crate::out::println(format_args!(
                 "mean discounted return {:.4} ± {:.4} (s.e.), 95% CI [{:.4}, {:.4}] over {} episodes of at most {} steps ({} steps in all)",
                 r.mean, r.std_error, r.ci95[0], r.ci95[1], r.episodes, cfg.max_steps, r.steps
-            );
+            ))?;
             if let Some((planner, o, rate, wall)) = &report {
-                println!(
+                crate::out::println(format_args!(
                     "{}: {} simulations per step, {} rollouts, exploration {}, depth {}, {} particles; {:.0} simulations/s per search thread, {:.1} s",
                     planner.name(), o.simulations, a.rollout.name(), o.exploration, o.depth, o.particles, rate, wall
-                );
+                ))?;
             }
         }
     }

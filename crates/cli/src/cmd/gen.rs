@@ -60,11 +60,11 @@ fn pour(a: &Args) -> Result<(), Fail> {
         ));
     }
     let mut sc = match &a.config {
-        Some(p) => barkeep_pour::scenario::load_scenario(p).map_err(Fail::input)?,
+        Some(p) => barkeep_pour::scenario::load_scenario(p).map_err(Fail::pour)?,
         None => Default::default(),
     };
     if let Some(t) = &a.task {
-        sc.task = TaskKind::from_name(t).map_err(Fail::input)?;
+        sc.task = TaskKind::from_name(t).map_err(Fail::pour)?;
     }
     if let Some(k) = a.glasses {
         sc.glasses = k;
@@ -72,7 +72,7 @@ fn pour(a: &Args) -> Result<(), Fail> {
     if let Some(s) = a.noise_mm {
         sc.sensor = Sensor::Level { sigma_mm: s };
     }
-    let model = LatentPour::new(sc).map_err(Fail::input)?;
-    let d = DiscretePour::new(&model, Discretisation::default()).map_err(Fail::input)?;
+    let model = LatentPour::new(sc).map_err(Fail::pour)?;
+    let d = DiscretePour::new(&model, Discretisation::default()).map_err(Fail::pour)?;
     write_output(a.output.as_deref(), write_pomdp(&d.pomdp).as_bytes())
 }

@@ -47,22 +47,20 @@ pub fn run(a: Args) -> Result<(), Fail> {
             .count(),
     };
     if a.json {
-        print!("{}", json(&info));
+        crate::out::print(json(&info))?;
     } else {
-        println!("model:         {}", info.model);
-        println!("states:        {}", info.states);
-        println!("actions:       {}", info.actions);
-        println!("observations:  {}", info.observations);
-        println!("discount:      {}", info.discount);
-        println!("values:        {}", info.values);
-        println!(
-            "non-zeros:     {} in T, {} in O",
-            info.transition_nonzeros, info.observation_nonzeros
-        );
-        println!(
-            "terminal:      {} zero-reward absorbing states",
+        crate::out::print(format_args!(
+            "model:         {}\nstates:        {}\nactions:       {}\nobservations:  {}\ndiscount:      {}\nvalues:        {}\nnon-zeros:     {} in T, {} in O\nterminal:      {} zero-reward absorbing states\n",
+            info.model,
+            info.states,
+            info.actions,
+            info.observations,
+            info.discount,
+            info.values,
+            info.transition_nonzeros,
+            info.observation_nonzeros,
             info.terminal_states
-        );
+        ))?;
     }
     Ok(())
 }

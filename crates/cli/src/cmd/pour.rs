@@ -29,9 +29,9 @@ pub struct Args {
     /// A scale with this σ in g instead of a level sensor.
     #[arg(long, value_name = "SIGMA")]
     pub noise_g: Option<f64>,
-    /// Episodes to run.
-    #[arg(long, default_value_t = 100)]
-    pub episodes: usize,
+    /// Episodes to run, 1 to 10^6.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub episodes: u64,
     /// oracle, prior, paper, greedy, pomcp, pomcpow or sarsop.
     #[arg(long, default_value = "pomcpow")]
     pub planner: String,
@@ -48,26 +48,26 @@ pub struct Args {
     /// The pouring model calibrated from the particle scene (`barkeep calibrate` writes it).
     #[arg(long, value_name = "FILE.json")]
     pub calibration: Option<PathBuf>,
-    /// Balls of water in the particle scene (--sim).
-    #[arg(long, default_value_t = 800)]
-    pub sim_particles: usize,
+    /// Balls of water in the particle scene (--sim), 50 to 20 000.
+    #[arg(long, default_value_t = 800, value_parser = clap::value_parser!(u64).range(50..=20_000))]
+    pub sim_particles: u64,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
-    /// POMCP/POMCPOW simulations per step.
-    #[arg(long, default_value_t = 2000)]
+    /// POMCP/POMCPOW simulations per step, 1 to 10^8.
+    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
     pub simulations: u64,
-    /// Particles of the belief.
-    #[arg(long, default_value_t = 2000)]
-    pub particles: usize,
-    /// The greedy rule's cautious quantile (see `PlannerConfig`).
+    /// Particles of the belief, 1 to 10^6.
+    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub particles: u64,
+    /// The greedy rule's cautious quantile, in [0.5, 1) (see `PlannerConfig`).
     #[arg(long, default_value_t = PlannerConfig::default().cautious_quantile)]
     pub cautious_quantile: f64,
-    /// The greedy rule's stop tolerance in % of the target.
+    /// The greedy rule's stop tolerance in % of the target, in (0, 20].
     #[arg(long, default_value_t = PlannerConfig::default().stop_tolerance_pct)]
     pub stop_tolerance: f64,
-    /// SARSOP trials on the discretised model.
-    #[arg(long, default_value_t = 200)]
+    /// SARSOP trials on the discretised model, 1 to 10^7.
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     pub sarsop_iterations: u64,
     /// Sweep tasks × K = 2..6 at σ = 2 mm, and equal split also at σ = 1 and 4 mm, × every
     /// planner (--planner, --task, --glasses and --noise-mm are ignored); write results.json,
@@ -94,7 +94,7 @@ struct Report<'a> {
 }
 
 fn pour_err(e: barkeep_pour::PourError) -> Fail {
-    Fail::input(e)
+    Fail::pour(e)
 }
 
 /// The scenario from the config file and the flags.
@@ -135,13 +135,15 @@ fn scenario(a: &Args) -> Result<Scenario, Fail> {
     Ok(sc)
 }
 
-fn config(a: &Args) -> PlannerConfig {
-    PlannerConfig {
-        particles: a.particles,
+fn config(a: &Args) -> Result<PlannerConfig, Fail> {
+    let c = PlannerConfig {
+        particles: a.particles as usize,
         simulations: a.simulations,
         cautious_quantile: a.cautious_quantile,
         stop_tolerance_pct: a.stop_tolerance,
-    }
+    };
+    c.validate().map_err(pour_err)?;
+    Ok(c)
 }
 
 /// Evaluates one planner on one scenario, in the geometric world or (`--sim`) the particle scene.
@@ -149,12 +151,12 @@ fn evaluate_one(sc: &Scenario, kind: PlannerKind, a: &Args) -> Result<Summary, F
     let model = LatentPour::new(sc.clone()).map_err(pour_err)?;
     let offline = if kind == PlannerKind::Sarsop {
         let d = DiscretePour::new(&model, Discretisation::default()).map_err(pour_err)?;
-        let (policy, _, _) = solve_offline(&d, a.sarsop_iterations).map_err(Fail::other)?;
+        let (policy, _, _) = solve_offline(&d, a.sarsop_iterations).map_err(Fail::pour)?;
         Some((d, policy))
     } else {
         None
     };
-    let factory = PlannerFactory::new(&model, config(a), offline.as_ref().map(|(d, p)| (d, p)))
+    let factory = PlannerFactory::new(&model, config(a)?, offline.as_ref().map(|(d, p)| (d, p)))
         .map_err(pour_err)?;
     let (summary, _) = if a.sim {
         if sc.model.overshoot == barkeep_pour::geometry::Overshoot::NONE {
@@ -166,7 +168,7 @@ fn evaluate_one(sc: &Scenario, kind: PlannerKind, a: &Args) -> Result<Summary, F
             source: sc.source,
             receiver: sc.receiver,
             receivers: sc.glasses,
-            particles: a.sim_particles,
+            particles: a.sim_particles as usize,
             ..Default::default()
         };
         let world = move |v0: f64, mut rng: barkeep_pomdp::rng::SimRng| {
@@ -179,18 +181,28 @@ fn evaluate_one(sc: &Scenario, kind: PlannerKind, a: &Args) -> Result<Summary, F
                 .map(|w| Box::new(w) as Box<dyn barkeep_pour::latent::world::World>)
                 .map_err(|e| barkeep_pour::PourError::invalid("particle scene", e.to_string()))
         };
-        evaluate(&model, &factory, kind, a.episodes, a.seed, &world).map_err(Fail::other)?
+        evaluate(&model, &factory, kind, a.episodes as usize, a.seed, &world).map_err(Fail::pour)?
     } else {
         let world = geometric_world(&model);
-        evaluate(&model, &factory, kind, a.episodes, a.seed, &world).map_err(Fail::other)?
+        evaluate(&model, &factory, kind, a.episodes as usize, a.seed, &world).map_err(Fail::pour)?
     };
     Ok(summary)
 }
 
 /// Runs `pour`.
 pub fn run(a: Args) -> Result<(), Fail> {
-    if a.episodes == 0 {
-        return Err(Fail::input("--episodes must be at least 1"));
+    config(&a)?;
+    for (flag, v, most) in [
+        ("--noise-mm", a.noise_mm, 50.0),
+        ("--noise-g", a.noise_g, 500.0),
+    ] {
+        if let Some(v) = v {
+            if !(v > 0.0 && v <= most) {
+                return Err(Fail::input(format!(
+                    "{flag} must be a noise in (0, {most}], found {v:?}"
+                )));
+            }
+        }
     }
     if a.sweep {
         if a.sim {
@@ -262,14 +274,14 @@ fn sweep(a: &Args) -> Result<(), Fail> {
                 for kind in PlannerKind::ALL {
                     let t = Instant::now();
                     let s = evaluate_one(&sc, kind, a)?;
-                    eprintln!(
+                    crate::out::note(format_args!(
                         "{} K={k} σ={sigma} {}: mean {:.2} % worst {:.2} % ({:.1} s)",
                         task.name(),
                         kind.name(),
                         s.mean_error_pct,
                         s.worst_error_pct,
                         t.elapsed().as_secs_f64()
-                    );
+                    ));
                     rows.push(s);
                 }
             }
@@ -281,10 +293,10 @@ fn sweep(a: &Args) -> Result<(), Fail> {
         summary_table(&rows).as_bytes(),
     )?;
     draw(&a.out.join("errors.png"), &rows)?;
-    eprintln!(
+    crate::out::note(format_args!(
         "wrote results.json, table.md and errors.png to {}",
         a.out.display()
-    );
+    ));
     Ok(())
 }
 

@@ -36,7 +36,7 @@ pub struct Args {
     /// Seed of Algorithm 1's sampling.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Step of the action grid the solver sees (degrees).
+    /// Step of the action grid the solver sees (degrees), in [0.1, 30].
     #[arg(long, default_value_t = 1.0)]
     pub action_step: f64,
     /// The reading of Definition 5.
@@ -52,6 +52,12 @@ pub struct Args {
 
 /// Runs `reproduce`.
 pub fn run_cmd(a: Args) -> Result<(), Fail> {
+    if !(0.1..=30.0).contains(&a.action_step) {
+        return Err(Fail::input(format!(
+            "--action-step must be a number of degrees in [0.1, 30], found {:?}",
+            a.action_step
+        )));
+    }
     let mut cfg = ExperimentConfig {
         seed: a.seed,
         ..ExperimentConfig::default()
@@ -65,19 +71,15 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
         SecondPour::Initial => SecondPourCategory::InitialLevel,
         SecondPour::Current => SecondPourCategory::CurrentLevel,
     };
-    let n = decision_count(&cfg).map_err(Fail::input)?;
+    let n = decision_count(&cfg).map_err(Fail::pour)?;
     let progress = Progress::new(n as u64, "second pours", a.quiet);
-    let r = run(&cfg, 100_000, &|| progress.tick()).map_err(|e| match e {
-        barkeep_pour::PourError::Invalid { .. } => Fail::input(e),
-        _ => Fail::other(e),
-    })?;
+    let r = run(&cfg, 100_000, &|| progress.tick()).map_err(Fail::pour)?;
     progress.finish();
-    let files = write_outputs(&r, &a.out).map_err(Fail::other)?;
+    let files = write_outputs(&r, &a.out).map_err(Fail::pour)?;
     if !a.quiet {
-        print!("{}", table1_markdown(&r));
-        println!();
+        crate::out::println(table1_markdown(&r))?;
         for f in files {
-            println!("wrote {}", f.display());
+            crate::out::println(format_args!("wrote {}", f.display()))?;
         }
     }
     Ok(())

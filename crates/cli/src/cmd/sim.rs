@@ -26,7 +26,7 @@ pub struct PourSimArgs {
     /// Tilting speed in °/s.
     #[arg(long, value_name = "DEG_PER_S", default_value_t = 30.0)]
     pub speed: f64,
-    /// Balls of water.
+    /// Balls of water, 1 to 20 000.
     #[arg(long, value_name = "N", default_value_t = 1000)]
     pub particles: usize,
     /// Receivers in the row under the lip.
@@ -68,10 +68,7 @@ struct PourReport {
 }
 
 fn sim_err(e: barkeep_pour_sim::SimError) -> Fail {
-    match e {
-        barkeep_pour_sim::SimError::Invalid { .. } => Fail::input(e),
-        other => Fail::other(other),
-    }
+    Fail::sim(e)
 }
 
 fn places(scene: &Scene) -> Vec<Place> {
@@ -184,7 +181,7 @@ fn figure3(a: &PourSimArgs, dir: &Path) -> Result<(), Fail> {
     };
     let (model, model_name): (PourModel, &'static str) = match &a.calibration {
         Some(p) => (
-            Calibration::load(p).map_err(Fail::input)?.model(),
+            Calibration::load(p).map_err(Fail::pour)?.model(),
             "calibrated geometry",
         ),
         None => (PourModel::quasi_static(config.source), "liquid geometry"),
@@ -261,8 +258,22 @@ pub struct CalibrateArgs {
 
 /// Runs `calibrate`.
 pub fn calibrate(a: CalibrateArgs) -> Result<(), Fail> {
-    if a.fills.iter().any(|f| !(*f > 0.0 && *f <= 100.0)) {
-        return Err(Fail::input("--fills: every fill must be in (0, 100] %"));
+    if a.fills.iter().any(|f| !(*f >= 1.0 && *f <= 100.0)) {
+        return Err(Fail::input("--fills: every fill must be in [1, 100] %"));
+    }
+    if a.angles.iter().any(|x| !(0.0..=135.0).contains(x)) {
+        return Err(Fail::input("--angles: every angle must be in [0, 135]°"));
+    }
+    if a.speeds.iter().any(|x| !(1.0..=3600.0).contains(x)) {
+        return Err(Fail::input(
+            "--speeds: every speed must be in [1, 3600] °/s",
+        ));
+    }
+    if !(1..=20_000).contains(&a.particles) {
+        return Err(Fail::input(format!(
+            "--particles must be 1 to 20000, found {}",
+            a.particles
+        )));
     }
     let cfg = SweepConfig {
         fills: a.fills.iter().map(|f| f / 100.0).collect(),
@@ -277,7 +288,7 @@ pub fn calibrate(a: CalibrateArgs) -> Result<(), Fail> {
     };
     let t = Instant::now();
     let runs = match &a.runs {
-        Some(path) => load_runs(path).map_err(Fail::input)?,
+        Some(path) => load_runs(path).map_err(Fail::sim)?,
         None => {
             let total = cfg.fills.len() * cfg.angles.len() * cfg.speeds.len();
             let bar = crate::progress::Progress::new(total as u64, "pours", false);

@@ -2,12 +2,10 @@
 //! [--memory MB] [--output FILE.policy] [--report FILE.json] [--seed N] [--quiet] [--progress table|jsonl]`.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
 use std::time::Instant;
 
 use barkeep_pomdp::bounds::{blind_lower_bound, fib_upper_bound, qmdp_upper_bound, BoundOptions};
-use barkeep_pomdp::policy::{write_policy, AlphaVectorPolicy};
+use barkeep_pomdp::policy::AlphaVectorPolicy;
 use barkeep_pomdp::TabularPomdp;
 use barkeep_pomdp_solvers::executor::{run, Observer, Progress, StopConditions, Termination};
 use barkeep_pomdp_solvers::pbvi::{Pbvi, PbviConfig};
@@ -16,7 +14,7 @@ use barkeep_pomdp_solvers::sarsop::{Sarsop, SarsopConfig};
 use barkeep_pomdp_solvers::Solver;
 use serde::Serialize;
 
-use super::{json, load_model, write_output};
+use super::{json, write_output};
 use crate::fail::{Fail, InputContext};
 
 /// The algorithms.
@@ -106,6 +104,12 @@ struct Report {
     termination: Termination,
     /// Bounds are in the maximisation convention: for `values: cost` models they are negated costs.
     value_convention: &'static str,
+    /// Policy snapshots (and the final policy) that could not be written, with why.
+    snapshot_errors: Vec<String>,
+    /// The process's peak resident memory (VmHWM), MB.
+    peak_rss_mb: Option<f64>,
+    /// The memory budget in force, MB (`--memory`, or derived from the available memory).
+    memory_budget_mb: Option<f64>,
 }
 
 fn model_name(model: &str) -> String {
@@ -121,6 +125,20 @@ struct Show {
     snapshot: Option<(PathBuf, String, f64)>,
     next_snapshot: f64,
     header: bool,
+    /// Snapshots that could not be written (told on stderr at once, and in the report).
+    snapshot_errors: Vec<String>,
+    /// The first failure to print progress (stdout full); progress stops, the solve goes on.
+    stdout_error: Option<Fail>,
+}
+
+impl Show {
+    fn print(&mut self, text: std::fmt::Arguments<'_>) {
+        if self.stdout_error.is_none() {
+            if let Err(f) = crate::out::println(text) {
+                self.stdout_error = Some(f);
+            }
+        }
+    }
 }
 
 impl Observer for Show {
@@ -132,17 +150,18 @@ impl Observer for Show {
     ) -> barkeep_pomdp_solvers::Result<()> {
         match self.format {
             Some(ProgressFormat::Jsonl) => {
-                println!("{}", serde_json::to_string(p).unwrap_or_default())
+                let line = serde_json::to_string(p).unwrap_or_default();
+                self.print(format_args!("{line}"));
             }
             Some(ProgressFormat::Table) if last || p.cpu_s >= self.next_row => {
                 if !self.header {
-                    println!(
+                    self.print(format_args!(
                         "{:>9} {:>8} {:>10} {:>13} {:>13} {:>11} {:>7} {:>8}",
                         "time", "trials", "backups", "lower", "upper", "gap", "alphas", "beliefs"
-                    );
+                    ));
                     self.header = true;
                 }
-                println!(
+                self.print(format_args!(
                     "{:>9.2} {:>8} {:>10} {:>13.6} {:>13.6} {:>11.6} {:>7} {:>8}",
                     p.cpu_s,
                     p.stats.trials,
@@ -152,18 +171,20 @@ impl Observer for Show {
                     p.gap,
                     p.stats.alphas,
                     p.stats.beliefs
-                );
+                ));
                 self.next_row = p.cpu_s + 1.0;
             }
             _ => {}
         }
         if let Some((path, model, every)) = &self.snapshot {
             if !last && p.cpu_s >= self.next_snapshot {
-                // a snapshot that cannot be written is reported at the end, when the final write fails too
-                let _ = barkeep_pomdp::io::write_atomic(
-                    path,
-                    write_policy(&solver.policy(), model).as_bytes(),
-                );
+                let written =
+                    barkeep_pomdp::io::write_with(path, |w| solver.write_policy(w, model));
+                if let Err(e) = written {
+                    let text = format!("snapshot at {:.2} s CPU not written: {e}", p.cpu_s);
+                    crate::out::note(format_args!("barkeep: {text}"));
+                    self.snapshot_errors.push(text);
+                }
                 self.next_snapshot = p.cpu_s + every;
             }
         }
@@ -175,6 +196,7 @@ fn bound_solve(m: &TabularPomdp, a: &Args) -> Result<(AlphaVectorPolicy, Report)
     let opts = BoundOptions {
         tolerance: a.precision,
         max_iterations: a.iterations.map_or(100_000, |n| n as usize),
+        cancel: crate::stop::cancel(),
     };
     let (wall, cpu) = (Instant::now(), cpu_time::ProcessTime::now());
     let (result, name) = match a.algo {
@@ -189,6 +211,15 @@ fn bound_solve(m: &TabularPomdp, a: &Args) -> Result<(AlphaVectorPolicy, Report)
     } else {
         (None, Some(v))
     };
+    let termination = if result.converged {
+        Termination::Precision
+    } else if result.cancelled && crate::stop::interrupted() {
+        Termination::Interrupt
+    } else if result.cancelled {
+        Termination::Timeout
+    } else {
+        Termination::Iterations
+    };
     let report = Report {
         model: a.model.clone(),
         algo: name,
@@ -202,53 +233,94 @@ fn bound_solve(m: &TabularPomdp, a: &Args) -> Result<(AlphaVectorPolicy, Report)
         beliefs: 0,
         backups: 0,
         iterations: result.iterations as u64,
-        termination: if result.converged {
-            Termination::Precision
-        } else {
-            Termination::Iterations
-        },
+        termination,
         value_convention: "",
+        snapshot_errors: Vec::new(),
+        peak_rss_mb: None,
+        memory_budget_mb: None,
     };
     Ok((result.policy, report))
 }
 
-/// Runs `solve`.
-pub fn run_cmd(a: Args) -> Result<(), Fail> {
-    if !(a.precision > 0.0 && a.precision.is_finite()) {
+/// The most a flag's seconds or megabytes may be (about 31 years, 1 PB): past that a number is
+/// a typo, not a budget.
+const HUGE: f64 = 1e9;
+
+/// Checks the flags before anything is read or allocated.
+fn validate(a: &Args) -> Result<(), Fail> {
+    if !(a.precision > 0.0 && a.precision <= HUGE) {
         return Err(Fail::input(format!(
-            "--precision must be a positive number, found {}",
+            "--precision must be a number in (0, {HUGE}], found {:?}",
             a.precision
         )));
     }
-    for (flag, v) in [
-        ("--timeout", a.timeout),
-        ("--memory", a.memory),
-        ("--policy-interval", a.policy_interval),
+    for (flag, v, min) in [
+        ("--timeout", a.timeout, 0.0),
+        ("--memory", a.memory, 1.0),
+        ("--policy-interval", a.policy_interval, 0.5),
     ] {
         if let Some(v) = v {
-            if !(v > 0.0 && v.is_finite()) {
+            let ok = if min > 0.0 { v >= min } else { v > 0.0 };
+            if !(ok && v <= HUGE) {
+                let range = if min > 0.0 {
+                    format!("[{min}, {HUGE}]")
+                } else {
+                    format!("(0, {HUGE}]")
+                };
                 return Err(Fail::input(format!(
-                    "{flag} must be a positive number, found {v}"
+                    "{flag} must be a number in {range}, found {v:?}"
                 )));
             }
         }
+    }
+    if a.iterations == Some(0) {
+        return Err(Fail::input("--iterations must be at least 1"));
+    }
+    if !(a.trial_improvement_factor > 0.0 && a.trial_improvement_factor < 1.0) {
+        return Err(Fail::input(format!(
+            "--trial-improvement-factor must be in (0, 1), found {}",
+            a.trial_improvement_factor
+        )));
     }
     if a.policy_interval.is_some() && a.output.is_none() {
         return Err(Fail::input(
             "--policy-interval needs --output for the snapshots",
         ));
     }
-    // installed before the model is read, so an early Ctrl-C also ends in a clean stop
-    let interrupt = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupt.clone();
-        // a second Ctrl-C while we finish writing would be lost; that is acceptable
-        let _ = ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::SeqCst));
+    // an output that cannot be written is refused now, not after an hour of solving
+    for p in [&a.output, &a.report].into_iter().flatten() {
+        barkeep_pomdp::io::resolve_output(p).map_err(Fail::pomdp)?;
     }
-    let m = load_model(&a.model)?;
-    let (policy, mut report) = match a.algo {
-        Algo::Qmdp | Algo::Fib | Algo::Blind => bound_solve(&m, &a)?,
+    Ok(())
+}
+
+/// Without `--timeout` or `--iterations`, PBVI and Perseus (whose upper bound is fixed, so the
+/// gap may never close) stop on their own convergence or after this many CPU seconds.
+pub const DEFAULT_FIXED_UPPER_TIMEOUT_S: f64 = 60.0;
+
+/// Runs `solve`.
+pub fn run_cmd(a: Args) -> Result<(), Fail> {
+    validate(&a)?;
+    // installed before the model is read, so an early Ctrl-C also ends in a clean stop
+    let interrupt = crate::stop::install();
+    let budget = super::memory_budget_mb(a.memory);
+    let timeout = match (a.timeout, a.iterations, a.algo) {
+        (None, None, Algo::Perseus | Algo::Pbvi) => Some(DEFAULT_FIXED_UPPER_TIMEOUT_S),
+        (t, _, _) => t,
+    };
+    crate::stop::set_deadline(timeout);
+    crate::stop::set_memory_budget(budget);
+    let m = super::load_model_within(&a.model, budget)?;
+    if matches!(a.algo, Algo::Sarsop | Algo::Perseus | Algo::Pbvi) {
+        super::check_footprint(&m, budget, a.memory.is_some())?;
+    }
+    let (policy_or_solver, report) = match a.algo {
+        Algo::Qmdp | Algo::Fib | Algo::Blind => {
+            let (p, r) = bound_solve(&m, &a)?;
+            (Written::Policy(p), r)
+        }
         _ => {
+            let cancel = crate::stop::cancel();
             let mut solver: Box<dyn Solver> = match a.algo {
                 Algo::Sarsop => Box::new(
                     Sarsop::new(
@@ -257,6 +329,7 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                             precision: a.precision,
                             trial_improvement: a.trial_improvement_factor,
                             seed: a.seed,
+                            cancel,
                             ..SarsopConfig::default()
                         },
                     )
@@ -267,6 +340,7 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                         &m,
                         PerseusConfig {
                             seed: a.seed,
+                            cancel,
                             ..PerseusConfig::default()
                         },
                     )
@@ -277,6 +351,7 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                         &m,
                         PbviConfig {
                             seed: a.seed,
+                            cancel,
                             ..PbviConfig::default()
                         },
                     )
@@ -285,8 +360,8 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
             };
             let stop = StopConditions {
                 precision: a.precision,
-                timeout_cpu_s: a.timeout,
-                memory_mb: a.memory,
+                timeout_cpu_s: timeout,
+                memory_mb: Some(budget),
                 max_iterations: a.iterations,
                 interrupt: Some(interrupt),
                 cpu_from_process_start: true,
@@ -299,6 +374,8 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                     .and_then(|every| a.output.clone().map(|p| (p, model_name(&a.model), every))),
                 next_snapshot: a.policy_interval.unwrap_or(0.0),
                 header: false,
+                snapshot_errors: Vec::new(),
+                stdout_error: None,
             };
             let out = run(solver.as_mut(), &stop, &mut [&mut show]).map_err(Fail::solver)?;
             let p = out.progress;
@@ -317,31 +394,75 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                 iterations: p.iteration,
                 termination: out.termination,
                 value_convention: "",
+                snapshot_errors: std::mem::take(&mut show.snapshot_errors),
+                peak_rss_mb: None,
+                memory_budget_mb: Some(budget),
             };
-            let policy = solver.policy();
-            let report = Report {
-                policy_alphas: policy.vectors().len(),
-                ..report
-            };
-            (policy, report)
+            if let Some(f) = show.stdout_error.take() {
+                // the solve is done: save it, then say what failed
+                return finish(&a, &m, Written::Solver(solver), report, Some(f));
+            }
+            (Written::Solver(solver), report)
         }
     };
+    finish(&a, &m, policy_or_solver, report, None)
+}
+
+/// What `solve` writes its policy from.
+enum Written<'m> {
+    Policy(AlphaVectorPolicy),
+    Solver(Box<dyn Solver + 'm>),
+}
+
+impl Written<'_> {
+    fn vectors(&self) -> usize {
+        match self {
+            Written::Policy(p) => p.vectors().len(),
+            Written::Solver(s) => s.policy_len(),
+        }
+    }
+    fn write(&self, w: &mut dyn std::io::Write, model: &str) -> std::io::Result<()> {
+        match self {
+            Written::Policy(p) => barkeep_pomdp::policy::write_policy_to(w, p, model),
+            Written::Solver(s) => s.write_policy(w, model),
+        }
+    }
+}
+
+/// Writes the policy, then the report (also when the policy could not be written), then the
+/// summary; returns the first failure.
+fn finish(
+    a: &Args,
+    m: &TabularPomdp,
+    written: Written<'_>,
+    mut report: Report,
+    earlier: Option<Fail>,
+) -> Result<(), Fail> {
     report.value_convention = match m.value_kind() {
         barkeep_pomdp::ValueKind::Reward => "reward",
         barkeep_pomdp::ValueKind::Cost => "reward (the model's costs negated)",
     };
+    report.policy_alphas = written.vectors();
+    let mut failure = earlier;
     if let Some(p) = &a.output {
-        write_output(
-            Some(p),
-            write_policy(&policy, &model_name(&a.model)).as_bytes(),
-        )?;
+        let name = model_name(&a.model);
+        if let Err(e) = barkeep_pomdp::io::write_with(p, |w| written.write(w, &name)) {
+            let f = Fail::pomdp(e);
+            report
+                .snapshot_errors
+                .push(format!("final policy not written: {}", f.message));
+            failure.get_or_insert(f);
+        }
     }
+    report.peak_rss_mb = super::peak_rss_mb();
     if let Some(p) = &a.report {
-        write_output(Some(p), json(&report).as_bytes())?;
+        if let Err(f) = write_output(Some(p), json(&report).as_bytes()) {
+            failure.get_or_insert(f);
+        }
     }
-    if !a.quiet {
+    if !a.quiet && failure.is_none() {
         let bound = |b: Option<f64>| b.map_or("-".to_string(), |x| format!("{x:.6}"));
-        println!(
+        crate::out::println(format_args!(
             "{}: lower {} upper {} at the initial belief; {} alphas, {:?} after {:.3} s CPU",
             report.algo,
             bound(report.lower_bound),
@@ -349,7 +470,10 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
             report.alphas,
             report.termination,
             report.cpu_s
-        );
+        ))?;
     }
-    Ok(())
+    match failure {
+        Some(f) => Err(f),
+        None => Ok(()),
+    }
 }

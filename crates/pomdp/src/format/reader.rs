@@ -28,10 +28,32 @@ pub struct Limits {
     pub max_rows: usize,
     /// The most non-zero transition plus observation entries a model may have.
     pub max_entries: usize,
+    /// The most bytes reading the model may take, by the estimate [`Limits::estimate_bytes`]:
+    /// checked when the sizes are declared (rows) and as entries are written.
+    pub max_bytes: u64,
+}
+
+impl Limits {
+    /// Bytes held per `(action, state)` row while reading and in the model (row lists of `T` and
+    /// `O` and their line records, the reward, four compressed-row pointers).
+    pub const ROW_BYTES: u64 = 128;
+    /// Bytes per non-zero entry (its parse-time pair with growth slack, then the compressed
+    /// matrix and its transpose, both alive during the conversion).
+    pub const ENTRY_BYTES: u64 = 64;
+    /// Bytes per state (initial belief twice, names' index, terminal flags, …).
+    pub const STATE_BYTES: u64 = 64;
+
+    /// The bytes a model of `states` × `actions` with `entries` non-zeros needs to be read.
+    pub fn estimate_bytes(states: usize, actions: usize, entries: usize) -> u128 {
+        (states as u128 * actions as u128) * Self::ROW_BYTES as u128
+            + states as u128 * Self::STATE_BYTES as u128
+            + entries as u128 * Self::ENTRY_BYTES as u128
+    }
 }
 
 impl Default for Limits {
-    /// 2^24 states and observations, 2^20 actions, 2^25 rows, 2^27 entries (about 2 GB at most).
+    /// 2^24 states and observations, 2^20 actions, 2^25 rows, 2^27 entries, and 4 GiB by the
+    /// byte estimate (a caller with a memory budget sets `max_bytes` from it).
     fn default() -> Self {
         Limits {
             max_states: 1 << 24,
@@ -39,6 +61,7 @@ impl Default for Limits {
             max_observations: 1 << 24,
             max_rows: 1 << 25,
             max_entries: 1 << 27,
+            max_bytes: 4 << 30,
         }
     }
 }
@@ -69,10 +92,7 @@ pub fn read_pomdp(text: &[u8], file: &str) -> Result<TabularPomdp> {
 /// Reads a `.pomdp` file from disk.
 pub fn read_pomdp_file(path: impl AsRef<std::path::Path>) -> Result<TabularPomdp> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| PomdpError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = crate::io::read_bytes_capped(path, crate::io::DEFAULT_READ_CAP)?;
     read_pomdp(&bytes, &path.display().to_string())
 }
 
@@ -182,6 +202,8 @@ struct Parser<'a> {
     nums: Vec<f64>,
     entries: usize,
     too_large: bool,
+    /// Preamble keywords met (given right or wrong).
+    attempted: Vec<Kw>,
 }
 
 impl<'a> Parser<'a> {
@@ -208,6 +230,7 @@ impl<'a> Parser<'a> {
             nums: Vec::new(),
             entries: 0,
             too_large: false,
+            attempted: Vec::new(),
         }
     }
 
@@ -255,17 +278,19 @@ impl<'a> Parser<'a> {
     fn parse(&mut self) -> Option<TabularParts> {
         self.preamble();
         let at = self.lx.peek();
+        // a line that is there but wrong has its own message: it is not "missing"
+        let absent = |k: Kw, have: bool| !have && !self.attempted.contains(&k);
         let mut missing = Vec::new();
-        if self.discount.is_none() {
+        if absent(Kw::Discount, self.discount.is_some()) {
             missing.push("`discount:`");
         }
-        if self.values.is_none() {
+        if absent(Kw::Values, self.values.is_some()) {
             missing.push("`values:`");
         }
-        if self.states.is_none() {
+        if absent(Kw::States, self.states.is_some()) {
             missing.push("`states:`");
         }
-        if self.actions.is_none() {
+        if absent(Kw::Actions, self.actions.is_some()) {
             missing.push("`actions:`");
         }
         if !missing.is_empty() {
@@ -301,6 +326,21 @@ impl<'a> Parser<'a> {
             );
             return None;
         }
+        let bytes = Limits::estimate_bytes(self.ns, self.na, 0);
+        if bytes > self.opts.limits.max_bytes as u128 {
+            self.diag(
+                at.line,
+                at.col,
+                format!(
+                    "the model is too large: {} states × {} actions need about {} MB before any entry is read, more than the memory budget of {} MB",
+                    self.ns,
+                    self.na,
+                    bytes / 1_000_000,
+                    self.opts.limits.max_bytes / 1_000_000
+                ),
+            );
+            return None;
+        }
         let rows = rows as usize;
         self.start = vec![1.0 / self.ns as f64; self.ns];
         if self.lx.peek().tok == Tok::Kw(Kw::Start) && self.start_state().is_err() {
@@ -324,33 +364,49 @@ impl<'a> Parser<'a> {
     fn preamble(&mut self) {
         loop {
             let t = self.lx.peek();
-            let Tok::Kw(
-                k @ (Kw::Discount | Kw::Values | Kw::States | Kw::Actions | Kw::Observations),
-            ) = t.tok
-            else {
-                return;
+            let k = match t.tok {
+                Tok::Kw(
+                    k @ (Kw::Discount | Kw::Values | Kw::States | Kw::Actions | Kw::Observations),
+                ) => k,
+                Tok::Eof | Tok::Kw(Kw::T | Kw::O | Kw::R | Kw::Start) => return,
+                _ => {
+                    // something the preamble cannot hold (an illegal character in a list, a
+                    // stray word): say what it is, then go on at the next keyword
+                    self.lx.next_token();
+                    let _: PResult<()> = self.unexpected(
+                        t,
+                        "a preamble line (`discount:`, `values:`, `states:`, `actions:`, `observations:`), `start` or a T/O/R line",
+                    );
+                    self.skip_to_keyword();
+                    continue;
+                }
             };
             self.lx.next_token();
+            self.attempted.push(k);
             if self.preamble_item(k, t).is_err() {
-                // skip to the next preamble keyword, `start` or a T/O/R line
-                loop {
-                    match self.lx.peek().tok {
-                        Tok::Eof
-                        | Tok::Kw(
-                            Kw::T
-                            | Kw::O
-                            | Kw::R
-                            | Kw::Start
-                            | Kw::Discount
-                            | Kw::Values
-                            | Kw::States
-                            | Kw::Actions
-                            | Kw::Observations,
-                        ) => break,
-                        _ => {
-                            self.lx.next_token();
-                        }
-                    }
+                self.skip_to_keyword();
+            }
+        }
+    }
+
+    /// Skips to the next preamble keyword, `start` or a T/O/R line.
+    fn skip_to_keyword(&mut self) {
+        loop {
+            match self.lx.peek().tok {
+                Tok::Eof
+                | Tok::Kw(
+                    Kw::T
+                    | Kw::O
+                    | Kw::R
+                    | Kw::Start
+                    | Kw::Discount
+                    | Kw::Values
+                    | Kw::States
+                    | Kw::Actions
+                    | Kw::Observations,
+                ) => break,
+                _ => {
+                    self.lx.next_token();
                 }
             }
         }
@@ -412,6 +468,12 @@ impl<'a> Parser<'a> {
                 self.lx.next_token();
                 if n == 0 {
                     return self.err(t, format!("the number of {what}s must be at least 1"));
+                }
+                if n == u64::MAX {
+                    return self.err(
+                        t,
+                        format!("the number of {what}s is too large to count (it does not fit in 64 bits); the limit is {limit}"),
+                    );
                 }
                 if n > limit as u64 {
                     return self.err(
@@ -745,6 +807,19 @@ impl<'a> Parser<'a> {
             return self.err(
                 at,
                 format!("the model is too large: more than {limit} non-zero entries"),
+            );
+        }
+        let bytes = Limits::estimate_bytes(self.ns, self.na, self.entries);
+        if bytes > self.opts.limits.max_bytes as u128 {
+            self.too_large = true;
+            let budget = self.opts.limits.max_bytes / 1_000_000;
+            return self.err(
+                at,
+                format!(
+                    "the model is too large: {} non-zero entries so far need about {} MB, more than the memory budget of {budget} MB",
+                    self.entries,
+                    bytes / 1_000_000
+                ),
             );
         }
         Ok(())

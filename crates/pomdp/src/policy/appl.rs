@@ -13,41 +13,92 @@ use crate::error::{Diagnostic, ParseError, PomdpError, Result};
 /// Writes `policy` as APPL policy XML. `model` is the model's file name, recorded as pomdpsol
 /// records it.
 pub fn write_policy(policy: &AlphaVectorPolicy, model: &str) -> String {
-    let mut out = String::new();
-    out.push_str("<?xml version=\"1.0\" encoding=\"ISO-8859-1\"?>\n\n");
-    let model = model
-        .replace('&', "&amp;")
-        .replace('"', "&quot;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;");
-    let _ = writeln!(
-        out,
-        "<Policy version=\"0.1\" type=\"value\" model=\"{model}\" xmlns:xsi=\"http://www.w3.org/2001/XMLSchema-instance\" xsi:noNamespaceSchemaLocation=\"policyx.xsd\">"
-    );
-    let _ = writeln!(
-        out,
-        "<AlphaVector vectorLength=\"{}\" numObsValue=\"1\" numVectors=\"{}\">",
-        policy.n_states(),
-        policy.vectors().len()
-    );
-    for v in policy.vectors() {
-        let _ = write!(out, "<Vector action=\"{}\" obsValue=\"0\">", v.action);
-        for x in &v.values {
-            let _ = write!(out, "{x:?} ");
-        }
-        out.push_str("</Vector>\n");
-    }
-    out.push_str("</AlphaVector> </Policy>\n");
-    out
+    let mut out = Vec::new();
+    // writing to memory cannot fail
+    let _ = write_policy_to(&mut out, policy, model);
+    String::from_utf8(out).unwrap_or_default()
 }
 
-/// Writes a policy file atomically.
+/// Streams `policy` as APPL policy XML to `w`.
+pub fn write_policy_to(
+    w: &mut dyn std::io::Write,
+    policy: &AlphaVectorPolicy,
+    model: &str,
+) -> std::io::Result<()> {
+    let mut xml = PolicyWriter::start(w, policy.n_states(), policy.vectors().len(), model)?;
+    for v in policy.vectors() {
+        xml.vector(v.action, v.values.iter().copied())?;
+    }
+    xml.finish()
+}
+
+/// Writes APPL policy XML one vector at a time, so that a solver can stream its vectors from
+/// its own storage without building a policy first.
+pub struct PolicyWriter<'w> {
+    w: &'w mut dyn std::io::Write,
+}
+
+impl<'w> PolicyWriter<'w> {
+    /// Writes the header for `vectors` vectors of `n_states` values. The file is ASCII (anything
+    /// else in `model` is written as a character reference), so its ISO-8859-1 declaration, which
+    /// pomdpsol writes, is true whatever the model's name.
+    pub fn start(
+        w: &'w mut dyn std::io::Write,
+        n_states: usize,
+        vectors: usize,
+        model: &str,
+    ) -> std::io::Result<Self> {
+        let mut name = String::new();
+        for c in model.chars() {
+            match c {
+                '&' => name.push_str("&amp;"),
+                '"' => name.push_str("&quot;"),
+                '<' => name.push_str("&lt;"),
+                '>' => name.push_str("&gt;"),
+                c if c.is_ascii() && !c.is_ascii_control() => name.push(c),
+                c => {
+                    let _ = write!(name, "&#{};", c as u32);
+                }
+            }
+        }
+        w.write_all(b"<?xml version=\"1.0\" encoding=\"ISO-8859-1\"?>\n\n")?;
+        writeln!(
+            w,
+            "<Policy version=\"0.1\" type=\"value\" model=\"{name}\" xmlns:xsi=\"http://www.w3.org/2001/XMLSchema-instance\" xsi:noNamespaceSchemaLocation=\"policyx.xsd\">"
+        )?;
+        writeln!(
+            w,
+            "<AlphaVector vectorLength=\"{n_states}\" numObsValue=\"1\" numVectors=\"{vectors}\">"
+        )?;
+        Ok(PolicyWriter { w })
+    }
+
+    /// Writes one vector.
+    pub fn vector(
+        &mut self,
+        action: usize,
+        values: impl Iterator<Item = f64>,
+    ) -> std::io::Result<()> {
+        write!(self.w, "<Vector action=\"{action}\" obsValue=\"0\">")?;
+        for x in values {
+            write!(self.w, "{x:?} ")?;
+        }
+        self.w.write_all(b"</Vector>\n")
+    }
+
+    /// Closes the document.
+    pub fn finish(self) -> std::io::Result<()> {
+        self.w.write_all(b"</AlphaVector> </Policy>\n")
+    }
+}
+
+/// Writes `policy` to `path` (atomically for a regular file; see [`crate::io`]).
 pub fn write_policy_file(
     policy: &AlphaVectorPolicy,
     model: &str,
     path: impl AsRef<std::path::Path>,
 ) -> Result<()> {
-    crate::io::write_atomic(path.as_ref(), write_policy(policy, model).as_bytes())
+    crate::io::write_with(path.as_ref(), |w| write_policy_to(w, policy, model))
 }
 
 fn line_col(text: &str, pos: usize) -> (u32, u32) {
@@ -303,16 +354,30 @@ fn finish(ctx: &Ctx<'_>, o: Open, n: usize) -> Result<AlphaVector> {
     }
 }
 
-/// Reads a policy file from disk.
+/// Whether the XML declaration at the start of `bytes` names ISO-8859-1 (Latin-1).
+fn declares_latin1(bytes: &[u8]) -> bool {
+    let head = String::from_utf8_lossy(&bytes[..bytes.len().min(200)]).to_ascii_lowercase();
+    head.starts_with("<?xml")
+        && head.split("?>").next().is_some_and(|decl| {
+            decl.contains("iso-8859-1") || decl.contains("latin1") || decl.contains("latin-1")
+        })
+}
+
+/// Reads a policy file from disk: UTF-8, or Latin-1 when its XML declaration says ISO-8859-1.
 pub fn read_policy_file(
     path: impl AsRef<std::path::Path>,
     n_actions: usize,
 ) -> Result<AlphaVectorPolicy> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|source| PomdpError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = crate::io::read_bytes_capped(path, crate::io::DEFAULT_READ_CAP)?;
+    let text = match String::from_utf8(bytes) {
+        Ok(t) => t,
+        // pomdpsol (and we) declare ISO-8859-1: such a file is read as Latin-1, byte by byte
+        Err(e) if declares_latin1(e.as_bytes()) => {
+            e.as_bytes().iter().map(|&b| b as char).collect()
+        }
+        Err(e) => return Err(crate::io::not_utf8(path, e)),
+    };
     read_policy(&text, &path.display().to_string(), n_actions)
 }
 

@@ -7,7 +7,9 @@ mod appl;
 
 pub use alpha::{AlphaVector, AlphaVectorPolicy};
 pub use alpha_file::{read_alpha, write_alpha};
-pub use appl::{read_policy, read_policy_file, write_policy, write_policy_file};
+pub use appl::{
+    read_policy, read_policy_file, write_policy, write_policy_file, write_policy_to, PolicyWriter,
+};
 
 use crate::rng::SimRng;
 

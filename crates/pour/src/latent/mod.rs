@@ -212,17 +212,20 @@ impl Scenario {
                 ),
             ));
         }
-        let sigma = self.sensor.sigma();
-        if !(sigma > 0.0 && sigma.is_finite()) {
+        let (sigma, most, unit) = match self.sensor {
+            Sensor::Level { sigma_mm } => (sigma_mm, 50.0, "mm"),
+            Sensor::Scale { sigma_g } => (sigma_g, 500.0, "g"),
+        };
+        if !(sigma > 0.0 && sigma <= most) {
             return Err(PourError::invalid(
                 "sensor",
-                format!("σ = {sigma}: expected a positive noise"),
+                format!("σ = {sigma:?} {unit}: expected a noise in (0, {most}] {unit}"),
             ));
         }
-        if !(self.serving_ml > 0.0 && self.serving_ml.is_finite()) {
+        if !(self.serving_ml > 0.0 && self.serving_ml <= 10_000.0) {
             return Err(PourError::invalid(
                 "serving_ml",
-                format!("{}: expected a positive volume", self.serving_ml),
+                format!("{:?}: expected a volume in (0, 10000] mL", self.serving_ml),
             ));
         }
         let (lo, hi) = self.first_share;
@@ -244,22 +247,23 @@ impl Scenario {
                 format!("{}: expected 1 to 16 pours per receiver", self.max_pours),
             ));
         }
-        if !(self.pour_cost >= 0.0 && self.pour_cost.is_finite()) {
+        if !(self.pour_cost >= 0.0 && self.pour_cost <= 1000.0) {
             return Err(PourError::invalid(
                 "pour_cost",
-                format!("{}: expected a non-negative cost", self.pour_cost),
+                format!("{}: expected a cost in [0, 1000]", self.pour_cost),
             ));
         }
         let o = self.model.overshoot;
+        let volume = self.source.volume();
         if !(o.gain > 0.0
-            && o.gain.is_finite()
-            && o.offset_ml.is_finite()
+            && o.gain <= 10.0
+            && o.offset_ml.abs() <= volume
             && o.onset_shift_deg.abs() < 90.0
             && o.shift_per_fill_deg.abs() < 180.0)
         {
             return Err(PourError::invalid(
                 "model",
-                format!("overshoot {o:?}: expected a positive gain, finite offset, |shift| < 90°, |shift per fill| < 180°"),
+                format!("overshoot gain {}, offset {} mL, shift {}°, shift per fill {}°: expected a gain in (0, 10], |offset| at most the source's volume ({volume:.0} mL), |shift| < 90°, |shift per fill| < 180°", o.gain, o.offset_ml, o.onset_shift_deg, o.shift_per_fill_deg),
             ));
         }
         Ok(())

@@ -101,6 +101,44 @@ pub struct PlannerConfig {
     pub cautious_quantile: f64,
 }
 
+impl PlannerConfig {
+    /// Checks the settings: particles 1 to 10^6, simulations 1 to 10^8, the stop tolerance in
+    /// (0, 20] % and the cautious quantile in [0.5, 1) (0.5 is the median: no caution).
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=1_000_000).contains(&self.particles) {
+            return Err(PourError::invalid(
+                "particles",
+                format!("{}: expected 1 to 10^6", self.particles),
+            ));
+        }
+        if !(1..=100_000_000).contains(&self.simulations) {
+            return Err(PourError::invalid(
+                "simulations",
+                format!("{}: expected 1 to 10^8", self.simulations),
+            ));
+        }
+        if !(self.stop_tolerance_pct > 0.0 && self.stop_tolerance_pct <= 20.0) {
+            return Err(PourError::invalid(
+                "stop tolerance",
+                format!(
+                    "{:?} %: expected a number in (0, 20]",
+                    self.stop_tolerance_pct
+                ),
+            ));
+        }
+        if !(self.cautious_quantile >= 0.5 && self.cautious_quantile < 1.0) {
+            return Err(PourError::invalid(
+                "cautious quantile",
+                format!(
+                    "{:?}: expected a number in [0.5, 1)",
+                    self.cautious_quantile
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl Default for PlannerConfig {
     fn default() -> Self {
         PlannerConfig {
@@ -457,7 +495,7 @@ impl Planner for PomcpowPlanner<'_> {
         let (a, _) = self
             .planner
             .search(&self.tracker.belief)
-            .map_err(|e| PourError::invalid("POMCPOW search", e.to_string()))?;
+            .map_err(PourError::from)?;
         Ok(a)
     }
     fn observe(&mut self, a: &PourAction, o: &PourObs) -> Result<()> {
@@ -567,16 +605,13 @@ struct PomcpPlanner<'m> {
 
 impl Planner for PomcpPlanner<'_> {
     fn act(&mut self, _glass: usize, _pours: usize) -> Result<PourAction> {
-        let (a, _) = self
-            .planner
-            .search()
-            .map_err(|e| PourError::invalid("POMCP search", e.to_string()))?;
+        let (a, _) = self.planner.search().map_err(PourError::from)?;
         Ok(self.binned.action(a))
     }
     fn observe(&mut self, a: &PourAction, o: &PourObs) -> Result<()> {
         self.planner
             .update(&self.binned.index(a), &self.binned.bin_of(o))
-            .map_err(|e| PourError::invalid("POMCP belief", e.to_string()))
+            .map_err(PourError::from)
     }
 }
 
@@ -615,8 +650,7 @@ pub fn solve_offline(
     use barkeep_pomdp_solvers::executor::{run, StopConditions};
     use barkeep_pomdp_solvers::sarsop::{Sarsop, SarsopConfig};
     use barkeep_pomdp_solvers::Solver;
-    let solver_err =
-        |e: barkeep_pomdp_solvers::SolverError| PourError::invalid("offline solve", e.to_string());
+    let solver_err = PourError::from;
     let mut solver = Sarsop::new(&discrete.pomdp, SarsopConfig::default()).map_err(solver_err)?;
     let stop = StopConditions {
         precision: 1e-3,
@@ -716,7 +750,7 @@ impl<'m> PlannerFactory<'m> {
                     },
                     PourRollout { model },
                 )
-                .map_err(|e| PourError::invalid("POMCPOW", e.to_string()))?;
+                .map_err(PourError::from)?;
                 Box::new(PomcpowPlanner {
                     tracker: Tracker::new(model, c.particles, None, seed)?,
                     planner,
@@ -736,8 +770,7 @@ impl<'m> PlannerFactory<'m> {
                     binned: &self.binned,
                     inner: PourRollout { model },
                 };
-                let planner = Pomcp::new(&self.binned, config, rollout)
-                    .map_err(|e| PourError::invalid("POMCP", e.to_string()))?;
+                let planner = Pomcp::new(&self.binned, config, rollout).map_err(PourError::from)?;
                 Box::new(PomcpPlanner {
                     binned: &self.binned,
                     planner,
