@@ -209,3 +209,75 @@ pub fn run(
         progress: p,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use barkeep_pomdp::policy::{AlphaVector, AlphaVectorPolicy};
+
+    /// A solver whose bounds cross after `cross_at` iterations.
+    struct Crossing {
+        iterations: u64,
+        cross_at: u64,
+    }
+
+    impl Solver for Crossing {
+        fn name(&self) -> &'static str {
+            "crossing"
+        }
+        fn next_iter(&mut self) -> Result<()> {
+            self.iterations += 1;
+            Ok(())
+        }
+        fn stats(&self) -> Stats {
+            let crossed = self.iterations >= self.cross_at;
+            Stats {
+                trials: self.iterations,
+                backups: 0,
+                lower: if crossed { 2.0 } else { 0.0 },
+                upper: 1.0,
+                alphas: 1,
+                beliefs: 0,
+                memory_bytes: 0,
+            }
+        }
+        fn policy(&self) -> AlphaVectorPolicy {
+            AlphaVectorPolicy::new(
+                1,
+                1,
+                vec![AlphaVector {
+                    action: 0,
+                    values: vec![0.0],
+                }],
+            )
+            .unwrap()
+        }
+    }
+
+    #[test]
+    fn crossed_bounds_are_an_error_not_a_zero_gap() {
+        let stop = StopConditions {
+            precision: 1e-3,
+            max_iterations: Some(10),
+            ..Default::default()
+        };
+        let mut s = Crossing {
+            iterations: 0,
+            cross_at: 3,
+        };
+        match run(&mut s, &stop, &mut []) {
+            Err(SolverError::BoundsCrossed { lower, upper, .. }) => {
+                assert_eq!((lower, upper), (2.0, 1.0));
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(!SolverError::BoundsCrossed {
+            lower: 2.0,
+            upper: 1.0,
+            tolerance: 0.0
+        }
+        .is_bad_input());
+        // bounds that meet within rounding are not crossed
+        assert!(crossing_tolerance(19.37) > 1e-7);
+    }
+}
