@@ -708,3 +708,157 @@ fn latin1_policies_load_and_another_models_policy_is_named() {
     assert!(e.contains("warning") && e.contains("tig\u{e9}er"), "{e}");
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// Random command lines (a subcommand, flags from every command's vocabulary, values from a mix
+/// of hostile and ordinary numbers and words): whatever the line, barkeep ends by itself with 0,
+/// 1 or 2, or is still working when stopped after a few seconds, and never panics or aborts.
+#[test]
+fn random_command_lines_never_panic() {
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config, TestRunner};
+    let commands = [
+        "info",
+        "solve",
+        "eval",
+        "pour",
+        "pour-sim",
+        "reproduce",
+        "gen",
+        "calibrate",
+    ];
+    let flags = [
+        "--algo",
+        "--timeout",
+        "--precision",
+        "--memory",
+        "--iterations",
+        "--output",
+        "--report",
+        "--trial-improvement-factor",
+        "--policy-interval",
+        "--seed",
+        "--sim-num",
+        "--sim-len",
+        "--planner",
+        "--simulations",
+        "--depth",
+        "--particles",
+        "--exploration",
+        "--rollout",
+        "--policy",
+        "--task",
+        "--glasses",
+        "--noise-mm",
+        "--noise-g",
+        "--episodes",
+        "--cautious-quantile",
+        "--stop-tolerance",
+        "--fill",
+        "--angle",
+        "--speed",
+        "--receivers",
+        "--action-step",
+        "--transition",
+        "--fills",
+        "--angles",
+        "--json",
+        "--quiet",
+        "-o",
+    ];
+    let values = [
+        "-1",
+        "0",
+        "-0",
+        "1",
+        "2",
+        "0.5",
+        "1e-300",
+        "1e308",
+        "NaN",
+        "inf",
+        "-inf",
+        "18446744073709551615",
+        "18446744073709551616",
+        "4294967296",
+        "99999999999999999999",
+        "tiger",
+        "tag",
+        "rocksample_4_4",
+        "sarsop",
+        "perseus",
+        "pbvi",
+        "qmdp",
+        "fib",
+        "blind",
+        "pomcp",
+        "pomcpow",
+        "greedy",
+        "oracle",
+        "/dev/null",
+        "/dev/full",
+        "/dev/zero",
+        "/",
+        "-",
+        "",
+        "é",
+        "1,2,3",
+        "mdp",
+        "uniform",
+    ];
+    let mut runner = TestRunner::new(Config {
+        cases: 64,
+        failure_persistence: None,
+        ..Config::default()
+    });
+    let strategy = (
+        0..commands.len(),
+        proptest::collection::vec((0..flags.len(), 0..values.len()), 0..5),
+        0..values.len(),
+    );
+    runner
+        .run(&strategy, |(c, pairs, first)| {
+            let mut args: Vec<String> = vec![commands[c].to_string()];
+            if commands[c] != "pour" && commands[c] != "reproduce" && commands[c] != "calibrate" {
+                args.push(values[first].to_string());
+            }
+            for (f, v) in pairs {
+                args.push(flags[f].to_string());
+                if !matches!(flags[f], "--json" | "--quiet") {
+                    args.push(values[v].to_string());
+                }
+            }
+            // outputs of a random line land in a scratch folder, never in the work tree
+            let scratch = dir("random");
+            let mut child = bin()
+                .args(&args)
+                .current_dir(&scratch)
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap();
+            let start = Instant::now();
+            let status = loop {
+                if let Some(s) = child.try_wait().unwrap() {
+                    break Some(s);
+                }
+                if start.elapsed() > Duration::from_secs(3) {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    break None;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            };
+            let mut err = String::new();
+            let _ = child.stderr.take().unwrap().read_to_string(&mut err);
+            let _ = std::fs::remove_dir_all(&scratch);
+            if let Some(s) = status {
+                prop_assert!(
+                    matches!(s.code(), Some(0..=2)),
+                    "{args:?} ended with {s:?}: {err}"
+                );
+            }
+            prop_assert!(!err.contains("panicked"), "{args:?}: {err}");
+            Ok(())
+        })
+        .unwrap();
+}
