@@ -97,9 +97,13 @@ fn envelope(mut v: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
         .collect()
 }
 
+/// The most lines the exact method keeps before it gives up on a model (its cross-sums square
+/// the count; a few random models need thousands).
+const MAX_LINES: usize = 600;
+
 /// The optimal value at the initial belief of a two-state model, by exact value iteration with
-/// incremental pruning, to within `1e-9`.
-fn exact_value(m: &TabularPomdp) -> f64 {
+/// incremental pruning, to within `1e-9`; `None` when its envelope passes [`MAX_LINES`].
+fn exact_value(m: &TabularPomdp) -> Option<f64> {
     let g = m.discount();
     let rmax = (0..m.n_actions())
         .flat_map(|a| {
@@ -145,6 +149,9 @@ fn exact_value(m: &TabularPomdp) -> f64 {
                     }
                 }
                 sum = envelope(crossed);
+                if sum.len() > MAX_LINES {
+                    return None;
+                }
             }
             next.extend(sum);
         }
@@ -152,10 +159,12 @@ fn exact_value(m: &TabularPomdp) -> f64 {
         error *= g;
     }
     let b = m.initial_belief();
-    gamma
-        .iter()
-        .map(|a| a[0] * b[0] + a[1] * b[1])
-        .fold(f64::NEG_INFINITY, f64::max)
+    Some(
+        gamma
+            .iter()
+            .map(|a| a[0] * b[0] + a[1] * b[1])
+            .fold(f64::NEG_INFINITY, f64::max),
+    )
 }
 
 /// Checks at every iteration that the raw bounds bracket `exact`.
@@ -188,6 +197,8 @@ proptest! {
     fn raw_bounds_bracket_the_exact_optimum(seed in any::<u64>(), na in 1usize..4, no in 1usize..4, discount in 0.5f64..0.9) {
         let m = random_pomdp(seed, 2, na, no, discount).unwrap();
         let exact = exact_value(&m);
+        prop_assume!(exact.is_some());
+        let exact = exact.unwrap();
         let stop = StopConditions {
             precision: 1e-9,
             max_iterations: Some(40),
@@ -242,6 +253,6 @@ fn the_envelope_keeps_every_line_on_top() {
 fn the_exact_reference_is_right_on_tiger() {
     // Tiger has two states: its optimum at the uniform belief is 19.3713 (pomdp-solve)
     let m = barkeep_pomdp::gen::Builtin::Tiger.build().unwrap();
-    let v = exact_value(&m);
+    let v = exact_value(&m).unwrap();
     assert!((v - 19.3713).abs() < 1e-3, "{v}");
 }

@@ -197,6 +197,29 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     write_with(path, |w| w.write_all(bytes))
 }
 
+/// Checks that `dir` can hold outputs: a folder (symbolic links followed), or a path that does
+/// not exist yet; anything else (a file, a device) is refused as bad input.
+pub fn check_output_dir(dir: &Path) -> Result<()> {
+    match fs::metadata(dir) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(_) => Err(PomdpError::invalid(
+            format!("output folder {}", dir.display()),
+            "it exists and is not a directory",
+        )),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(PomdpError::Input {
+            path: dir.to_path_buf(),
+            source: e,
+        }),
+    }
+}
+
+/// [`check_output_dir`], then creates the folder (and its parents) if needed.
+pub fn ensure_output_dir(dir: &Path) -> Result<()> {
+    check_output_dir(dir)?;
+    fs::create_dir_all(dir).map_err(|e| io_error(dir, e))
+}
+
 /// The default cap of [`read_capped`]: 1 GiB.
 pub const DEFAULT_READ_CAP: u64 = 1 << 30;
 

@@ -110,10 +110,7 @@ pub fn sweep(cfg: &SweepConfig, progress: &(dyn Fn(usize, usize) + Sync)) -> Res
 
 /// Reads the runs of an earlier sweep (the `runs.json` that [`write_outputs`] writes).
 pub fn load_runs(path: &Path) -> Result<Vec<Run>> {
-    let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = barkeep_pomdp::io::read_capped(path, 256 << 20).map_err(SimError::from_pomdp)?;
     let runs: Vec<Run> = serde_json::from_str(&text).map_err(|e| SimError::Format {
         file: format!("{}:{}:{}", path.display(), e.line(), e.column()),
         message: format!("not a runs.json of `barkeep calibrate`: {e}"),
@@ -274,15 +271,9 @@ pub fn table(c: &Calibration) -> String {
 
 /// Writes `calibration.json`, `calibration.md` and `calibration.png` to `dir`; returns them.
 pub fn write_outputs(dir: &Path, c: &Calibration, runs: &[Run]) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).map_err(|source| SimError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    barkeep_pomdp::io::ensure_output_dir(dir).map_err(SimError::from_pomdp)?;
     let io = |path: &Path, bytes: &[u8]| {
-        barkeep_pomdp::io::write_atomic(path, bytes).map_err(|e| SimError::Format {
-            file: path.display().to_string(),
-            message: e.to_string(),
-        })
+        barkeep_pomdp::io::write_atomic(path, bytes).map_err(SimError::from_pomdp)
     };
     let json = dir.join("calibration.json");
     io(

@@ -45,6 +45,11 @@ pub enum SimError {
 }
 
 impl SimError {
+    /// A kernel error (reading or writing a file), keeping its kind.
+    pub fn from_pomdp(e: barkeep_pomdp::PomdpError) -> Self {
+        SimError::Pour(barkeep_pour::PourError::Pomdp(e))
+    }
+
     /// Shorthand for [`SimError::Invalid`].
     pub fn invalid(what: impl Into<String>, message: impl Into<String>) -> Self {
         SimError::Invalid {

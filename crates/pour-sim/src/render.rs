@@ -168,10 +168,7 @@ pub fn write_frames(
     radii: &[f32],
     times: &[f64],
 ) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).map_err(|source| SimError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    barkeep_pomdp::io::ensure_output_dir(dir).map_err(SimError::from_pomdp)?;
     let mut out = Vec::new();
     for (n, &t) in times.iter().enumerate() {
         let Some(f) = frames

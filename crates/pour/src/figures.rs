@@ -1,6 +1,7 @@
 //! The figures, drawn with plotters into PNG files in software (no system fonts needed: DejaVu
 //! Sans is embedded).
 
+use std::io::Write as _;
 use std::path::Path;
 use std::sync::Once;
 
@@ -203,6 +204,29 @@ pub fn figure2(path: &Path, panels: &[Panel<'_>]) -> Result<()> {
 /// Draws a figure (PNG or GIF) with `draw` to a temporary name beside `path`, then renames it:
 /// no half-drawn file is ever left at `path`.
 pub fn draw_atomic(path: &Path, draw: &dyn Fn(&Path) -> Result<()>) -> Result<()> {
+    use barkeep_pomdp::io::{resolve_output, write_with, Target};
+    // a directory is refused; a device, a FIFO or stdout gets the drawn bytes copied in
+    let target = resolve_output(path)?;
+    if !matches!(target, Target::File(_)) {
+        let tmp_dir = std::env::temp_dir();
+        let ext = path
+            .extension()
+            .map_or("png".into(), |e| e.to_string_lossy());
+        let tmp = tmp_dir.join(format!(".barkeep-figure-{}.{ext}", std::process::id()));
+        let result = draw(&tmp).and_then(|_| {
+            let bytes = std::fs::read(&tmp).map_err(|source| PourError::Io {
+                path: tmp.clone(),
+                source,
+            })?;
+            Ok(write_with(path, |w| w.write_all(&bytes))?)
+        });
+        let _ = std::fs::remove_file(&tmp);
+        return result;
+    }
+    let path = match &target {
+        Target::File(p) => p.as_path(),
+        _ => path,
+    };
     let dir = path
         .parent()
         .filter(|d| !d.as_os_str().is_empty())

@@ -322,10 +322,7 @@ pub fn table1_markdown(r: &Reproduction) -> String {
 /// Writes `table1.json`, `table1.md`, `fig1.png`, `fig2.png` and `summary.json` into `out`
 /// (created if needed), each atomically. Returns the files written.
 pub fn write_outputs(r: &Reproduction, out: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).map_err(|source| crate::PourError::Io {
-        path: out.to_path_buf(),
-        source,
-    })?;
+    barkeep_pomdp::io::ensure_output_dir(out)?;
     let write = |name: &str, bytes: &[u8]| -> Result<PathBuf> {
         let p = out.join(name);
         barkeep_pomdp::io::write_atomic(&p, bytes)?;

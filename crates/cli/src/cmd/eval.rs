@@ -353,6 +353,23 @@ pub fn run(a: Args) -> Result<(), Fail> {
             (r, None)
         }
         (None, Some(planner)) => {
+            // the search tree grows by about one node and its action edges per simulation, and
+            // every episode thread keeps one: refuse a budget that cannot fit before it is spent
+            let per_simulation = 128 + 48 * m.n_actions() as u64;
+            let threads = std::thread::available_parallelism()
+                .map_or(1, |n| n.get())
+                .min(episodes) as u64;
+            let bytes = a.simulations as u128 * per_simulation as u128 * threads as u128
+                + a.particles as u128 * 8 * threads as u128;
+            let budget = super::memory_budget_mb(None);
+            if bytes as f64 / 1e6 > budget {
+                return Err(Fail::input(format!(
+                    "--simulations {} with --particles {} needs about {:.0} MB of search trees on {threads} threads ({per_simulation} B per simulation), more than the {budget:.0} MB available",
+                    a.simulations,
+                    a.particles,
+                    bytes as f64 / 1e6
+                )));
+            }
             let (lo, hi) = m.reward_range();
             let online = Online {
                 depth: a.depth as usize,

@@ -105,7 +105,7 @@ pub fn check_footprint(m: &TabularPomdp, budget_mb: f64, from_flag: bool) -> Res
 /// Writes `bytes` to `path` atomically, or to stdout when `path` is `None`.
 pub fn write_output(path: Option<&Path>, bytes: &[u8]) -> Result<(), Fail> {
     match path {
-        Some(p) => barkeep_pomdp::io::write_atomic(p, bytes).output(),
+        Some(p) => barkeep_pomdp::io::write_atomic(p, bytes).map_err(Fail::pomdp),
         None => {
             use std::io::Write;
             let mut out = std::io::stdout().lock();

@@ -249,8 +249,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
 
 fn sweep(a: &Args) -> Result<(), Fail> {
     let base = scenario(a)?;
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| Fail::other(format!("{}: {e}", a.out.display())))?;
+    barkeep_pomdp::io::ensure_output_dir(&a.out).map_err(Fail::pomdp)?;
     let mut rows = Vec::new();
     for task in [
         TaskKind::MatchFirst,

@@ -52,6 +52,7 @@ pub struct Args {
 
 /// Runs `reproduce`.
 pub fn run_cmd(a: Args) -> Result<(), Fail> {
+    barkeep_pomdp::io::check_output_dir(&a.out).map_err(Fail::pomdp)?;
     if !(0.1..=30.0).contains(&a.action_step) {
         return Err(Fail::input(format!(
             "--action-step must be a number of degrees in [0.1, 30], found {:?}",

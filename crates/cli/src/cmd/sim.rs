@@ -106,6 +106,13 @@ fn pictures(scene: &Scene, frames: Option<&Path>, gif: Option<&Path>) -> Result<
 
 /// Runs `pour-sim`.
 pub fn pour_sim(a: PourSimArgs) -> Result<(), Fail> {
+    // outputs that cannot be written are refused before the scene runs
+    for d in [&a.frames, &a.figure3].into_iter().flatten() {
+        barkeep_pomdp::io::check_output_dir(d).map_err(Fail::pomdp)?;
+    }
+    if let Some(g) = &a.gif {
+        barkeep_pomdp::io::resolve_output(g).map_err(Fail::pomdp)?;
+    }
     if let Some(dir) = &a.figure3 {
         return figure3(&a, dir);
     }
@@ -170,7 +177,7 @@ struct Figure3 {
 /// receiver 1 at the angle estimated to pour the same; and, from the same start, the failed
 /// second pour at 63°.
 fn figure3(a: &PourSimArgs, dir: &Path) -> Result<(), Fail> {
-    std::fs::create_dir_all(dir).map_err(|e| Fail::other(format!("{}: {e}", dir.display())))?;
+    barkeep_pomdp::io::ensure_output_dir(dir).map_err(Fail::pomdp)?;
     let config = SceneConfig {
         fill: 0.6,
         particles: a.particles,
@@ -258,6 +265,7 @@ pub struct CalibrateArgs {
 
 /// Runs `calibrate`.
 pub fn calibrate(a: CalibrateArgs) -> Result<(), Fail> {
+    barkeep_pomdp::io::check_output_dir(&a.out).map_err(Fail::pomdp)?;
     if a.fills.iter().any(|f| !(*f >= 1.0 && *f <= 100.0)) {
         return Err(Fail::input("--fills: every fill must be in [1, 100] %"));
     }
