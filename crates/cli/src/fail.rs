@@ -54,18 +54,13 @@ impl Fail {
 
 /// Errors met while reading the user's files and parameters are bad input.
 pub trait InputContext<T> {
-    /// Maps the error to exit code 2.
+    /// Maps the error to exit code 2, unless it is a failure at run time (exit 1).
     fn input(self) -> Result<T, Fail>;
-    /// Maps the error to exit code 1 (an output could not be written, …).
-    fn output(self) -> Result<T, Fail>;
 }
 
 impl<T> InputContext<T> for Result<T, PomdpError> {
     /// Bad input, unless the error says it is a failure at run time (I/O, depletion).
     fn input(self) -> Result<T, Fail> {
         self.map_err(Fail::pomdp)
-    }
-    fn output(self) -> Result<T, Fail> {
-        self.map_err(Fail::other)
     }
 }

@@ -1,7 +1,6 @@
 //! The figures, drawn with plotters into PNG files in software (no system fonts needed: DejaVu
 //! Sans is embedded).
 
-use std::io::Write as _;
 use std::path::Path;
 use std::sync::Once;
 
