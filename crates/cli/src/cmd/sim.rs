@@ -265,7 +265,6 @@ pub struct CalibrateArgs {
 
 /// Runs `calibrate`.
 pub fn calibrate(a: CalibrateArgs) -> Result<(), Fail> {
-    barkeep_pomdp::io::check_output_dir(&a.out).map_err(Fail::pomdp)?;
     if a.fills.iter().any(|f| !(*f >= 1.0 && *f <= 100.0)) {
         return Err(Fail::input("--fills: every fill must be in [1, 100] %"));
     }
@@ -283,6 +282,8 @@ pub fn calibrate(a: CalibrateArgs) -> Result<(), Fail> {
             a.particles
         )));
     }
+    // an output folder that cannot be made is refused before the sweep runs
+    barkeep_pomdp::io::check_output_dir(&a.out).map_err(Fail::pomdp)?;
     let cfg = SweepConfig {
         fills: a.fills.iter().map(|f| f / 100.0).collect(),
         angles: a.angles.clone(),
