@@ -35,6 +35,12 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
+/// The JSON report at `path`.
+fn report_of(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap();
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}: {text}"))
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -183,8 +189,7 @@ fn a_failed_snapshot_is_told_and_the_report_still_written() {
         err.contains("snapshot at") && !err.contains("panicked"),
         "{err}"
     );
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let r = report_of(&report);
     let errors = r["snapshot_errors"].as_array().unwrap();
     assert!(!errors.is_empty(), "{r}");
     assert!(errors
@@ -343,8 +348,7 @@ fn the_memory_budget_holds_on_rocksample_7_8() {
         let e = stderr(&o);
         match o.status.code() {
             Some(0) => {
-                let r: serde_json::Value =
-                    serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+                let r = report_of(&report);
                 let peak = r["peak_rss_mb"].as_f64().unwrap();
                 let budget: f64 = mb.parse().unwrap();
                 assert!(peak <= budget * 1.1, "budget {mb} MB, peak {peak} MB: {r}");
@@ -374,8 +378,7 @@ fn every_run_ends() {
             ],
             0,
         );
-        let r: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+        let r = report_of(&report);
         assert_eq!(r["termination"], "converged", "{r}");
     }
     // the bound algorithms and the solvers' initialisation honour --timeout: a discount of
@@ -406,8 +409,7 @@ fn every_run_ends() {
             0,
         );
         assert!(t.elapsed() < Duration::from_secs(15), "{algo}");
-        let r: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+        let r = report_of(&report);
         assert_eq!(r["termination"], "timeout", "{algo}: {r}");
     }
     // the particle scene refuses pours that would take simulated hours
@@ -442,8 +444,7 @@ fn sigterm_and_sighup_stop_cleanly_and_a_second_signal_at_once() {
             .unwrap();
         let status = child.wait().unwrap();
         assert!(status.success(), "{sig}: {status:?}");
-        let r: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+        let r = report_of(&report);
         assert_eq!(r["termination"], "interrupt", "{sig}: {r}");
     }
     std::fs::remove_dir_all(&d).unwrap();

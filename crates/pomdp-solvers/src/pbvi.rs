@@ -11,7 +11,7 @@ use rand::Rng;
 use crate::belief::{SparseBelief, Workspace};
 use crate::error::{Result, SolverError};
 use crate::lower::LowerBound;
-use crate::solver::{bellman_residual, Solver, Stats};
+use crate::solver::{bellman_residual, largest_gain, Solver, Stats};
 use crate::upper::UpperBound;
 
 /// Parameters of [`Pbvi`].
@@ -147,12 +147,7 @@ impl Solver for Pbvi<'_> {
         next.prune(&self.beliefs);
         self.lower = next;
         self.sweeps += 1;
-        self.last_gain = self
-            .beliefs
-            .iter()
-            .zip(&old)
-            .map(|(b, o)| self.lower.value(b) - o)
-            .fold(0.0, f64::max);
+        self.last_gain = largest_gain(&self.lower, &self.beliefs, &old);
         if self.sweeps % self.cfg.sweeps_per_expansion as u64 == 0 {
             self.expand();
         }

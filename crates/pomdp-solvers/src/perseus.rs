@@ -11,7 +11,7 @@ use rand::Rng;
 use crate::belief::{SparseBelief, Workspace};
 use crate::error::{Result, SolverError};
 use crate::lower::{Alpha, LowerBound};
-use crate::solver::{bellman_residual, Solver, Stats};
+use crate::solver::{bellman_residual, largest_gain, Solver, Stats};
 use crate::upper::UpperBound;
 
 /// Parameters of [`Perseus`].
@@ -140,12 +140,7 @@ impl Solver for Perseus<'_> {
             todo.retain(|&j| now[j] < old[j]);
         }
         self.lower.replace(next);
-        self.last_gain = self
-            .beliefs
-            .iter()
-            .zip(&old)
-            .map(|(b, o)| self.lower.value(b) - o)
-            .fold(0.0, f64::max);
+        self.last_gain = largest_gain(&self.lower, &self.beliefs, &old);
         self.iterations += 1;
         Ok(())
     }

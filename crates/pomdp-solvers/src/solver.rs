@@ -55,6 +55,15 @@ impl Stats {
     }
 }
 
+/// The most `lower` rose at one of `beliefs` since it was worth `before` there.
+pub fn largest_gain(lower: &LowerBound, beliefs: &[SparseBelief], before: &[f64]) -> f64 {
+    beliefs
+        .iter()
+        .zip(before)
+        .map(|(b, o)| lower.value(b) - o)
+        .fold(0.0, f64::max)
+}
+
 /// The Bellman residual of `lower` on `beliefs`: the most a point-based backup would raise the
 /// bound at one of them. At most `precision` means the bound has converged on the set.
 pub fn bellman_residual(
