@@ -691,6 +691,12 @@ fn pour_reports_the_figure_of_merit_as_json() {
             v["worst_error_pct"].as_f64().unwrap(),
         );
         assert!(mean >= 0.0 && worst >= mean, "{v}");
+        let (lo, hi, p95) = (
+            v["ci95"][0].as_f64().unwrap(),
+            v["ci95"][1].as_f64().unwrap(),
+            v["p95_error_pct"].as_f64().unwrap(),
+        );
+        assert!(lo <= mean && mean <= hi && p95 <= worst, "{v}");
     }
     // the same seed, the same numbers, at one and two threads
     let args = [

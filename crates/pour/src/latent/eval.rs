@@ -134,6 +134,11 @@ pub struct Summary {
     pub episodes: usize,
     /// Mean error over every scored receiver of every episode (% of target).
     pub mean_error_pct: f64,
+    /// The Student-t 95 % confidence interval of that mean, over episodes (an episode's
+    /// receivers share its V0 and its planner, so the episode is the independent unit).
+    pub ci95: [f64; 2],
+    /// The 95th percentile of the single receivers' errors (% of target).
+    pub p95_error_pct: f64,
     /// The worst single receiver's error (% of target).
     pub worst_error_pct: f64,
     /// The mean error of each scored receiver, in order.
@@ -199,6 +204,13 @@ pub fn evaluate(
             planner: kind,
             episodes,
             mean_error_pct: all.iter().sum::<f64>() / all.len() as f64,
+            ci95: mean_ci95(
+                &episodes_out
+                    .iter()
+                    .map(|e| e.errors_pct.iter().sum::<f64>() / e.errors_pct.len().max(1) as f64)
+                    .collect::<Vec<_>>(),
+            ),
+            p95_error_pct: percentile(&all, 0.95),
             worst_error_pct: all.iter().copied().fold(0.0, f64::max),
             per_glass,
             mean_pours: episodes_out.iter().map(|e| e.pours as f64).sum::<f64>() / episodes as f64,
@@ -207,20 +219,49 @@ pub fn evaluate(
     ))
 }
 
+/// The Student-t 95 % confidence interval of the mean of `x` (the mean twice for one value).
+pub fn mean_ci95(x: &[f64]) -> [f64; 2] {
+    let n = x.len();
+    if n == 0 {
+        return [f64::NAN, f64::NAN];
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    if n == 1 {
+        return [mean, mean];
+    }
+    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let h = barkeep_pomdp::sim::t_quantile_975(n - 1) * (var / n as f64).sqrt();
+    [mean - h, mean + h]
+}
+
+/// The `q`-quantile of `x` (nearest rank; NaN for no values).
+pub fn percentile(x: &[f64], q: f64) -> f64 {
+    if x.is_empty() {
+        return f64::NAN;
+    }
+    let mut v = x.to_vec();
+    v.sort_by(f64::total_cmp);
+    let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    v[rank - 1]
+}
+
 /// A Markdown table of summaries, one row each.
 pub fn summary_table(rows: &[Summary]) -> String {
     let mut s = String::from(
-        "| task | K | σ | planner | episodes | mean error % | worst error % | mean pours |\n|---|---|---|---|---|---|---|---|\n",
+        "| task | K | σ | planner | episodes | mean error % | 95 % CI | p95 error % | worst error % | mean pours |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} |\n",
+            "| {} | {} | {} | {} | {} | {:.2} | [{:.2}, {:.2}] | {:.2} | {:.2} | {:.2} |\n",
             r.task.name(),
             r.glasses,
             r.noise,
             r.planner.name(),
             r.episodes,
             r.mean_error_pct,
+            r.ci95[0],
+            r.ci95[1],
+            r.p95_error_pct,
             r.worst_error_pct,
             r.mean_pours
         ));
@@ -288,5 +329,20 @@ mod tests {
                 assert!(s.mean_error_pct.is_finite(), "{kind:?} {task:?}");
             }
         }
+    }
+
+    #[test]
+    fn intervals_and_percentiles() {
+        let x = [1.0, 2.0, 3.0, 4.0];
+        let [lo, hi] = mean_ci95(&x);
+        // mean 2.5, s.e. sqrt(5/3/4), t(3) = 3.182
+        let h = 3.182 * (5.0f64 / 3.0 / 4.0).sqrt();
+        assert!((lo - (2.5 - h)).abs() < 1e-9 && (hi - (2.5 + h)).abs() < 1e-9);
+        assert_eq!(mean_ci95(&[7.0]), [7.0, 7.0]);
+        let y: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(percentile(&y, 0.95), 95.0);
+        assert_eq!(percentile(&y, 1.0), 100.0);
+        assert_eq!(percentile(&[3.0], 0.5), 3.0);
+        assert!(percentile(&[], 0.5).is_nan());
     }
 }
