@@ -51,16 +51,20 @@ pub struct Args {
     /// The algorithm.
     #[arg(long, value_enum)]
     pub algo: Algo,
-    /// CPU-seconds budget (as pomdpsol counts them); the best policy so far is written at the end.
+    /// CPU-seconds budget (as pomdpsol counts them), in (0, 1e9]; the best policy so far is written
+    /// at the end. PBVI and Perseus default to 60 s when neither this nor --iterations is given.
     #[arg(long, value_name = "S")]
     pub timeout: Option<f64>,
-    /// Target gap between the bounds at the initial belief (also the bound iterations' tolerance).
+    /// Target gap between the bounds at the initial belief (also the bound iterations' tolerance),
+    /// in (0, 1e9].
     #[arg(long, default_value_t = 1e-3)]
     pub precision: f64,
-    /// Memory budget in MB (resident set size); the solve stops before exceeding it.
+    /// Memory budget in MB (resident set size), in [1, 1e9]; default 90 % of the memory available.
+    /// It covers loading, initialising, solving and writing: a model that cannot fit is refused,
+    /// and the solve stops before exceeding it.
     #[arg(long, value_name = "MB")]
     pub memory: Option<f64>,
-    /// The most iterations (trials or sweeps).
+    /// The most iterations (trials or sweeps), at least 1.
     #[arg(long)]
     pub iterations: Option<u64>,
     /// Write the policy as APPL .policy XML.
@@ -78,7 +82,7 @@ pub struct Args {
     /// Progress on stdout as a table or as JSON lines.
     #[arg(long, value_enum, default_value = "table")]
     pub progress: ProgressFormat,
-    /// Write a snapshot of the policy to --output every this many CPU seconds.
+    /// Write a snapshot of the policy to --output every this many CPU seconds (at least 0.5).
     #[arg(long, value_name = "S")]
     pub policy_interval: Option<f64>,
     /// No progress and no summary on stdout.
