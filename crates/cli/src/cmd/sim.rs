@@ -17,19 +17,19 @@ use crate::fail::Fail;
 /// Arguments of `pour-sim`.
 #[derive(clap::Args, Debug)]
 pub struct PourSimArgs {
-    /// Initial fill in % of the held glass.
+    /// Initial fill in % of the held glass, in [1, 100].
     #[arg(long, value_name = "PCT", default_value_t = 60.0)]
     pub fill: f64,
-    /// The tilt angle in degrees.
+    /// The tilt angle in degrees, in [0, 135].
     #[arg(long, value_name = "DEG", default_value_t = 70.0)]
     pub angle: f64,
-    /// Tilting speed in °/s.
+    /// Tilting speed in °/s, in [1, 3600] (a pour may take at most 600 simulated seconds).
     #[arg(long, value_name = "DEG_PER_S", default_value_t = 30.0)]
     pub speed: f64,
     /// Balls of water, 1 to 20 000.
     #[arg(long, value_name = "N", default_value_t = 1000)]
     pub particles: usize,
-    /// Receivers in the row under the lip.
+    /// Receivers in the row under the lip, 1 to 8.
     #[arg(long, value_name = "K", default_value_t = 1)]
     pub receivers: usize,
     /// The seed of the balls' sizes and positions.
@@ -242,16 +242,16 @@ pub struct CalibrateArgs {
     /// The output folder (calibration.json, runs.json, calibration.md, calibration.png).
     #[arg(long, default_value = "calibrate-out")]
     pub out: PathBuf,
-    /// Balls of water per run.
+    /// Balls of water per run, 1 to 20 000.
     #[arg(long, value_name = "N", default_value_t = 1000)]
     pub particles: usize,
-    /// Fills in % (comma-separated).
+    /// Fills in % (comma-separated), each in [1, 100].
     #[arg(long, value_delimiter = ',', default_values_t = [30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0])]
     pub fills: Vec<f64>,
-    /// Angles in degrees (comma-separated).
+    /// Angles in degrees (comma-separated), each in [0, 135].
     #[arg(long, value_delimiter = ',', default_values_t = [20.0, 30.0, 40.0, 45.0, 50.0, 55.0, 60.0, 65.0, 70.0, 75.0, 80.0, 85.0, 90.0])]
     pub angles: Vec<f64>,
-    /// Tilting speeds in °/s (comma-separated).
+    /// Tilting speeds in °/s (comma-separated), each in [1, 3600].
     #[arg(long, value_delimiter = ',', default_values_t = [30.0])]
     pub speeds: Vec<f64>,
     /// The seed.
