@@ -106,6 +106,12 @@ fn pictures(scene: &Scene, frames: Option<&Path>, gif: Option<&Path>) -> Result<
 
 /// Runs `pour-sim`.
 pub fn pour_sim(a: PourSimArgs) -> Result<(), Fail> {
+    if !(1.0..=100.0).contains(&a.fill) {
+        return Err(Fail::input(format!(
+            "--fill must be a percentage in [1, 100], found {:?}",
+            a.fill
+        )));
+    }
     // outputs that cannot be written are refused before the scene runs
     for d in [&a.frames, &a.figure3].into_iter().flatten() {
         barkeep_pomdp::io::check_output_dir(d).map_err(Fail::pomdp)?;
