@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use barkeep_pomdp::belief::{ExactUpdater, ParticleFilter};
-use barkeep_pomdp::policy::read_policy_file;
+use barkeep_pomdp::policy::read_policy_file_named;
 use barkeep_pomdp::rng::{mix64, SimRng};
 use barkeep_pomdp::sim::{evaluate, evaluate_agents, Agent, EvalConfig, EvalResult};
 use barkeep_pomdp::{DiscreteActions, TabularPomdp};
@@ -114,30 +114,12 @@ pub struct Args {
 }
 
 /// Warns when the policy's `model="…"` names another model file than the one it is run on (the
-/// sizes already agree, or reading it failed: a renamed file is common, so this is no error).
-fn warn_if_other_model(policy: &std::path::Path, model: &str) {
-    use std::io::Read;
-    let mut head = [0u8; 4096];
-    let n = std::fs::File::open(policy)
-        .and_then(|mut f| f.read(&mut head))
-        .unwrap_or(0);
-    // the file may be Latin-1 (as its declaration says): read a byte as a character then
-    let text: String = match std::str::from_utf8(&head[..n]) {
-        Ok(t) => t.to_string(),
-        Err(e) if e.error_len().is_none() => String::from_utf8_lossy(&head[..n]).into_owned(),
-        Err(_) => head[..n].iter().map(|&b| b as char).collect(),
-    };
-    let Some(start) = text.find(" model=\"").map(|i| i + 8) else {
-        return;
-    };
-    let Some(len) = text[start..].find('"') else {
-        return;
-    };
-    let named = &text[start..start + len];
+/// sizes already agree: a renamed file is common, so this is no error).
+fn warn_if_other_model(policy: &std::path::Path, named: Option<&str>, model: &str) {
     let ours = std::path::Path::new(model)
         .file_name()
         .map_or(model.to_string(), |n| n.to_string_lossy().into_owned());
-    if !named.is_empty() && named != ours {
+    if let Some(named) = named.filter(|n| !n.is_empty() && *n != ours) {
         crate::out::note(format_args!(
             "barkeep: warning: {} was solved for the model `{named}`, and is run on `{ours}` (their sizes agree)",
             policy.display()
@@ -338,8 +320,8 @@ pub fn run(a: Args) -> Result<(), Fail> {
     let progress = Progress::new(cfg.episodes as u64, "episodes", a.quiet || a.json);
     let (r, report) = match (&a.policy, a.planner) {
         (Some(path), _) => {
-            let policy = read_policy_file(path, m.n_actions()).input()?;
-            warn_if_other_model(path, &a.model);
+            let (policy, named) = read_policy_file_named(path, m.n_actions()).input()?;
+            warn_if_other_model(path, named.as_deref(), &a.model);
             if policy.n_states() != m.n_states() {
                 return Err(Fail::input(format!(
                     "{}: the policy's vectors have {} entries, the model has {} states",

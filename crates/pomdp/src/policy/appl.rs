@@ -176,7 +176,18 @@ enum Open {
 /// Reads APPL policy XML (dense or sparse vectors). `n_actions` bounds the actions named; the
 /// vector length comes from the file's `vectorLength`.
 pub fn read_policy(text: &str, file: &str, n_actions: usize) -> Result<AlphaVectorPolicy> {
+    read_policy_named(text, file, n_actions).map(|(p, _)| p)
+}
+
+/// [`read_policy`], also returning the `model="…"` the file names (the model it was solved for),
+/// when it names one.
+pub fn read_policy_named(
+    text: &str,
+    file: &str,
+    n_actions: usize,
+) -> Result<(AlphaVectorPolicy, Option<String>)> {
     let ctx = Ctx { file, text };
+    let mut model: Option<String> = None;
     let mut reader = Reader::from_str(text);
     reader.config_mut().trim_text(true);
     let mut length: Option<usize> = None;
@@ -209,7 +220,14 @@ pub fn read_policy(text: &str, file: &str, n_actions: usize) -> Result<AlphaVect
                     _ => unreachable!(),
                 };
                 match e.name().as_ref() {
-                    b"Policy" => seen_policy = true,
+                    b"Policy" => {
+                        seen_policy = true;
+                        model = e
+                            .try_get_attribute("model")
+                            .ok()
+                            .flatten()
+                            .and_then(|a| a.unescape_value().ok().map(|v| v.into_owned()));
+                    }
                     b"AlphaVector" => {
                         let n = attr_usize(&ctx, pos, &e, "vectorLength")?.ok_or_else(|| {
                             ctx.err(pos, "<AlphaVector> needs a `vectorLength` attribute")
@@ -324,7 +342,9 @@ pub fn read_policy(text: &str, file: &str, n_actions: usize) -> Result<AlphaVect
             ));
         }
     }
-    AlphaVectorPolicy::new(n, n_actions, vectors).map_err(|e| ctx.err(end, e.to_string()))
+    let policy =
+        AlphaVectorPolicy::new(n, n_actions, vectors).map_err(|e| ctx.err(end, e.to_string()))?;
+    Ok((policy, model))
 }
 
 fn finish(ctx: &Ctx<'_>, o: Open, n: usize) -> Result<AlphaVector> {
@@ -368,6 +388,14 @@ pub fn read_policy_file(
     path: impl AsRef<std::path::Path>,
     n_actions: usize,
 ) -> Result<AlphaVectorPolicy> {
+    read_policy_file_named(path, n_actions).map(|(p, _)| p)
+}
+
+/// [`read_policy_file`], also returning the model the file names ([`read_policy_named`]).
+pub fn read_policy_file_named(
+    path: impl AsRef<std::path::Path>,
+    n_actions: usize,
+) -> Result<(AlphaVectorPolicy, Option<String>)> {
     let path = path.as_ref();
     let bytes = crate::io::read_bytes_capped(path, crate::io::DEFAULT_READ_CAP)?;
     let text = match String::from_utf8(bytes) {
@@ -378,7 +406,7 @@ pub fn read_policy_file(
         }
         Err(e) => return Err(crate::io::not_utf8(path, e)),
     };
-    read_policy(&text, &path.display().to_string(), n_actions)
+    read_policy_named(&text, &path.display().to_string(), n_actions)
 }
 
 #[cfg(test)]
@@ -413,6 +441,16 @@ mod tests {
         let text = write_policy(&p, "tiger.pomdp");
         assert!(text.contains("<Vector action=\"1\" obsValue=\"0\">-81.5975 28.4025 </Vector>"));
         assert_eq!(read_policy(&text, "x.policy", 3).unwrap(), p);
+    }
+
+    #[test]
+    fn the_model_name_round_trips_in_ascii() {
+        let p = tiger_like();
+        let text = write_policy(&p, "tigré <&\"> .pomdp");
+        assert!(text.is_ascii());
+        let (q, model) = read_policy_named(&text, "x.policy", 3).unwrap();
+        assert_eq!(q, p);
+        assert_eq!(model.as_deref(), Some("tigré <&\"> .pomdp"));
     }
 
     #[test]

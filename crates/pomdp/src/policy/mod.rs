@@ -8,7 +8,8 @@ mod appl;
 pub use alpha::{AlphaVector, AlphaVectorPolicy};
 pub use alpha_file::{read_alpha, write_alpha};
 pub use appl::{
-    read_policy, read_policy_file, write_policy, write_policy_file, write_policy_to, PolicyWriter,
+    read_policy, read_policy_file, read_policy_file_named, read_policy_named, write_policy,
+    write_policy_file, write_policy_to, PolicyWriter,
 };
 
 use crate::rng::SimRng;
