@@ -14,9 +14,7 @@ static DEADLINE_US: AtomicU64 = AtomicU64::new(u64::MAX);
 /// The resident-memory budget in kB (`u64::MAX`: none).
 static BUDGET_KB: AtomicU64 = AtomicU64::new(u64::MAX);
 
-/// The share of the memory budget at which a long step stops early: the executor then ends the
-/// run with `memory` before the next step could pass the budget.
-pub const MEMORY_MARGIN: f64 = 0.95;
+use barkeep_pomdp_solvers::executor::MEMORY_MARGIN;
 
 /// Installs the handler (once per process) and returns the flag it sets, for the executor.
 pub fn install() -> Arc<AtomicBool> {

@@ -117,6 +117,11 @@ pub struct Outcome {
     pub progress: Progress,
 }
 
+/// The share of a memory budget at which a run stops: between iterations here, and inside a long
+/// step for callers whose [`Cancel`](barkeep_pomdp::bounds::Cancel) watches the budget, so that
+/// the next step cannot pass it.
+pub const MEMORY_MARGIN: f64 = 0.95;
+
 /// Resident set size of this process in MB, from `/proc/self/statm` (Linux).
 pub fn rss_mb() -> Option<f64> {
     let text = std::fs::read_to_string("/proc/self/statm").ok()?;
@@ -183,9 +188,11 @@ pub fn run(
         }
         if let (Some(budget), Some(rss)) = (stop.memory_mb, p.rss_mb) {
             // stop before the next iteration, at the pace memory has been growing, could pass it
-            // (or once within 5 % of it: a long step may have stopped early to stay inside)
+            // (or once within the margin of it: a long step may have stopped early to stay inside)
             let jump = solver.next_iteration_bytes() as f64 / 1e6;
-            if rss + (last_growth.max(0.0) * 2.0).max(jump) >= budget || rss >= 0.95 * budget {
+            if rss + (last_growth.max(0.0) * 2.0).max(jump) >= budget
+                || rss >= MEMORY_MARGIN * budget
+            {
                 break Termination::Memory;
             }
         }

@@ -103,6 +103,11 @@ impl Blocks {
         self.set_column(i, values.iter().copied());
     }
 
+    /// Bytes of the vectors' values (whole blocks).
+    fn value_bytes(&self) -> usize {
+        self.blocks.len() * LANES * self.n_states * 8
+    }
+
     /// Index of each id.
     fn index(&self) -> HashMap<u64, usize> {
         self.ids
@@ -190,6 +195,14 @@ impl Blocks {
         }
         best
     }
+}
+
+/// `ids` once each, sorted: a vector's links.
+fn distinct(ids: impl Iterator<Item = u64>) -> Box<[u64]> {
+    let mut v: Vec<u64> = ids.collect();
+    v.sort_unstable();
+    v.dedup();
+    v.into_boxed_slice()
 }
 
 /// The vector that stands for `id` after the removals in `forward`.
@@ -361,10 +374,7 @@ impl LowerBound {
         if !self.forward.is_empty() {
             let rewrite = |blocks: &mut Blocks, forward: &HashMap<u64, u64>| {
                 for l in blocks.links.iter_mut() {
-                    let mut links: Vec<u64> = l.iter().map(|&id| resolve(forward, id)).collect();
-                    links.sort_unstable();
-                    links.dedup();
-                    *l = links.into_boxed_slice();
+                    *l = distinct(l.iter().map(|&id| resolve(forward, id)));
                 }
             };
             rewrite(&mut self.alphas, &self.forward);
@@ -520,9 +530,7 @@ impl LowerBound {
             *v = r + g * *v;
         }
         let value = b.dot(&values);
-        let mut links: Vec<u64> = choice.iter().map(|&i| self.alphas.ids[i]).collect();
-        links.sort_unstable();
-        links.dedup();
+        let links = distinct(choice.iter().map(|&i| self.alphas.ids[i])).into_vec();
         LowerBackup {
             alpha: Alpha {
                 action: a,
@@ -653,9 +661,7 @@ impl LowerBound {
         [&self.alphas, &self.archive]
             .iter()
             .map(|b| {
-                b.blocks.len() * LANES * self.n_states * 8
-                    + b.len() * 40
-                    + b.links.iter().map(|l| l.len() * 8).sum::<usize>()
+                b.value_bytes() + b.len() * 40 + b.links.iter().map(|l| l.len() * 8).sum::<usize>()
             })
             .sum::<usize>()
             + self.forward.len() * 32
@@ -682,7 +688,7 @@ impl LowerBound {
 
     /// Bytes of the set's vectors (what a pruning or a replacement may copy to the archive).
     pub fn set_bytes(&self) -> usize {
-        self.alphas.blocks.len() * LANES * self.n_states * 8
+        self.alphas.value_bytes()
     }
 
     /// Vectors in the archive: pruned from the set, kept because a plan continues with them.

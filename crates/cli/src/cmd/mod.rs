@@ -66,20 +66,22 @@ pub fn memory_budget_mb(flag: Option<f64>) -> f64 {
     flag.unwrap_or_else(|| available_mb().map_or(4096.0, |m| 0.9 * m))
 }
 
-/// MemAvailable from `/proc/meminfo`, MB.
-fn available_mb() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+/// The `KEY:  N kB` line of a `/proc` file, in MB.
+fn proc_kb_field_mb(file: &str, key: &str) -> Option<f64> {
+    let text = std::fs::read_to_string(file).ok()?;
+    let line = text.lines().find(|l| l.starts_with(key))?;
     let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024.0 / 1e6)
 }
 
+/// MemAvailable from `/proc/meminfo`, MB.
+fn available_mb() -> Option<f64> {
+    proc_kb_field_mb("/proc/meminfo", "MemAvailable:")
+}
+
 /// The process's peak resident memory (VmHWM in `/proc/self/status`), MB.
 pub fn peak_rss_mb() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = text.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024.0 / 1e6)
+    proc_kb_field_mb("/proc/self/status", "VmHWM:")
 }
 
 /// Refuses a memory budget below what the solvers need before their first iteration: the model

@@ -233,7 +233,7 @@ fn bound_solve(m: &TabularPomdp, a: &Args) -> Result<(AlphaVectorPolicy, Report)
         cpu_s: cpu.elapsed().as_secs_f64(),
         wall_s: wall.elapsed().as_secs_f64(),
         alphas: result.policy.vectors().len(),
-        policy_alphas: result.policy.vectors().len(),
+        policy_alphas: 0,
         beliefs: 0,
         backups: 0,
         iterations: result.iterations as u64,
@@ -318,10 +318,11 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
     if matches!(a.algo, Algo::Sarsop | Algo::Perseus | Algo::Pbvi) {
         super::check_footprint(&m, budget, a.memory.is_some())?;
     }
-    let (policy_or_solver, report) = match a.algo {
+    // the solve's result, and a failure to print its progress (reported once it is saved)
+    let (written, report, stdout_error) = match a.algo {
         Algo::Qmdp | Algo::Fib | Algo::Blind => {
             let (p, r) = bound_solve(&m, &a)?;
-            (Written::Policy(p), r)
+            (Written::Policy(p), r, None)
         }
         _ => {
             let cancel = crate::stop::cancel();
@@ -402,14 +403,10 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                 peak_rss_mb: None,
                 memory_budget_mb: Some(budget),
             };
-            if let Some(f) = show.stdout_error.take() {
-                // the solve is done: save it, then say what failed
-                return finish(&a, &m, Written::Solver(solver), report, Some(f));
-            }
-            (Written::Solver(solver), report)
+            (Written::Solver(solver), report, show.stdout_error.take())
         }
     };
-    finish(&a, &m, policy_or_solver, report, None)
+    finish(&a, &m, written, report, stdout_error)
 }
 
 /// What `solve` writes its policy from.
