@@ -163,33 +163,88 @@ fn write_file_atomic(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
 ) -> Result<()> {
+    replace_file(path, |tmp| {
+        let f = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(tmp)
+            .map_err(|e| io_error(path, e))?;
+        let mut w = BufWriter::new(f);
+        write(&mut w)
+            .and_then(|_| w.flush())
+            .map_err(|e| io_error(path, e))
+    })
+}
+
+/// Replaces the regular file `path` (or creates it) with what `produce` writes to the temporary
+/// path it is given, beside the target and with the target's extension (`.NAME.tmp-PID-N.EXT`):
+/// stale temporaries removed first, the old file's permissions kept, the new one flushed to disk
+/// and renamed over the target; the temporary is removed on failure.
+fn replace_file<E: From<PomdpError>>(
+    path: &Path,
+    produce: impl FnOnce(&Path) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
     let dir = parent_of(path);
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     remove_stale_temps(&dir, &name);
-    let tmp = dir.join(format!(
-        ".{name}.tmp-{}-{}",
-        std::process::id(),
-        TEMP_COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
+    let tmp = dir.join(temp_name(&name, path));
     let permissions = fs::metadata(path).ok().map(|m| m.permissions());
-    let result = (|| {
-        let f = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
-        let mut w = BufWriter::new(f);
-        write(&mut w)?;
-        let f = w.into_inner().map_err(|e| e.into_error())?;
-        if let Some(p) = permissions {
-            f.set_permissions(p)?;
-        }
-        f.sync_all()?;
-        fs::rename(&tmp, path)
-    })();
+    let result = produce(&tmp).and_then(|_| {
+        (|| {
+            let f = OpenOptions::new().write(true).open(&tmp)?;
+            if let Some(p) = permissions {
+                f.set_permissions(p)?;
+            }
+            f.sync_all()?;
+            fs::rename(&tmp, path)
+        })()
+        .map_err(|e| E::from(io_error(path, e)))
+    });
     if result.is_err() {
         let _ = fs::remove_file(&tmp);
     }
-    result.map_err(|e| io_error(path, e))
+    result
+}
+
+/// A temporary name for `name`, unique in this process, keeping `path`'s extension (plotters picks
+/// an image encoder from it).
+fn temp_name(name: &str, path: &Path) -> String {
+    let ext = path
+        .extension()
+        .map_or(String::new(), |e| format!(".{}", e.to_string_lossy()));
+    format!(
+        ".{name}.tmp-{}-{}{ext}",
+        std::process::id(),
+        TEMP_COUNTER.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+/// Writes what `produce` writes to a file path to `path`, as [`write_with`] does: for a regular
+/// file, `produce` writes a temporary beside it that replaces it atomically; for a device, a FIFO
+/// or stdout, it writes a temporary in the system's temporary folder, whose bytes are then copied
+/// in. For writers that need a path of their own (image encoders).
+pub fn write_by_path<E: From<PomdpError>>(
+    path: &Path,
+    produce: impl FnOnce(&Path) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
+    match resolve_output(path)? {
+        Target::File(p) => replace_file(&p, produce),
+        Target::Stdout | Target::Stream(_) => {
+            let name = path
+                .file_name()
+                .map_or("output".into(), |n| n.to_string_lossy().into_owned());
+            let tmp = std::env::temp_dir().join(temp_name(&name, path));
+            let result = produce(&tmp).and_then(|_| {
+                let bytes = fs::read(&tmp).map_err(|e| E::from(io_error(&tmp, e)))?;
+                Ok(write_with(path, |w| w.write_all(&bytes))?)
+            });
+            let _ = fs::remove_file(&tmp);
+            result
+        }
+    }
 }
 
 /// Writes `bytes` to `path` as [`write_with`] does.

@@ -203,51 +203,8 @@ pub fn figure2(path: &Path, panels: &[Panel<'_>]) -> Result<()> {
 /// Draws a figure (PNG or GIF) with `draw` to a temporary name beside `path`, then renames it:
 /// no half-drawn file is ever left at `path`.
 pub fn draw_atomic(path: &Path, draw: &dyn Fn(&Path) -> Result<()>) -> Result<()> {
-    use barkeep_pomdp::io::{resolve_output, write_with, Target};
     // a directory is refused; a device, a FIFO or stdout gets the drawn bytes copied in
-    let target = resolve_output(path)?;
-    if !matches!(target, Target::File(_)) {
-        let tmp_dir = std::env::temp_dir();
-        let ext = path
-            .extension()
-            .map_or("png".into(), |e| e.to_string_lossy());
-        let tmp = tmp_dir.join(format!(".barkeep-figure-{}.{ext}", std::process::id()));
-        let result = draw(&tmp).and_then(|_| {
-            let bytes = std::fs::read(&tmp).map_err(|source| PourError::Io {
-                path: tmp.clone(),
-                source,
-            })?;
-            Ok(write_with(path, |w| w.write_all(&bytes))?)
-        });
-        let _ = std::fs::remove_file(&tmp);
-        return result;
-    }
-    let path = match &target {
-        Target::File(p) => p.as_path(),
-        _ => path,
-    };
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map_or("figure".into(), |n| n.to_string_lossy());
-    // the temporary name keeps the extension: plotters picks the encoder from it
-    let ext = path
-        .extension()
-        .map_or("png".into(), |e| e.to_string_lossy());
-    let tmp = dir.join(format!(".{name}.tmp-{}.{ext}", std::process::id()));
-    let result = draw(&tmp).and_then(|_| {
-        std::fs::rename(&tmp, path).map_err(|source| PourError::Io {
-            path: path.to_path_buf(),
-            source,
-        })
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    barkeep_pomdp::io::write_by_path(path, draw)
 }
 
 const PLANNER_COLOURS: [RGBColor; 7] = [
