@@ -109,21 +109,7 @@ impl Calibration {
     pub fn validate(&self) -> std::result::Result<(), String> {
         Glass::new(self.source.radius, self.source.height).map_err(|e| format!("source: {e}"))?;
         let volume = self.source.volume();
-        let check = |what: &str, o: &Overshoot| -> std::result::Result<(), String> {
-            if o.gain > 0.0
-                && o.gain <= 10.0
-                && o.offset_ml.abs() <= volume
-                && o.onset_shift_deg.abs() < 90.0
-                && o.shift_per_fill_deg.abs() < 180.0
-            {
-                Ok(())
-            } else {
-                Err(format!(
-                    "{what}: gain {:?}, offset {:?} mL, onset shift {:?}°, shift per fill {:?}°: expected a gain in (0, 10], |offset| ≤ {volume:.0} mL, |shift| < 90°, |shift per fill| < 180°",
-                    o.gain, o.offset_ml, o.onset_shift_deg, o.shift_per_fill_deg
-                ))
-            }
-        };
+        let check = |what: &str, o: &Overshoot| o.check(volume).map_err(|m| format!("{what}: {m}"));
         check("overshoot", &self.overshoot)?;
         for (i, f) in self.families.iter().enumerate() {
             check(&format!("families[{i}].overshoot"), &f.overshoot)?;

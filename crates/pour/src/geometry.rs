@@ -210,6 +210,24 @@ pub struct Overshoot {
 }
 
 impl Overshoot {
+    /// Checks the correction for a glass of `volume` mL: a gain in (0, 10], |offset| at most the
+    /// volume, |onset shift| < 90°, |shift per fill| < 180°. The message names each value.
+    pub fn check(&self, volume: f64) -> std::result::Result<(), String> {
+        if self.gain > 0.0
+            && self.gain <= 10.0
+            && self.offset_ml.abs() <= volume
+            && self.onset_shift_deg.abs() < 90.0
+            && self.shift_per_fill_deg.abs() < 180.0
+        {
+            Ok(())
+        } else {
+            Err(format!(
+                "overshoot gain {:?}, offset {:?} mL, onset shift {:?}°, shift per fill {:?}°: expected a gain in (0, 10], |offset| at most the glass's volume ({volume:.0} mL), |shift| < 90°, |shift per fill| < 180°",
+                self.gain, self.offset_ml, self.onset_shift_deg, self.shift_per_fill_deg
+            ))
+        }
+    }
+
     /// No correction: the quasi-static pour.
     pub const NONE: Overshoot = Overshoot {
         onset_shift_deg: 0.0,

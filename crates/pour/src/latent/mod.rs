@@ -253,20 +253,10 @@ impl Scenario {
                 format!("{}: expected a cost in [0, 1000]", self.pour_cost),
             ));
         }
-        let o = self.model.overshoot;
-        let volume = self.source.volume();
-        if !(o.gain > 0.0
-            && o.gain <= 10.0
-            && o.offset_ml.abs() <= volume
-            && o.onset_shift_deg.abs() < 90.0
-            && o.shift_per_fill_deg.abs() < 180.0)
-        {
-            return Err(PourError::invalid(
-                "model",
-                format!("overshoot gain {}, offset {} mL, shift {}°, shift per fill {}°: expected a gain in (0, 10], |offset| at most the source's volume ({volume:.0} mL), |shift| < 90°, |shift per fill| < 180°", o.gain, o.offset_ml, o.onset_shift_deg, o.shift_per_fill_deg),
-            ));
-        }
-        Ok(())
+        self.model
+            .overshoot
+            .check(self.source.volume())
+            .map_err(|m| PourError::invalid("model", m))
     }
 
     /// The bounds of V0 (mL).
