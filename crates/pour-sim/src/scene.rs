@@ -29,6 +29,12 @@ use crate::error::{Result, SimError};
 
 /// The slowest tilt (°/s): slower pours would run for many simulated minutes.
 pub const MIN_SPEED_DEG_S: f64 = 1.0;
+/// The fastest tilt (°/s).
+pub const MAX_SPEED_DEG_S: f64 = 3600.0;
+/// The most balls a scene holds.
+pub const MAX_PARTICLES: usize = 20_000;
+/// The deepest tilt (degrees).
+pub const MAX_ANGLE_DEG: f64 = 135.0;
 /// The least fill of the held glass (a fraction): below it the balls, whose size follows the fill,
 /// become so small that the scene's broad phase needs gigabytes.
 pub const MIN_FILL: f64 = 0.01;
@@ -110,12 +116,17 @@ impl SceneConfig {
         let ranged = [
             ("wall_cm", self.wall_cm, 0.05, 5.0),
             ("packing", self.packing, 0.05, 0.74),
-            ("speed_deg_s", self.speed_deg_s, MIN_SPEED_DEG_S, 3600.0),
+            (
+                "speed_deg_s",
+                self.speed_deg_s,
+                MIN_SPEED_DEG_S,
+                MAX_SPEED_DEG_S,
+            ),
             (
                 "return_speed_deg_s",
                 self.return_speed_deg_s,
                 MIN_SPEED_DEG_S,
-                3600.0,
+                MAX_SPEED_DEG_S,
             ),
             ("dt", self.dt, 1e-4, 0.02),
         ];
@@ -137,10 +148,10 @@ impl SceneConfig {
                 format!("{:?}: expected a fraction in [{MIN_FILL}, 1]", self.fill),
             ));
         }
-        if !(1..=20_000).contains(&self.particles) {
+        if !(1..=MAX_PARTICLES).contains(&self.particles) {
             return Err(SimError::invalid(
                 "particles",
-                format!("{}: expected 1 to 20000", self.particles),
+                format!("{}: expected 1 to {MAX_PARTICLES}", self.particles),
             ));
         }
         if !(1..=8).contains(&self.receivers) {
@@ -180,9 +191,9 @@ impl SceneConfig {
             ));
         }
         // the longest pour (to 135°) must end within the cap on simulated time
-        let longest = 135.0 / self.speed_deg_s
+        let longest = MAX_ANGLE_DEG / self.speed_deg_s
             + self.hold_s
-            + 135.0 / self.return_speed_deg_s
+            + MAX_ANGLE_DEG / self.return_speed_deg_s
             + self.settle_s
             + self.after_s;
         if longest > MAX_SIM_S {
@@ -709,10 +720,10 @@ impl Scene {
     /// One pour: tilt about the lip to `angle_deg` at the set speed, hold, return upright, and
     /// settle. Returns the counts afterwards.
     pub fn pour(&mut self, angle_deg: f64) -> Result<Counts> {
-        if !(0.0..=135.0).contains(&angle_deg) {
+        if !(0.0..=MAX_ANGLE_DEG).contains(&angle_deg) {
             return Err(SimError::invalid(
                 "angle",
-                format!("{angle_deg}°: expected 0° to 135°"),
+                format!("{angle_deg}°: expected 0° to {MAX_ANGLE_DEG}°"),
             ));
         }
         let c = self.config.clone();

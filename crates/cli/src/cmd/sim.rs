@@ -8,7 +8,10 @@ use barkeep_pour::calibration::Calibration;
 use barkeep_pour::geometry::PourModel;
 use barkeep_pour_sim::calibrate::{fit, load_runs, sweep, table, write_outputs, SweepConfig};
 use barkeep_pour_sim::render::{write_frames, write_gif};
-use barkeep_pour_sim::scene::{Counts, Place, Scene, SceneConfig};
+use barkeep_pour_sim::scene::{
+    Counts, Place, Scene, SceneConfig, MAX_ANGLE_DEG, MAX_PARTICLES, MAX_SPEED_DEG_S, MIN_FILL,
+    MIN_SPEED_DEG_S,
+};
 use serde::Serialize;
 
 use super::{json, write_output};
@@ -106,9 +109,10 @@ fn pictures(scene: &Scene, frames: Option<&Path>, gif: Option<&Path>) -> Result<
 
 /// Runs `pour-sim`.
 pub fn pour_sim(a: PourSimArgs) -> Result<(), Fail> {
-    if !(1.0..=100.0).contains(&a.fill) {
+    if !(MIN_FILL * 100.0..=100.0).contains(&a.fill) {
         return Err(Fail::input(format!(
-            "--fill must be a percentage in [1, 100], found {:?}",
+            "--fill must be a percentage in [{}, 100], found {:?}",
+            MIN_FILL * 100.0,
             a.fill
         )));
     }
@@ -271,20 +275,28 @@ pub struct CalibrateArgs {
 
 /// Runs `calibrate`.
 pub fn calibrate(a: CalibrateArgs) -> Result<(), Fail> {
-    if a.fills.iter().any(|f| !(*f >= 1.0 && *f <= 100.0)) {
-        return Err(Fail::input("--fills: every fill must be in [1, 100] %"));
-    }
-    if a.angles.iter().any(|x| !(0.0..=135.0).contains(x)) {
-        return Err(Fail::input("--angles: every angle must be in [0, 135]°"));
-    }
-    if a.speeds.iter().any(|x| !(1.0..=3600.0).contains(x)) {
-        return Err(Fail::input(
-            "--speeds: every speed must be in [1, 3600] °/s",
-        ));
-    }
-    if !(1..=20_000).contains(&a.particles) {
+    let least = MIN_FILL * 100.0;
+    if a.fills.iter().any(|f| !(least..=100.0).contains(f)) {
         return Err(Fail::input(format!(
-            "--particles must be 1 to 20000, found {}",
+            "--fills: every fill must be in [{least}, 100] %"
+        )));
+    }
+    if a.angles.iter().any(|x| !(0.0..=MAX_ANGLE_DEG).contains(x)) {
+        return Err(Fail::input(format!(
+            "--angles: every angle must be in [0, {MAX_ANGLE_DEG}]°"
+        )));
+    }
+    if a.speeds
+        .iter()
+        .any(|x| !(MIN_SPEED_DEG_S..=MAX_SPEED_DEG_S).contains(x))
+    {
+        return Err(Fail::input(format!(
+            "--speeds: every speed must be in [{MIN_SPEED_DEG_S}, {MAX_SPEED_DEG_S}] °/s"
+        )));
+    }
+    if !(1..=MAX_PARTICLES).contains(&a.particles) {
+        return Err(Fail::input(format!(
+            "--particles must be 1 to {MAX_PARTICLES}, found {}",
             a.particles
         )));
     }
