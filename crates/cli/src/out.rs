@@ -13,11 +13,16 @@ static CLOSED: AtomicBool = AtomicBool::new(false);
 
 /// Writes `text` to stdout. A broken pipe is not an error (later output is dropped).
 pub fn print(text: impl Display) -> Result<(), Fail> {
+    write_bytes(text.to_string().as_bytes())
+}
+
+/// Writes `bytes` to stdout, as [`print`] does.
+pub fn write_bytes(bytes: &[u8]) -> Result<(), Fail> {
     if CLOSED.load(Ordering::Relaxed) {
         return Ok(());
     }
     let mut out = std::io::stdout().lock();
-    match write!(out, "{text}").and_then(|_| out.flush()) {
+    match out.write_all(bytes).and_then(|_| out.flush()) {
         Ok(()) => Ok(()),
         Err(e) if e.kind() == ErrorKind::BrokenPipe => {
             CLOSED.store(true, Ordering::Relaxed);

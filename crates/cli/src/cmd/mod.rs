@@ -108,15 +108,7 @@ pub fn check_footprint(m: &TabularPomdp, budget_mb: f64, from_flag: bool) -> Res
 pub fn write_output(path: Option<&Path>, bytes: &[u8]) -> Result<(), Fail> {
     match path {
         Some(p) => barkeep_pomdp::io::write_atomic(p, bytes).map_err(Fail::pomdp),
-        None => {
-            use std::io::Write;
-            let mut out = std::io::stdout().lock();
-            match out.write_all(bytes).and_then(|_| out.flush()) {
-                // the reader went away (`barkeep gen tag | head`): nothing left to say
-                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-                r => r.map_err(|e| Fail::other(format!("stdout: {e}"))),
-            }
-        }
+        None => crate::out::write_bytes(bytes),
     }
 }
 
