@@ -669,12 +669,8 @@ impl LowerBound {
 
     /// Streams the policy ([`LowerBound::policy`]) as APPL XML without copying the vectors.
     pub fn write_policy(&self, w: &mut dyn std::io::Write, model: &str) -> std::io::Result<()> {
-        let mut xml = barkeep_pomdp::policy::PolicyWriter::start(
-            w,
-            self.n_states,
-            self.alphas.len() + self.archive.len(),
-            model,
-        )?;
+        let mut xml =
+            barkeep_pomdp::policy::PolicyWriter::start(w, self.n_states, self.policy_len(), model)?;
         for blocks in [&self.alphas, &self.archive] {
             for i in 0..blocks.len() {
                 xml.vector(
@@ -689,6 +685,11 @@ impl LowerBound {
     /// Bytes of the set's vectors (what a pruning or a replacement may copy to the archive).
     pub fn set_bytes(&self) -> usize {
         self.alphas.value_bytes()
+    }
+
+    /// Vectors in the policy ([`LowerBound::policy`]): the set's and the archive's.
+    pub fn policy_len(&self) -> usize {
+        self.alphas.len() + self.archive.len()
     }
 
     /// Vectors in the archive: pruned from the set, kept because a plan continues with them.

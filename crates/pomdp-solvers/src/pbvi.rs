@@ -169,7 +169,7 @@ impl Solver for Pbvi<'_> {
         self.lower.write_policy(w, model)
     }
     fn policy_len(&self) -> usize {
-        self.lower.len() + self.lower.archived()
+        self.lower.policy_len()
     }
     fn next_iteration_bytes(&self) -> usize {
         // a sweep builds the next bound beside the current one

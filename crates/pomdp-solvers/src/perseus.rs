@@ -160,7 +160,7 @@ impl Solver for Perseus<'_> {
         self.lower.write_policy(w, model)
     }
     fn policy_len(&self) -> usize {
-        self.lower.len() + self.lower.archived()
+        self.lower.policy_len()
     }
     fn next_iteration_bytes(&self) -> usize {
         // the new set beside the old, which then moves to the archive

@@ -370,7 +370,7 @@ impl Solver for Sarsop<'_> {
         self.lower.write_policy(w, model)
     }
     fn policy_len(&self) -> usize {
-        self.lower.len() + self.lower.archived()
+        self.lower.policy_len()
     }
     fn next_iteration_bytes(&self) -> usize {
         if (self.trials + 1) % self.cfg.prune_every == 0 {
