@@ -9,7 +9,7 @@ use barkeep_pomdp_solvers::pbvi::{Pbvi, PbviConfig};
 use barkeep_pomdp_solvers::perseus::{Perseus, PerseusConfig};
 use barkeep_pomdp_solvers::sarsop::{Sarsop, SarsopConfig};
 use barkeep_pomdp_solvers::Solver;
-use common::Ordered;
+use common::{exact_value, Ordered};
 
 fn solve(solver: &mut dyn Solver, precision: f64, iterations: u64) -> (Termination, f64, f64) {
     let mut check = Ordered(0);
@@ -125,96 +125,11 @@ impl ExplicitPomdp for Door {
     }
 }
 
-/// The vectors of a two-state value function that are the maximum somewhere in [0, 1]: the upper
-/// envelope of the lines `p ↦ α0·p + α1·(1 − p)`, computed exactly.
-fn envelope(mut v: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
-    // slope m = α0 − α1, intercept c = α1
-    v.sort_by(|x, y| {
-        (x[0] - x[1])
-            .total_cmp(&(y[0] - y[1]))
-            .then(x[1].total_cmp(&y[1]))
-    });
-    let mut lines: Vec<[f64; 2]> = Vec::new();
-    for x in v {
-        if let Some(last) = lines.last() {
-            if ((last[0] - last[1]) - (x[0] - x[1])).abs() < 1e-12 {
-                lines.pop();
-            }
-        }
-        lines.push(x);
-    }
-    let (m, c) = (|l: &[f64; 2]| l[0] - l[1], |l: &[f64; 2]| l[1]);
-    let cross = |a: &[f64; 2], b: &[f64; 2]| (c(a) - c(b)) / (m(b) - m(a));
-    let mut hull: Vec<[f64; 2]> = Vec::new();
-    for l in lines {
-        while hull.len() >= 2
-            && cross(&hull[hull.len() - 2], &l)
-                <= cross(&hull[hull.len() - 2], &hull[hull.len() - 1])
-        {
-            hull.pop();
-        }
-        hull.push(l);
-    }
-    // keep the pieces that meet [0, 1]
-    let n = hull.len();
-    (0..n)
-        .filter(|&i| {
-            let left = if i == 0 {
-                f64::NEG_INFINITY
-            } else {
-                cross(&hull[i - 1], &hull[i])
-            };
-            let right = if i + 1 == n {
-                f64::INFINITY
-            } else {
-                cross(&hull[i], &hull[i + 1])
-            };
-            right >= 0.0 && left <= 1.0
-        })
-        .map(|i| hull[i])
-        .collect()
-}
-
-/// Exact finite-horizon value iteration for two-state models: every backed-up vector, pruned to
-/// the exact upper envelope.
-fn exact_value(m: &TabularPomdp, horizon: usize, b0: f64) -> f64 {
-    let mut set: Vec<[f64; 2]> = vec![[0.0, 0.0]];
-    let g = m.discount();
-    for _ in 0..horizon {
-        let mut cand = Vec::new();
-        for a in 0..m.n_actions() {
-            // g_{a,o,α}(s) = Σ_s' T(s' | s, a) O(o | s', a) α(s')
-            let proj = |o: usize, al: &[f64; 2]| -> [f64; 2] {
-                let mut v = [0.0; 2];
-                for (s, vs) in v.iter_mut().enumerate() {
-                    for (s2, p) in m.transition(a).row_iter(s) {
-                        *vs += p * m.observation(a).get(s2, o) * al[s2];
-                    }
-                }
-                v
-            };
-            for al0 in &set {
-                for al1 in &set {
-                    let (p0, p1) = (proj(0, al0), proj(1, al1));
-                    cand.push([
-                        m.reward(0, a) + g * (p0[0] + p1[0]),
-                        m.reward(1, a) + g * (p0[1] + p1[1]),
-                    ]);
-                }
-            }
-        }
-        set = envelope(cand);
-    }
-    set.iter()
-        .map(|a| a[0] * b0 + a[1] * (1.0 - b0))
-        .fold(f64::NEG_INFINITY, f64::max)
-}
-
 #[test]
 fn solvers_agree_with_exact_value_iteration() {
     let m = TabularPomdp::from_explicit(&Door).unwrap();
-    // 0.6^60 · 10 / 0.4 < 1e-12: horizon 60 is the infinite-horizon value to that precision
-    let exact = exact_value(&m, 60, 0.3);
+    // exact value iteration at the initial belief (0.3, 0.7), to 1e-10
+    let exact = exact_value(&m).unwrap();
     let mut s = Sarsop::new(
         &m,
         SarsopConfig {
