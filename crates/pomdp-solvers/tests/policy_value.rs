@@ -123,33 +123,30 @@ fn the_policy_value_function_is_a_bellman_floor() {
     // beliefs the policy reaches: simulate it and test every belief on the way
     let mut rng = barkeep_pomdp::rng::rng_for(9, 0);
     let mut worst = f64::INFINITY;
-    let mut post = Vec::new();
     for _ in 0..40 {
         let mut b = m.initial_belief().to_vec();
         for _ in 0..30 {
             let (i, v) = policy.best(&b);
             let a = policy.vectors()[i].action;
-            let mut q: f64 = (0..m.n_states()).map(|s| b[s] * m.reward(s, a)).sum();
-            for o in 0..m.n_observations() {
-                if let Ok(p) = update_belief(&m, &b, a, o, &mut post) {
-                    q += m.discount() * p * policy.value(&post);
-                }
-            }
-            worst = worst.min(q - v);
-            // move on along a sampled observation
-            let probs: Vec<(usize, f64, Vec<f64>)> = (0..m.n_observations())
+            // the posteriors of the possible observations, with their probabilities
+            let posts: Vec<(f64, Vec<f64>)> = (0..m.n_observations())
                 .filter_map(|o| {
                     let mut out = Vec::new();
-                    update_belief(&m, &b, a, o, &mut out)
-                        .ok()
-                        .map(|p| (o, p, out))
+                    update_belief(&m, &b, a, o, &mut out).ok().map(|p| (p, out))
                 })
                 .collect();
+            let r: f64 = (0..m.n_states()).map(|s| b[s] * m.reward(s, a)).sum();
+            let q = r + posts
+                .iter()
+                .map(|(p, post)| m.discount() * p * policy.value(post))
+                .sum::<f64>();
+            worst = worst.min(q - v);
+            // move on along a sampled observation
             let mut u: f64 = rng.random();
-            let mut next = probs[0].2.clone();
-            for (_, p, out) in probs {
+            let mut next = posts[0].1.clone();
+            for (p, post) in posts {
                 if u < p {
-                    next = out;
+                    next = post;
                     break;
                 }
                 u -= p;
