@@ -662,7 +662,15 @@ fn outputs_are_byte_identical_at_one_and_two_threads() {
 
 #[test]
 fn pour_reports_the_figure_of_merit_as_json() {
-    for planner in ["oracle", "prior", "paper", "greedy", "pomcp", "pomcpow"] {
+    for planner in [
+        "optimum",
+        "perfect-sensor",
+        "prior",
+        "paper",
+        "greedy",
+        "pomcp",
+        "pomcpow",
+    ] {
         let v = json(&ok(&[
             "pour",
             "--task",
@@ -697,6 +705,11 @@ fn pour_reports_the_figure_of_merit_as_json() {
             v["p95_error_pct"].as_f64().unwrap(),
         );
         assert!(lo <= mean && mean <= hi && p95 <= worst, "{v}");
+        assert!(v["mean_pours"].as_f64().unwrap() >= 1.0, "{v}");
+        // the default seeds are the reporting seeds
+        assert_eq!(v["seeds"][0], 1_000_000);
+        assert_eq!(v["seeds"][1], 1_000_003);
+        assert_eq!(v["seed_role"], "reporting");
     }
     // the same seed, the same numbers, at one and two threads
     let args = [

@@ -1,6 +1,8 @@
 //! One simulation standard, written once, and seeded evaluation over many episodes.
 //!
-//! [`run_episode`] is the one episode loop. What acts in it is an [`Agent`]: an online planner
+//! [`run_env_episode`] is the one episode loop, over an [`Environment`]: a [`Generative`] model
+//! with its state ([`ModelEnv`], what [`run_episode`] runs) or a stateful simulator. What acts in
+//! it is an [`Agent`]: an online planner
 //! that keeps its own belief, or a [`Policy`] on the beliefs of an [`Updater`]
 //! ([`BeliefAgent`], which [`simulate`] and [`evaluate`] build).
 //!
@@ -42,6 +44,23 @@ pub trait Agent<A, O> {
         observation: &O,
         rng: &mut SimRng,
     ) -> std::result::Result<(), Self::Error>;
+}
+
+impl<A, O, G: Agent<A, O> + ?Sized> Agent<A, O> for Box<G> {
+    type Error = G::Error;
+
+    fn act(&mut self, rng: &mut SimRng) -> std::result::Result<A, Self::Error> {
+        (**self).act(rng)
+    }
+
+    fn observe(
+        &mut self,
+        action: &A,
+        observation: &O,
+        rng: &mut SimRng,
+    ) -> std::result::Result<(), Self::Error> {
+        (**self).observe(action, observation, rng)
+    }
 }
 
 /// The belief an updater keeps over an episode, drawn from its initial belief when first needed.
@@ -133,7 +152,128 @@ where
     }
 }
 
-/// Runs one episode of at most `max_steps` steps of `agent`.
+/// What one step of an [`Environment`] gave the agent.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvStep<O> {
+    /// What the agent sees.
+    pub observation: O,
+    /// The reward of the step.
+    pub reward: f64,
+    /// Whether the episode is over.
+    pub terminal: bool,
+}
+
+/// A world an agent acts in, holding its own hidden state: a [`Generative`] model with its state
+/// ([`ModelEnv`]), or a stateful simulator (a physics scene) that cannot be stepped from a copied
+/// state. [`run_env_episode`] is the one loop over either.
+pub trait Environment {
+    /// The actions it takes.
+    type Action;
+    /// What it shows.
+    type Observation;
+    /// What can go wrong in a step (the kernel's errors among them).
+    type Error: From<PomdpError>;
+    /// The discount of its rewards.
+    fn discount(&self) -> f64;
+    /// Whether the episode is over.
+    fn is_terminal(&self) -> bool;
+    /// Takes `action`; `rng` draws the step's randomness.
+    fn step(
+        &mut self,
+        action: &Self::Action,
+        rng: &mut SimRng,
+    ) -> std::result::Result<EnvStep<Self::Observation>, Self::Error>;
+}
+
+/// A [`Generative`] model and its current state, as an [`Environment`].
+pub struct ModelEnv<'m, M: Generative> {
+    model: &'m M,
+    state: M::State,
+}
+
+impl<'m, M: Generative> ModelEnv<'m, M> {
+    /// An episode of `model` from an initial state drawn from `rng`.
+    pub fn new(model: &'m M, rng: &mut SimRng) -> Self {
+        let state = model.initial_state(rng);
+        ModelEnv { model, state }
+    }
+
+    /// An episode of `model` from `state`.
+    pub fn from_state(model: &'m M, state: M::State) -> Self {
+        ModelEnv { model, state }
+    }
+
+    /// The hidden state.
+    pub fn state(&self) -> &M::State {
+        &self.state
+    }
+}
+
+impl<M: Generative> Environment for ModelEnv<'_, M> {
+    type Action = M::Action;
+    type Observation = M::Observation;
+    type Error = PomdpError;
+
+    fn discount(&self) -> f64 {
+        self.model.discount()
+    }
+
+    fn is_terminal(&self) -> bool {
+        self.model.is_terminal(&self.state)
+    }
+
+    fn step(&mut self, action: &M::Action, rng: &mut SimRng) -> Result<EnvStep<M::Observation>> {
+        let step = self.model.step(&self.state, action, rng);
+        self.state = step.next_state;
+        Ok(EnvStep {
+            observation: step.observation,
+            reward: step.reward,
+            terminal: step.terminal,
+        })
+    }
+}
+
+/// Runs one episode of at most `max_steps` steps of `agent` in `env`: each step checks for the
+/// end before acting, then adds `γ^t · r` to the return; the agent is not told what a terminal
+/// step showed.
+pub fn run_env_episode<E, G>(
+    env: &mut E,
+    agent: &mut G,
+    max_steps: usize,
+    rng: &mut SimRng,
+) -> std::result::Result<Episode, G::Error>
+where
+    E: Environment,
+    G: Agent<E::Action, E::Observation>,
+    G::Error: From<E::Error>,
+{
+    let gamma = env.discount();
+    let mut ep = Episode {
+        discounted_return: 0.0,
+        undiscounted_return: 0.0,
+        steps: 0,
+    };
+    let mut weight = 1.0;
+    while ep.steps < max_steps {
+        if env.is_terminal() {
+            break;
+        }
+        let action = agent.act(rng)?;
+        let step = env.step(&action, rng)?;
+        ep.discounted_return += weight * step.reward;
+        ep.undiscounted_return += step.reward;
+        weight *= gamma;
+        ep.steps += 1;
+        if step.terminal {
+            break;
+        }
+        agent.observe(&action, &step.observation, rng)?;
+    }
+    Ok(ep)
+}
+
+/// Runs one episode of at most `max_steps` steps of `agent` in `model`, from an initial state
+/// drawn from `rng` ([`run_env_episode`] on a [`ModelEnv`]).
 pub fn run_episode<M, G>(
     model: &M,
     agent: &mut G,
@@ -144,31 +284,33 @@ where
     M: Generative,
     G: Agent<M::Action, M::Observation>,
 {
-    let gamma = model.discount();
-    let mut state = model.initial_state(rng);
-    let mut ep = Episode {
-        discounted_return: 0.0,
-        undiscounted_return: 0.0,
-        steps: 0,
-    };
-    let mut weight = 1.0;
-    while ep.steps < max_steps {
-        if model.is_terminal(&state) {
-            break;
-        }
-        let action = agent.act(rng)?;
-        let step = model.step(&state, &action, rng);
-        ep.discounted_return += weight * step.reward;
-        ep.undiscounted_return += step.reward;
-        weight *= gamma;
-        ep.steps += 1;
-        if step.terminal {
-            break;
-        }
-        agent.observe(&action, &step.observation, rng)?;
-        state = step.next_state;
-    }
-    Ok(ep)
+    let mut env = ModelEnv::new(model, rng);
+    run_env_episode(&mut env, agent, max_steps, rng)
+}
+
+/// Runs `episodes` jobs in parallel, job `i` with the generator of stream `i` of `seed`, and
+/// returns their results in job order (the first error in job order, if any): the same at any
+/// thread count. `progress` is called once per finished job (from any thread).
+pub fn run_episodes<T, E, F>(
+    episodes: usize,
+    seed: u64,
+    job: F,
+    progress: &(dyn Fn() + Sync),
+) -> std::result::Result<Vec<T>, E>
+where
+    T: Send,
+    E: Send,
+    F: Fn(usize, &mut SimRng) -> std::result::Result<T, E> + Sync,
+{
+    (0..episodes)
+        .into_par_iter()
+        .map(|i| {
+            let mut rng = rng_for(seed, i as u64);
+            let out = job(i, &mut rng);
+            progress();
+            out
+        })
+        .collect()
 }
 
 /// Runs one episode of at most `max_steps` steps of `policy` on the beliefs of `updater`.
@@ -314,16 +456,15 @@ where
     if cfg.episodes == 0 {
         return Err(PomdpError::invalid("episode count", "must be at least 1").into());
     }
-    let episodes: Vec<Episode> = (0..cfg.episodes)
-        .into_par_iter()
-        .map(|i| {
-            let mut rng = rng_for(cfg.seed, i as u64);
+    let episodes = run_episodes(
+        cfg.episodes,
+        cfg.seed,
+        |i, rng| {
             let mut agent = make_agent(i)?;
-            let ep = run_episode(model, &mut agent, cfg.max_steps, &mut rng);
-            progress();
-            ep
-        })
-        .collect::<std::result::Result<_, _>>()?;
+            run_episode(model, &mut agent, cfg.max_steps, rng)
+        },
+        progress,
+    )?;
     Ok(summarise(&episodes)?)
 }
 

@@ -200,6 +200,111 @@ pub fn figure2(path: &Path, panels: &[Panel<'_>]) -> Result<()> {
     root.present().map_err(|e| plot_err(path, e))
 }
 
+/// Error against pours: for each task, every planner's rows at the sensor noise of 2 mm (one
+/// point per K, K written beside it), the mean error (with its 95 % CI) against the mean pours
+/// per receiver — a planner can buy accuracy with pours, and the lower left is better.
+pub fn pour_pareto(path: &Path, rows: &[crate::latent::eval::Summary]) -> Result<()> {
+    use crate::latent::agents::PlannerKind;
+    use crate::latent::TaskKind;
+    ensure_font();
+    let root = BitMapBackend::new(path, (1500, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let noise = if rows.iter().any(|r| r.noise == 2.0) {
+        2.0
+    } else {
+        rows.first().map_or(2.0, |r| r.noise)
+    };
+    let per_receiver = |r: &crate::latent::eval::Summary| {
+        let scored = if r.task == TaskKind::MatchFirst {
+            r.glasses - 1
+        } else {
+            r.glasses
+        };
+        r.mean_pours / scored.max(1) as f64
+    };
+    let max_x = rows.iter().map(per_receiver).fold(1.0f64, f64::max).ceil() + 0.5;
+    let areas = root.split_evenly((1, 3));
+    for (i, task) in [
+        TaskKind::MatchFirst,
+        TaskKind::EqualSplit,
+        TaskKind::FixedServing,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let mut chart = ChartBuilder::on(&areas[i])
+            .caption(
+                format!("{} — error against pours, σ = {noise}", task.name()),
+                ("sans-serif", 20),
+            )
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0f64..max_x, (0.05f64..2000.0f64).log_scale())
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("pours per receiver")
+            .y_desc("mean error (% of target)")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        for (c, kind) in PlannerKind::ALL.iter().enumerate() {
+            let mine: Vec<&crate::latent::eval::Summary> = rows
+                .iter()
+                .filter(|r| r.task == task && r.planner == *kind && r.noise == noise)
+                .collect();
+            if mine.is_empty() {
+                continue;
+            }
+            let colour = PLANNER_COLOURS[c];
+            chart
+                .draw_series(mine.iter().map(|r| {
+                    Circle::new(
+                        (per_receiver(r), r.mean_error_pct.max(0.05)),
+                        4,
+                        colour.filled(),
+                    )
+                }))
+                .map_err(|e| plot_err(path, e))?
+                .label(kind.name())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 4, colour.filled()));
+            chart
+                .draw_series(mine.iter().map(|r| {
+                    ErrorBar::new_vertical(
+                        per_receiver(r),
+                        r.ci95[0].max(0.05),
+                        r.mean_error_pct.max(0.05),
+                        r.ci95[1].max(0.05),
+                        colour.stroke_width(1),
+                        6,
+                    )
+                }))
+                .map_err(|e| plot_err(path, e))?;
+            chart
+                .draw_series(mine.iter().map(|r| {
+                    Text::new(
+                        format!("{}", r.glasses),
+                        (per_receiver(r) + 0.04, r.mean_error_pct.max(0.05) * 1.12),
+                        ("sans-serif", 11).into_font().color(&colour),
+                    )
+                }))
+                .map_err(|e| plot_err(path, e))?;
+        }
+        if i == 0 {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .label_font(("sans-serif", 12))
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| plot_err(path, e))?;
+        }
+    }
+    root.present().map_err(|e| plot_err(path, e))
+}
+
 /// Draws a figure (PNG or GIF) with `draw` to a temporary name beside `path`, then renames it:
 /// no half-drawn file is ever left at `path`.
 pub fn draw_atomic(path: &Path, draw: &dyn Fn(&Path) -> Result<()>) -> Result<()> {
@@ -207,8 +312,9 @@ pub fn draw_atomic(path: &Path, draw: &dyn Fn(&Path) -> Result<()>) -> Result<()
     barkeep_pomdp::io::write_by_path(path, draw)
 }
 
-const PLANNER_COLOURS: [RGBColor; 7] = [
+const PLANNER_COLOURS: [RGBColor; 8] = [
     RGBColor(0, 0, 0),
+    RGBColor(127, 127, 127),
     RGBColor(148, 103, 189),
     RGBColor(140, 86, 75),
     RGBColor(44, 160, 44),
@@ -217,11 +323,11 @@ const PLANNER_COLOURS: [RGBColor; 7] = [
     RGBColor(214, 39, 40),
 ];
 
-/// The pouring evaluation: for each task (columns) the mean error (top row) and the worst error
-/// (bottom row) against K, one line per planner, at the sensor noise of 2 mm (or the only noise
-/// present); log scale.
+/// The pouring evaluation: for each task (columns) the mean error with its 95 % confidence
+/// interval (top row) and the worst error (bottom row) against K, one line per planner, at the
+/// sensor noise of 2 mm (or the only noise present); log scale.
 pub fn pour_errors(path: &Path, rows: &[crate::latent::eval::Summary]) -> Result<()> {
-    use crate::latent::planners::PlannerKind;
+    use crate::latent::agents::PlannerKind;
     use crate::latent::TaskKind;
     ensure_font();
     let root = BitMapBackend::new(path, (1500, 900)).into_drawing_area();
@@ -287,6 +393,22 @@ pub fn pour_errors(path: &Path, rows: &[crate::latent::eval::Summary]) -> Result
             chart
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))
                 .map_err(|e| plot_err(path, e))?;
+            if !worst {
+                let bars = rows
+                    .iter()
+                    .filter(|r| r.task == task && r.planner == *kind && r.noise == noise)
+                    .map(|r| {
+                        ErrorBar::new_vertical(
+                            r.glasses as f64,
+                            r.ci95[0].max(0.05),
+                            r.mean_error_pct.max(0.05),
+                            r.ci95[1].max(0.05),
+                            colour.stroke_width(1),
+                            6,
+                        )
+                    });
+                chart.draw_series(bars).map_err(|e| plot_err(path, e))?;
+            }
         }
         if i == 0 {
             chart

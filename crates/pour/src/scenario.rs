@@ -25,7 +25,8 @@ struct ScenarioFile {
     serving_ml: Option<f64>,
     max_pours: Option<usize>,
     pour_cost: Option<f64>,
-    pour_noise: Option<f64>,
+    angle_noise_deg: Option<f64>,
+    encoder_noise_deg: Option<f64>,
     source: Option<GlassFile>,
     receiver: Option<GlassFile>,
     prior: Option<PriorFile>,
@@ -55,6 +56,7 @@ struct SensorFile {
     kind: String,
     sigma_mm: Option<f64>,
     sigma_g: Option<f64>,
+    bias: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -131,8 +133,11 @@ pub fn parse_scenario(text: &str, file: &str) -> Result<Scenario> {
     if let Some(v) = parsed.pour_cost {
         sc.pour_cost = v;
     }
-    if let Some(v) = parsed.pour_noise {
-        sc.pour_noise = v;
+    if let Some(v) = parsed.angle_noise_deg {
+        sc.angle_noise_deg = v;
+    }
+    if let Some(v) = parsed.encoder_noise_deg {
+        sc.encoder_noise_deg = v;
     }
     let glass = |g: &GlassFile, key: &str| {
         Glass::new(g.radius_cm, g.height_cm).map_err(|e| err(key, format!("[{key}]: {e}")))
@@ -150,6 +155,9 @@ pub fn parse_scenario(text: &str, file: &str) -> Result<Scenario> {
         };
     }
     if let Some(s) = parsed.sensor {
+        if let Some(b) = s.bias {
+            sc.sensor_bias = b;
+        }
         sc.sensor = match (s.kind.as_str(), s.sigma_mm, s.sigma_g) {
             ("level", Some(sigma_mm), None) => Sensor::Level { sigma_mm },
             ("scale", None, Some(sigma_g)) => Sensor::Scale { sigma_g },
@@ -214,6 +222,7 @@ pub fn parse_scenario(text: &str, file: &str) -> Result<Scenario> {
             "sensor" => "kind",
             "first_share" => "share_min",
             "model" => "gain",
+            "sensor_bias" => "bias",
             other => other,
         };
         return Err(err(key, format!("{what}: {message}")));
@@ -258,7 +267,13 @@ mod tests {
                 2,
                 "expected a length",
             ),
-            ("pour_noise = 0.7\n", 1, "pour_noise"),
+            ("angle_noise_deg = 7\n", 1, "angle_noise_deg"),
+            ("pour_noise = 0.02\n", 1, "unknown field"),
+            (
+                "[sensor]\nkind = \"level\"\nsigma_mm = 2\nbias = -1\n",
+                4,
+                "sensor_bias",
+            ),
         ];
         for (text, line, needle) in cases {
             let e = parse_scenario(text, "s.toml").unwrap_err();

@@ -2,12 +2,13 @@
 //! tasks × K × sensor noise × planners with a table and a plot (`--sweep`).
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
-use barkeep_pour::latent::eval::{evaluate, geometric_world, summary_table, Summary};
-use barkeep_pour::latent::planners::{solve_offline, PlannerConfig, PlannerFactory, PlannerKind};
-use barkeep_pour::latent::tabular::{DiscretePour, Discretisation};
-use barkeep_pour::latent::{LatentPour, Scenario, Sensor, TaskKind};
+use barkeep_pour::latent::agents::{PlannerConfig, PlannerKind};
+use barkeep_pour::latent::eval::{summary_table, Summary};
+use barkeep_pour::latent::experiments::{
+    run_planner, run_sweep, seed_role, RunInfo, RunSpec, SweepSpec, REPORTING_SEED,
+};
+use barkeep_pour::latent::{Scenario, Sensor, TaskKind};
 use barkeep_pour::scenario::load_scenario;
 use serde::Serialize;
 
@@ -29,14 +30,18 @@ pub struct Args {
     /// A scale with this σ in g instead of a level sensor.
     #[arg(long, value_name = "SIGMA")]
     pub noise_g: Option<f64>,
-    /// Episodes to run, 1 to 10^6.
-    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
-    pub episodes: u64,
-    /// oracle, prior, paper, greedy, pomcp, pomcpow or sarsop.
-    #[arg(long, default_value = "pomcpow")]
+    /// Episodes to run, 1 to 10^6 (default 500; --sweep: 500, and 200 for pomcp and pomcpow).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub episodes: Option<u64>,
+    /// Episodes of the planners that search at every step in --sweep, 1 to 10^6.
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub expensive_episodes: u64,
+    /// optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow or sarsop.
+    #[arg(long, default_value = "greedy")]
     pub planner: String,
-    /// The seed of the episodes (V0, noise) and of the planners.
-    #[arg(long, default_value_t = 1)]
+    /// The first episode's seed (episode i has seed S + i). The default, 10^6, starts the
+    /// reporting seeds; seeds below it are for tuning (docs/pouring.md).
+    #[arg(long, default_value_t = REPORTING_SEED, value_parser = clap::value_parser!(u64).range(0..=1u64 << 62))]
     pub seed: u64,
     /// A scenario file in TOML (see docs/scenario.toml); flags override it.
     #[arg(long, value_name = "FILE.toml")]
@@ -85,14 +90,21 @@ struct Report<'a> {
     glasses: usize,
     planner: &'static str,
     episodes: usize,
+    seeds: [u64; 2],
+    seed_role: &'static str,
     mean_error_pct: f64,
     ci95: [f64; 2],
     p95_error_pct: f64,
     worst_error_pct: f64,
     per_glass: &'a [f64],
     mean_pours: f64,
+    objective: f64,
+    objective_ci95: [f64; 2],
     sensor: Sensor,
+    sensor_bias: f64,
+    angle_noise_deg: f64,
     wall_s: f64,
+    sarsop_bounds: Option<[f64; 2]>,
 }
 
 fn pour_err(e: barkeep_pour::PourError) -> Fail {
@@ -130,8 +142,6 @@ fn scenario(a: &Args) -> Result<Scenario, Fail> {
             )));
         }
         sc.model = cal.model();
-        // the model's own error is part of the pour noise the planners must expect
-        sc.pour_noise = sc.pour_noise.max(cal.relative_error()).min(0.45);
     }
     sc.validate().map_err(pour_err)?;
     Ok(sc)
@@ -148,19 +158,21 @@ fn config(a: &Args) -> Result<PlannerConfig, Fail> {
     Ok(c)
 }
 
+fn run_spec(a: &Args) -> Result<RunSpec, Fail> {
+    Ok(RunSpec {
+        config: config(a)?,
+        episodes: a.episodes.unwrap_or(500) as usize,
+        first_seed: a.seed,
+        sarsop_iterations: a.sarsop_iterations,
+    })
+}
+
 /// Evaluates one planner on one scenario, in the geometric world or (`--sim`) the particle scene.
-fn evaluate_one(sc: &Scenario, kind: PlannerKind, a: &Args) -> Result<Summary, Fail> {
-    let model = LatentPour::new(sc.clone()).map_err(pour_err)?;
-    let offline = if kind == PlannerKind::Sarsop {
-        let d = DiscretePour::new(&model, Discretisation::default()).map_err(pour_err)?;
-        let (policy, _, _) = solve_offline(&d, a.sarsop_iterations).map_err(Fail::pour)?;
-        Some((d, policy))
-    } else {
-        None
-    };
-    let factory = PlannerFactory::new(&model, config(a)?, offline.as_ref().map(|(d, p)| (d, p)))
-        .map_err(pour_err)?;
-    let (summary, _) = if a.sim {
+fn evaluate_one(sc: &Scenario, kind: PlannerKind, a: &Args) -> Result<(Summary, RunInfo), Fail> {
+    let spec = run_spec(a)?;
+    let bar = crate::progress::Progress::new(spec.episodes as u64, "episodes", a.json);
+    let tick = || bar.tick();
+    let out = if a.sim {
         if sc.model.overshoot == barkeep_pour::geometry::Overshoot::NONE {
             return Err(Fail::input(
                 "--sim: the planners need a pouring model calibrated from the particle scene; run `barkeep calibrate` and pass --calibration calibrate-out/calibration.json",
@@ -173,22 +185,21 @@ fn evaluate_one(sc: &Scenario, kind: PlannerKind, a: &Args) -> Result<Summary, F
             particles: a.sim_particles as usize,
             ..Default::default()
         };
-        let world = move |v0: f64, mut rng: barkeep_pomdp::rng::SimRng| {
-            use rand::Rng;
+        let world = move |v0: f64, seed: u64| {
             let cfg = barkeep_pour_sim::scene::SceneConfig {
-                seed: rng.random(),
+                seed: barkeep_pomdp::rng::mix64(seed ^ 0x5CE4E),
                 ..scene.clone()
             };
             barkeep_pour_sim::world::SimWorld::new(cfg, v0)
                 .map(|w| Box::new(w) as Box<dyn barkeep_pour::latent::world::World>)
                 .map_err(|e| barkeep_pour::PourError::invalid("particle scene", e.to_string()))
         };
-        evaluate(&model, &factory, kind, a.episodes as usize, a.seed, &world).map_err(Fail::pour)?
+        run_planner(sc, kind, &spec, Some(&world), &tick)
     } else {
-        let world = geometric_world(&model);
-        evaluate(&model, &factory, kind, a.episodes as usize, a.seed, &world).map_err(Fail::pour)?
+        run_planner(sc, kind, &spec, None, &tick)
     };
-    Ok(summary)
+    bar.finish();
+    out.map_err(Fail::pour)
 }
 
 /// Runs `pour`.
@@ -216,33 +227,45 @@ pub fn run(a: Args) -> Result<(), Fail> {
     }
     let sc = scenario(&a)?;
     let kind = PlannerKind::from_name(&a.planner).map_err(pour_err)?;
-    let t = Instant::now();
-    let s = evaluate_one(&sc, kind, &a)?;
+    let (s, info) = evaluate_one(&sc, kind, &a)?;
     let report = Report {
         task: s.task.name(),
         glasses: s.glasses,
         planner: kind.name(),
         episodes: s.episodes,
+        seeds: s.seeds,
+        seed_role: seed_role(s.seeds[0], s.seeds[1]),
         mean_error_pct: s.mean_error_pct,
         ci95: s.ci95,
         p95_error_pct: s.p95_error_pct,
         worst_error_pct: s.worst_error_pct,
         per_glass: &s.per_glass,
         mean_pours: s.mean_pours,
+        objective: s.objective,
+        objective_ci95: s.objective_ci95,
         sensor: sc.sensor,
-        wall_s: t.elapsed().as_secs_f64(),
+        sensor_bias: sc.sensor_bias,
+        angle_noise_deg: sc.angle_noise_deg,
+        wall_s: info.wall_s,
+        sarsop_bounds: info.sarsop_bounds,
     };
     if a.json {
         write_output(None, json(&report).as_bytes())
     } else {
         let per: Vec<String> = s.per_glass.iter().map(|e| format!("{e:.2}")).collect();
         let text = format!(
-            "{} K={} {} over {} episodes: mean error {:.2} %, worst {:.2} %, {:.1} pours/episode\nper receiver: [{}] %\n",
+            "{} K={} {} over {} episodes (seeds {}–{}, {}): mean error {:.2} % [{:.2}, {:.2}], p95 {:.2} %, worst {:.2} %, {:.1} pours/episode\nper receiver: [{}] %\n",
             s.task.name(),
             s.glasses,
             kind.name(),
             s.episodes,
+            s.seeds[0],
+            s.seeds[1],
+            seed_role(s.seeds[0], s.seeds[1]),
             s.mean_error_pct,
+            s.ci95[0],
+            s.ci95[1],
+            s.p95_error_pct,
             s.worst_error_pct,
             s.mean_pours,
             per.join(", ")
@@ -254,56 +277,51 @@ pub fn run(a: Args) -> Result<(), Fail> {
 fn sweep(a: &Args) -> Result<(), Fail> {
     let base = scenario(a)?;
     barkeep_pomdp::io::ensure_output_dir(&a.out).map_err(Fail::pomdp)?;
-    let mut rows = Vec::new();
-    for task in [
-        TaskKind::MatchFirst,
-        TaskKind::EqualSplit,
-        TaskKind::FixedServing,
-    ] {
-        for k in 2..=6 {
-            // every task at 2 mm; equal split (the task of the target) also at 1 and 4 mm
-            let sigmas: &[f64] = if task == TaskKind::EqualSplit {
-                &[1.0, 2.0, 4.0]
-            } else {
-                &[2.0]
-            };
-            for &sigma in sigmas {
-                let sc = Scenario {
-                    task,
-                    glasses: k,
-                    sensor: Sensor::Level { sigma_mm: sigma },
-                    ..base.clone()
-                };
-                for kind in PlannerKind::ALL {
-                    let t = Instant::now();
-                    let s = evaluate_one(&sc, kind, a)?;
-                    crate::out::note(format_args!(
-                        "{} K={k} σ={sigma} {}: mean {:.2} % worst {:.2} % ({:.1} s)",
-                        task.name(),
-                        kind.name(),
-                        s.mean_error_pct,
-                        s.worst_error_pct,
-                        t.elapsed().as_secs_f64()
-                    ));
-                    rows.push(s);
-                }
-            }
-        }
-    }
+    let spec = SweepSpec {
+        config: config(a)?,
+        episodes: a.episodes.unwrap_or(500) as usize,
+        expensive_episodes: a.expensive_episodes as usize,
+        first_seed: a.seed,
+        sarsop_iterations: a.sarsop_iterations,
+        planners: PlannerKind::ALL.to_vec(),
+    };
+    let rows = run_sweep(&base, &spec, &mut |s: &Summary, info: &RunInfo| {
+        crate::out::note(format_args!(
+            "{} K={} σ={} {}: mean {:.2} % [{:.2}, {:.2}] worst {:.2} %, {:.1} pours ({:.1} s)",
+            s.task.name(),
+            s.glasses,
+            s.noise,
+            s.planner.name(),
+            s.mean_error_pct,
+            s.ci95[0],
+            s.ci95[1],
+            s.worst_error_pct,
+            s.mean_pours,
+            info.wall_s
+        ));
+    })
+    .map_err(Fail::pour)?;
     write_output(Some(&a.out.join("results.json")), json(&rows).as_bytes())?;
     write_output(
         Some(&a.out.join("table.md")),
         summary_table(&rows).as_bytes(),
     )?;
-    draw(&a.out.join("errors.png"), &rows)?;
+    draw(&a.out.join("errors.png"), &rows, false)?;
+    draw(&a.out.join("pareto.png"), &rows, true)?;
     crate::out::note(format_args!(
-        "wrote results.json, table.md and errors.png to {}",
+        "wrote results.json, table.md, errors.png and pareto.png to {}",
         a.out.display()
     ));
     Ok(())
 }
 
-fn draw(path: &Path, rows: &[Summary]) -> Result<(), Fail> {
-    barkeep_pour::figures::draw_atomic(path, &|p| barkeep_pour::figures::pour_errors(p, rows))
-        .map_err(Fail::other)
+fn draw(path: &Path, rows: &[Summary], pareto: bool) -> Result<(), Fail> {
+    barkeep_pour::figures::draw_atomic(path, &|p| {
+        if pareto {
+            barkeep_pour::figures::pour_pareto(p, rows)
+        } else {
+            barkeep_pour::figures::pour_errors(p, rows)
+        }
+    })
+    .map_err(Fail::other)
 }

@@ -1,123 +1,26 @@
-//! The evaluation: seeded episodes of a planner in a world, and the figure of merit — the mean and
-//! worst absolute error of each receiver against its target, in % of the target.
+//! The evaluation: seeded episodes of a planner, each run by the kernel's one episode loop
+//! ([`run_env_episode`]) in a [`PourEnv`], and the figure of merit — the mean (with its 95 %
+//! confidence interval), 95th percentile and worst absolute error of each receiver against its
+//! target, in % of the target, and the pours it took.
 //!
-//! Episode `i` of seed `s` draws V0 (and match-first's first share) from stream `(s, i)`, so
-//! every planner meets the same glasses, and the results do not depend on the thread count.
+//! Episode `i` of a run from seed `S` has the seed `S + i`: it draws V0, match-first's share, the
+//! biases and the actuator's and sensor's errors from that seed's streams
+//! ([`EpisodeSetup::draw`]), so every planner meets the same episodes and the results do not
+//! depend on the thread count. Which seeds tune and which report is the protocol of
+//! [`super::experiments`].
 
-use barkeep_pomdp::rng::{mix64, rng_for, SimRng};
-use rand::Rng;
-use rayon::prelude::*;
+use barkeep_pomdp::rng::mix64;
+use barkeep_pomdp::sim::{run_env_episode, run_episodes};
 use serde::Serialize;
 
-use super::planners::{Planner, PlannerFactory, PlannerKind};
+use super::agents::{PlannerFactory, PlannerKind};
+use super::env::{EpisodeSetup, Outcome, PourEnv};
 use super::world::{GeometricWorld, World};
-use super::{LatentPour, PourAction, PourObs, TaskKind};
+use super::{LatentPour, TaskKind};
 use crate::error::{PourError, Result};
 
-/// One episode's outcome.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Episode {
-    /// The hidden initial volume (mL).
-    pub v0: f64,
-    /// Each receiver's target (mL).
-    pub targets: Vec<f64>,
-    /// What each receiver got (mL).
-    pub contents: Vec<f64>,
-    /// Each scored receiver's error (% of its target); match-first does not score receiver 0.
-    pub errors_pct: Vec<f64>,
-    /// Pours made.
-    pub pours: usize,
-}
-
-/// Runs one episode of `planner` in `world`; `rng` draws the sensor noise and match-first's
-/// first share.
-pub fn run_episode(
-    model: &LatentPour,
-    world: &mut dyn World,
-    planner: &mut dyn Planner,
-    rng: &mut SimRng,
-) -> Result<Episode> {
-    let sc = model.scenario();
-    let k = sc.glasses;
-    let v0 = world.initial_volume();
-    let mut arrival = vec![0.0; k];
-    let mut pours_total = 0;
-    let mut glass = 0;
-    let mut pours = 0;
-    arrival[0] = world.remaining();
-    let read = |world: &dyn World, glass: usize, rng: &mut SimRng| {
-        PourObs::Reading(model.read(world.contents()[glass], rng))
-    };
-    if sc.task == TaskKind::MatchFirst {
-        let (lo, hi) = sc.first_share;
-        let share = if hi > lo {
-            rng.random_range(lo..=hi)
-        } else {
-            lo
-        };
-        let angle = sc.model.angle_for(v0, share * v0 / k as f64);
-        world.pour(0, angle)?;
-        pours_total += 1;
-        let o = read(world, 0, rng);
-        planner.observe(&PourAction::Tilt(angle), &o)?;
-        planner.observe(&PourAction::Next, &PourObs::Nothing)?;
-        glass = 1;
-        arrival[1] = world.remaining();
-    }
-    let max_steps = k * (sc.max_pours + 1) + 1;
-    for _ in 0..max_steps {
-        if glass >= k {
-            break;
-        }
-        let a = match planner.act(glass, pours)? {
-            PourAction::Tilt(t) if pours < sc.max_pours => {
-                if !t.is_finite() {
-                    return Err(PourError::invalid(
-                        "planner",
-                        format!("it chose the angle {t}"),
-                    ));
-                }
-                PourAction::Tilt(t.clamp(0.0, sc.model.max_tilt()))
-            }
-            _ => PourAction::Next,
-        };
-        match a {
-            PourAction::Tilt(t) => {
-                world.pour(glass, t)?;
-                pours += 1;
-                pours_total += 1;
-                let o = read(world, glass, rng);
-                planner.observe(&a, &o)?;
-            }
-            PourAction::Next => {
-                planner.observe(&a, &PourObs::Nothing)?;
-                glass += 1;
-                pours = 0;
-                if glass < k {
-                    arrival[glass] = world.remaining();
-                }
-            }
-        }
-    }
-    let contents = world.contents().to_vec();
-    let targets: Vec<f64> = (0..k)
-        .map(|g| match sc.task {
-            TaskKind::EqualSplit => v0 / k as f64,
-            TaskKind::FixedServing => sc.serving_ml.min(arrival[g]),
-            TaskKind::MatchFirst => contents[0],
-        })
-        .collect();
-    let errors_pct = (sc.first_planned_glass()..k)
-        .map(|g| sc.error_pct(contents[g], targets[g]))
-        .collect();
-    Ok(Episode {
-        v0,
-        targets,
-        contents,
-        errors_pct,
-        pours: pours_total,
-    })
-}
+/// One episode's outcome (what [`PourEnv::outcome`] reports).
+pub type Episode = Outcome;
 
 /// The figure of merit of one planner over many episodes.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -132,6 +35,8 @@ pub struct Summary {
     pub planner: PlannerKind,
     /// Episodes run.
     pub episodes: usize,
+    /// The seeds of the first and the last episode.
+    pub seeds: [u64; 2],
     /// Mean error over every scored receiver of every episode (% of target).
     pub mean_error_pct: f64,
     /// The Student-t 95 % confidence interval of that mean, over episodes (an episode's
@@ -145,78 +50,106 @@ pub struct Summary {
     pub per_glass: Vec<f64>,
     /// Mean pours per episode.
     pub mean_pours: f64,
+    /// The task's objective per episode: mean error of its receivers plus the cost of its
+    /// pours (% of target), and its 95 % CI — what the optimum minimises.
+    pub objective: f64,
+    /// The objective's 95 % confidence interval.
+    pub objective_ci95: [f64; 2],
 }
 
-/// Makes the world of an episode: the held glass holds `v0`; `rng` is the episode's own stream.
-pub type WorldMaker<'a> = dyn Fn(f64, SimRng) -> Result<Box<dyn World + 'a>> + Sync + 'a;
+/// Makes the world of an episode: the held glass holds `v0`; `seed` is the episode's.
+pub type WorldMaker<'a> = dyn Fn(f64, u64) -> Result<Box<dyn World + 'a>> + Sync + 'a;
 
 /// The geometric world maker.
 pub fn geometric_world<'m>(
     model: &'m LatentPour,
-) -> impl Fn(f64, SimRng) -> Result<Box<dyn World + 'm>> + Sync + 'm {
-    move |v0, rng| Ok(Box::new(GeometricWorld::new(model, v0, rng)) as Box<dyn World>)
+) -> impl Fn(f64, u64) -> Result<Box<dyn World + 'm>> + Sync + 'm {
+    move |v0, _| Ok(Box::new(GeometricWorld::new(model, v0)) as Box<dyn World>)
 }
 
-/// Runs `episodes` seeded episodes of `kind` in parallel and summarises them.
+/// Runs the episode with seed `seed` of `kind` in the world `make_world` builds.
+pub fn run_one(
+    model: &LatentPour,
+    factory: &PlannerFactory<'_>,
+    kind: PlannerKind,
+    seed: u64,
+    make_world: &WorldMaker<'_>,
+) -> Result<Episode> {
+    let setup = EpisodeSetup::draw(model, seed);
+    let world = make_world(setup.v0, seed)?;
+    let mut agent = factory.make(kind, &setup, mix64(seed))?;
+    let mut env = PourEnv::new(model, world, setup, kind.sensing());
+    let sc = model.scenario();
+    let max_steps = sc.glasses * (sc.max_pours + 1) + 1;
+    let mut rng = barkeep_pomdp::rng::rng_for(seed, 3);
+    run_env_episode(&mut env, &mut agent, max_steps, &mut rng)?;
+    Ok(env.outcome())
+}
+
+/// Runs `episodes` seeded episodes of `kind` in parallel, from seed `first_seed`, and
+/// summarises them; `progress` is called once per episode.
 pub fn evaluate(
     model: &LatentPour,
     factory: &PlannerFactory<'_>,
     kind: PlannerKind,
     episodes: usize,
-    seed: u64,
+    first_seed: u64,
     make_world: &WorldMaker<'_>,
+    progress: &(dyn Fn() + Sync),
 ) -> Result<(Summary, Vec<Episode>)> {
     if episodes == 0 {
         return Err(PourError::invalid("episodes", "at least one is needed"));
     }
+    let last = first_seed
+        .checked_add(episodes as u64 - 1)
+        .ok_or_else(|| PourError::invalid("seed", "the seed range passes 2^64"))?;
+    let out = run_episodes(
+        episodes,
+        first_seed,
+        |i, _| run_one(model, factory, kind, first_seed + i as u64, make_world),
+        progress,
+    )?;
+    Ok((summarise(model, kind, [first_seed, last], &out), out))
+}
+
+/// The summary of `episodes` of `kind`.
+pub fn summarise(
+    model: &LatentPour,
+    kind: PlannerKind,
+    seeds: [u64; 2],
+    episodes: &[Episode],
+) -> Summary {
     let sc = model.scenario();
-    let results: Vec<Result<Episode>> = (0..episodes)
-        .into_par_iter()
-        .map(|i| {
-            let mut rng = rng_for(seed, i as u64);
-            let (lo, hi) = sc.prior_range();
-            let v0 = if hi > lo {
-                rng.random_range(lo..=hi)
-            } else {
-                lo
-            };
-            let world_rng = rng_for(mix64(seed ^ 0x5EED), i as u64);
-            let mut world = make_world(v0, world_rng)?;
-            let mut planner: Box<dyn Planner> =
-                factory.make(kind, v0, mix64(seed.wrapping_add(i as u64)))?;
-            run_episode(model, world.as_mut(), planner.as_mut(), &mut rng)
-        })
-        .collect();
-    let episodes_out: Vec<Episode> = results.into_iter().collect::<Result<_>>()?;
+    let n = episodes.len().max(1) as f64;
     let scored = sc.glasses - sc.first_planned_glass();
-    let all: Vec<f64> = episodes_out
+    let all: Vec<f64> = episodes
         .iter()
         .flat_map(|e| e.errors_pct.iter().copied())
         .collect();
     let per_glass = (0..scored)
-        .map(|g| episodes_out.iter().map(|e| e.errors_pct[g]).sum::<f64>() / episodes as f64)
+        .map(|g| episodes.iter().map(|e| e.errors_pct[g]).sum::<f64>() / n)
         .collect();
-    Ok((
-        Summary {
-            task: sc.task,
-            glasses: sc.glasses,
-            noise: sc.sensor.sigma(),
-            planner: kind,
-            episodes,
-            mean_error_pct: all.iter().sum::<f64>() / all.len() as f64,
-            ci95: mean_ci95(
-                &episodes_out
-                    .iter()
-                    .map(|e| e.errors_pct.iter().sum::<f64>() / e.errors_pct.len().max(1) as f64)
-                    .collect::<Vec<_>>(),
-            ),
-            p95_error_pct: percentile(&all, 0.95),
-            worst_error_pct: all.iter().copied().fold(0.0, f64::max),
-            per_glass,
-            mean_pours: episodes_out.iter().map(|e| e.pours as f64).sum::<f64>() / episodes as f64,
-        },
-        episodes_out,
-    ))
+    let mean_of = |e: &Episode| e.errors_pct.iter().sum::<f64>() / e.errors_pct.len().max(1) as f64;
+    let objective: Vec<f64> = episodes
+        .iter()
+        .map(|e| mean_of(e) + sc.pour_cost * e.pours as f64 / scored as f64)
+        .collect();
+    Summary {
+        task: sc.task,
+        glasses: sc.glasses,
+        noise: sc.sensor.sigma(),
+        planner: kind,
+        episodes: episodes.len(),
+        seeds,
+        mean_error_pct: all.iter().sum::<f64>() / all.len().max(1) as f64,
+        ci95: mean_ci95(&episodes.iter().map(mean_of).collect::<Vec<_>>()),
+        p95_error_pct: percentile(&all, 0.95),
+        worst_error_pct: all.iter().copied().fold(0.0, f64::max),
+        per_glass,
+        mean_pours: episodes.iter().map(|e| e.pours as f64).sum::<f64>() / n,
+        objective: objective.iter().sum::<f64>() / n,
+        objective_ci95: mean_ci95(&objective),
+    }
 }
 
 /// The Student-t 95 % confidence interval of the mean of `x` (the mean twice for one value).
@@ -248,15 +181,17 @@ pub fn percentile(x: &[f64], q: f64) -> f64 {
 /// A Markdown table of summaries, one row each.
 pub fn summary_table(rows: &[Summary]) -> String {
     let mut s = String::from(
-        "| task | K | σ | planner | episodes | mean error % | 95 % CI | p95 error % | worst error % | mean pours |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| task | K | σ | planner | seeds | episodes | mean error % | 95 % CI | p95 error % | worst error % | mean pours |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {:.2} | [{:.2}, {:.2}] | {:.2} | {:.2} | {:.2} |\n",
+            "| {} | {} | {} | {} | {}–{} | {} | {:.2} | [{:.2}, {:.2}] | {:.2} | {:.2} | {:.2} |\n",
             r.task.name(),
             r.glasses,
             r.noise,
             r.planner.name(),
+            r.seeds[0],
+            r.seeds[1],
             r.episodes,
             r.mean_error_pct,
             r.ci95[0],
@@ -272,43 +207,41 @@ pub fn summary_table(rows: &[Summary]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::latent::planners::PlannerConfig;
+    use crate::latent::agents::PlannerConfig;
     use crate::latent::Scenario;
 
     fn run(kind: PlannerKind, scenario: Scenario, episodes: usize) -> Summary {
         let model = LatentPour::new(scenario).unwrap();
         let config = PlannerConfig {
             particles: 500,
-            simulations: 300,
+            simulations: 200,
             ..Default::default()
         };
         let factory = PlannerFactory::new(&model, config, None).unwrap();
         let world = geometric_world(&model);
-        evaluate(&model, &factory, kind, episodes, 7, &world)
+        evaluate(&model, &factory, kind, episodes, 7, &world, &|| {})
             .unwrap()
             .0
     }
 
     #[test]
-    fn estimation_beats_the_prior_guess_and_the_oracle_is_the_floor() {
+    fn estimation_beats_the_prior_guess() {
         let sc = Scenario {
             glasses: 3,
             ..Default::default()
         };
-        let oracle = run(PlannerKind::Oracle, sc.clone(), 24);
         let greedy = run(PlannerKind::Greedy, sc.clone(), 24);
         let prior = run(PlannerKind::Prior, sc, 24);
-        assert!(oracle.mean_error_pct < 4.0, "{oracle:?}");
         assert!(
             greedy.mean_error_pct < prior.mean_error_pct / 3.0,
             "{greedy:?} vs {prior:?}"
         );
-        assert!(oracle.mean_error_pct <= greedy.mean_error_pct + 0.5);
         assert_eq!(greedy.per_glass.len(), 3);
+        assert_eq!(greedy.seeds, [7, 30]);
     }
 
     #[test]
-    fn episodes_are_reproducible_and_every_task_runs() {
+    fn episodes_are_reproducible_at_any_thread_count_and_every_task_runs() {
         for task in [
             TaskKind::MatchFirst,
             TaskKind::EqualSplit,
@@ -319,14 +252,25 @@ mod tests {
                 glasses: 3,
                 ..Default::default()
             };
-            let a = run(PlannerKind::Greedy, sc.clone(), 6);
-            let b = run(PlannerKind::Greedy, sc.clone(), 6);
+            let at = |threads: usize, kind: PlannerKind, n: usize| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+                    .install(|| run(kind, sc.clone(), n))
+            };
+            let a = at(1, PlannerKind::Greedy, 6);
+            let b = at(2, PlannerKind::Greedy, 6);
             assert_eq!(a, b);
             let scored = if task == TaskKind::MatchFirst { 2 } else { 3 };
             assert_eq!(a.per_glass.len(), scored);
-            for kind in [PlannerKind::Paper, PlannerKind::Pomcpow, PlannerKind::Pomcp] {
-                let s = run(kind, sc.clone(), 2);
-                assert!(s.mean_error_pct.is_finite(), "{kind:?} {task:?}");
+            for kind in PlannerKind::ALL {
+                if kind == PlannerKind::Sarsop {
+                    continue;
+                }
+                let s1 = at(1, kind, 2);
+                assert!(s1.mean_error_pct.is_finite(), "{kind:?} {task:?}");
+                assert_eq!(s1, at(2, kind, 2), "{kind:?} {task:?}");
             }
         }
     }

@@ -1,5 +1,6 @@
 //! The pouring task done properly: the initial volume V0 in the held glass is **hidden** under a
-//! prior, every pour is seen through a **noisy sensor**, and the robot serves **K receivers**.
+//! prior, every pour is seen through a **noisy, biased sensor**, and the robot serves **K
+//! receivers**.
 //!
 //! The episode: the robot stands at receiver 0. Each step it either tilts the held glass from
 //! upright to an angle θ ([`PourAction::Tilt`]), pouring into the current receiver and reading the
@@ -7,21 +8,35 @@
 //! [`Scenario::max_pours`] pours (a first pour and top-ups); after that any action moves on. The
 //! episode ends when the robot moves on from the last receiver.
 //!
-//! Pours follow the [`PourModel`] (the glass geometry, with a calibrated correction when one is
-//! loaded) with a relative pour noise ([`Scenario::pour_noise`]): nobody, not even the oracle,
-//! pours exactly.
+//! Where the randomness lives (as on a robot, [`Scenario`] documents each default):
+//! - **the actuator**: the arm reaches `θ + σ_θ·ξ`, not the commanded θ; the pour is then the
+//!   [`PourModel`]'s for the angle reached, so a glass never holds more than it can at that angle
+//!   and a second tilt to an angle already reached pours nothing;
+//! - **the encoder**: the reached angle is read back with a small noise σ_enc
+//!   ([`PourObs::Reading::angle`]);
+//! - **the sensor**: each receiver's reading carries a bias drawn once for that receiver (its
+//!   calibration error) plus fresh noise per reading, so re-reading a receiver (a tilt that pours
+//!   nothing, at the cost of a pour) averages the fresh noise away but never the bias.
 //!
 //! Rewards are in percent of the target: moving on from a receiver earns
 //! `−100·|content − target| / scale` ([`Scenario::score`]), each pour costs
-//! [`Scenario::pour_cost`]. The three tasks ([`TaskKind`]) differ in their targets.
+//! [`Scenario::pour_cost`]. The three tasks ([`TaskKind`]) differ in their targets. In
+//! match-first, receiver 0 is poured by a rule that is part of the model: at the angle that pours
+//! a share, drawn uniformly from [`Scenario::first_share`], of V0/K; the planners see that angle
+//! (it depends on V0, so it tells them something, and their filter, [`filter::PourFilter`],
+//! accounts for it).
 //!
 //! The model comes in two forms: this generative one ([`LatentPour`], continuous states, actions
-//! and observations, for the online planners and the particle filter) and a discretised
+//! and observations, for the online planners) and a discretised
 //! [`TabularPomdp`](barkeep_pomdp::TabularPomdp) ([`tabular`]) for offline solvers and `.pomdp`
-//! export.
+//! export. [`env::PourEnv`] runs the truth of an episode, in the geometric world or the particle
+//! scene.
 
+pub mod agents;
+pub mod env;
 pub mod eval;
-pub mod planners;
+pub mod experiments;
+pub mod filter;
 pub mod tabular;
 pub mod world;
 
@@ -141,10 +156,19 @@ pub struct Scenario {
     pub serving_ml: f64,
     /// Match-first: receiver 0 is poured at the angle that pours a share drawn uniformly from this
     /// range, as fractions of V0/K (default 0.5–1.0), so that the later receivers can be matched.
+    /// The rule is part of the model: the planners know it and see the angle it chose.
     pub first_share: (f64, f64),
-    /// Relative standard deviation of every pour (default 0.02: a pour is within 2 % one time in
-    /// three).
-    pub pour_noise: f64,
+    /// σ_θ, the standard deviation of the angle the arm reaches about the commanded one (degrees;
+    /// default 0.2°: an assumption, see docs/pouring.md — a few tenths of a degree of tracking
+    /// error and seating of the glass in the hand during a tilt).
+    pub angle_noise_deg: f64,
+    /// σ_enc, the noise of the reached angle as the joint encoders read it back (degrees;
+    /// default 0.02°, about one count of a 14-bit absolute encoder, 360°/2¹⁴).
+    pub encoder_noise_deg: f64,
+    /// σ_b, the standard deviation of each receiver's sensor bias, drawn once per receiver, in
+    /// the sensor's unit (mm or g; default 1: a camera's level misjudged by a millimetre, a
+    /// scale's tare off by a gram). Fresh noise of the sensor's σ comes on top of every reading.
+    pub sensor_bias: f64,
     /// Pours a receiver can take (default 10: with a wide prior the first receiver needs several
     /// cautious probes before the glass starts to pour).
     pub max_pours: usize,
@@ -175,7 +199,9 @@ impl Default for Scenario {
             task: TaskKind::EqualSplit,
             serving_ml: 60.0,
             first_share: (0.5, 1.0),
-            pour_noise: 0.02,
+            angle_noise_deg: 0.2,
+            encoder_noise_deg: 0.02,
+            sensor_bias: 1.0,
             max_pours: 10,
             pour_cost: 0.2,
             model: PourModel::quasi_static(source),
@@ -235,11 +261,17 @@ impl Scenario {
                 format!("{lo}–{hi}: expected 0 < low ≤ high ≤ 1"),
             ));
         }
-        if !(0.0..0.5).contains(&self.pour_noise) {
-            return Err(PourError::invalid(
-                "pour_noise",
-                format!("{}: expected a relative σ in [0, 0.5)", self.pour_noise),
-            ));
+        for (name, v, most, unit) in [
+            ("angle_noise_deg", self.angle_noise_deg, 5.0, "°"),
+            ("encoder_noise_deg", self.encoder_noise_deg, 1.0, "°"),
+            ("sensor_bias", self.sensor_bias, 50.0, " (mm or g)"),
+        ] {
+            if !(0.0..=most).contains(&v) {
+                return Err(PourError::invalid(
+                    name,
+                    format!("{v:?}: expected a σ in [0, {most}]{unit}"),
+                ));
+            }
         }
         if !(1..=16).contains(&self.max_pours) {
             return Err(PourError::invalid(
@@ -322,6 +354,12 @@ pub struct PourState {
     pub target: f64,
     /// What receiver 0 got (match-first's target).
     pub first_content: f64,
+    /// The current receiver's sensor bias (in the sensor's unit).
+    pub bias: f64,
+    /// Match-first: the share of V0/K the rule pours into receiver 0.
+    pub share: f64,
+    /// The angle the arm last reached (degrees; 0 before the first tilt).
+    pub angle: f64,
 }
 
 /// What the robot does.
@@ -337,10 +375,59 @@ pub enum PourAction {
 /// What the robot sees.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub enum PourObs {
-    /// The sensor's reading of the current receiver after a pour (mm or g).
-    Reading(f64),
+    /// After a tilt: the reached angle as the encoders read it, and the sensor's reading of the
+    /// current receiver (mm or g).
+    Reading {
+        /// The encoders' reading of the reached angle (degrees).
+        angle: f64,
+        /// The sensor's reading.
+        value: f64,
+    },
+    /// Match-first's given pour into receiver 0 (whatever the robot asked for at receiver 0): the
+    /// angle the rule commanded, the reached angle as read, and the reading; the robot then
+    /// stands at receiver 1.
+    First {
+        /// The commanded angle (degrees).
+        commanded: f64,
+        /// The encoders' reading of the reached angle (degrees).
+        angle: f64,
+        /// The sensor's reading of receiver 0.
+        value: f64,
+    },
     /// Nothing (after moving on).
     Nothing,
+}
+
+/// Where a step's randomness comes from, as standard normal draws: the generative model takes
+/// them all from one generator; an episode's truth ([`env::PourEnv`]) takes them from separate
+/// streams, so that every planner meets the same glasses, biases and actuator errors.
+pub trait Noise {
+    /// The actuator's error, in units of σ_θ.
+    fn actuator(&mut self) -> f64;
+    /// The encoder's error, in units of σ_enc.
+    fn encoder(&mut self) -> f64;
+    /// A reading's fresh noise, in units of the sensor's σ.
+    fn reading(&mut self) -> f64;
+    /// Receiver `glass`'s bias, in units of σ_b.
+    fn bias(&mut self, glass: usize) -> f64;
+}
+
+/// Every draw from one generator.
+pub struct OneStream<'r, R: ?Sized>(pub &'r mut R);
+
+impl<R: Rng + ?Sized> Noise for OneStream<'_, R> {
+    fn actuator(&mut self) -> f64 {
+        StandardNormal.sample(self.0)
+    }
+    fn encoder(&mut self) -> f64 {
+        StandardNormal.sample(self.0)
+    }
+    fn reading(&mut self) -> f64 {
+        StandardNormal.sample(self.0)
+    }
+    fn bias(&mut self, _glass: usize) -> f64 {
+        StandardNormal.sample(self.0)
+    }
 }
 
 /// The generative latent-fill POMDP of a [`Scenario`].
@@ -361,8 +448,9 @@ impl LatentPour {
         &self.scenario
     }
 
-    /// The state at the start of an episode whose held glass holds `v0`.
-    pub fn start(&self, v0: f64) -> PourState {
+    /// The state at the start of an episode whose held glass holds `v0`, receiver 0's sensor
+    /// bias being `bias` and match-first's share `share`.
+    pub fn start(&self, v0: f64, bias: f64, share: f64) -> PourState {
         PourState {
             v0,
             volume: v0,
@@ -371,7 +459,23 @@ impl LatentPour {
             content: 0.0,
             target: self.scenario.target_on_arrival(v0, v0, 0.0),
             first_content: 0.0,
+            bias,
+            share,
+            angle: 0.0,
         }
+    }
+
+    /// Draws V0 from the prior and match-first's share from its range.
+    pub fn draw_v0_share<R: Rng + ?Sized>(&self, rng: &mut R) -> (f64, f64) {
+        let (lo, hi) = self.scenario.prior_range();
+        let v0 = if hi > lo {
+            rng.random_range(lo..=hi)
+        } else {
+            lo
+        };
+        let (a, b) = self.scenario.first_share;
+        let share = if b > a { rng.random_range(a..=b) } else { a };
+        (v0, share)
     }
 
     /// The action that actually happens: a tilt once the receiver has had its pours moves on.
@@ -383,8 +487,19 @@ impl LatentPour {
         }
     }
 
-    /// The state after moving on from `s`.
-    pub fn moved_on(&self, s: &PourState) -> PourState {
+    /// Whether `s` is match-first's receiver 0, which the rule pours.
+    pub fn is_given_pour(&self, s: &PourState) -> bool {
+        self.scenario.task == TaskKind::MatchFirst && s.glass == 0
+    }
+
+    /// Match-first's commanded first angle for a glass holding `v0` with share `share`.
+    pub fn first_angle(&self, v0: f64, share: f64) -> f64 {
+        let k = self.scenario.glasses as f64;
+        self.scenario.model.angle_for(v0, share * v0 / k)
+    }
+
+    /// The state after moving on from `s`; the next receiver's sensor bias is `bias`.
+    pub fn moved_on(&self, s: &PourState, bias: f64) -> PourState {
         let mut n = *s;
         if s.glass == 0 {
             n.first_content = s.content;
@@ -392,37 +507,121 @@ impl LatentPour {
         n.glass += 1;
         n.pours = 0;
         n.content = 0.0;
+        n.bias = bias;
         n.target = self
             .scenario
             .target_on_arrival(s.v0, s.volume, n.first_content);
         n
     }
 
-    /// The state after a pour of `poured` mL (overflow of the receiver is lost).
-    pub fn after_pour(&self, s: &PourState, poured: f64) -> PourState {
+    /// The state after a pour of `poured` mL at the reached angle `angle` (overflow of the
+    /// receiver is lost).
+    pub fn after_pour(&self, s: &PourState, poured: f64, angle: f64) -> PourState {
         let mut n = *s;
         let poured = poured.clamp(0.0, s.volume);
         n.volume = s.volume - poured;
         n.content = (s.content + poured).min(self.scenario.receiver.volume());
         n.pours += 1;
+        n.angle = angle;
         n
     }
 
-    /// A noisy pour: the model's amount times `1 + pour_noise·ξ`, within what the glass holds.
-    pub fn noisy_pour<R: Rng + ?Sized>(&self, volume: f64, angle: f64, rng: &mut R) -> f64 {
-        let base = self.scenario.model.poured(volume, angle);
-        if base <= 0.0 {
-            return 0.0;
-        }
-        let xi: f64 = StandardNormal.sample(rng);
-        (base * (1.0 + self.scenario.pour_noise * xi)).clamp(0.0, volume)
+    /// The angle reached for a command of `angle` and an actuator draw `xi` (in σ_θ), within
+    /// `[0, max_tilt]`.
+    pub fn reached(&self, angle: f64, xi: f64) -> f64 {
+        let m = &self.scenario.model;
+        (angle + self.scenario.angle_noise_deg * xi).clamp(0.0, m.max_tilt())
     }
 
-    /// A sensor reading of `content` mL.
-    pub fn read<R: Rng + ?Sized>(&self, content: f64, rng: &mut R) -> f64 {
+    /// The reading of `content` mL with sensor bias `bias` and a fresh draw `xi` (in σ).
+    pub fn read(&self, content: f64, bias: f64, xi: f64) -> f64 {
         let sensor = self.scenario.sensor;
-        let xi: f64 = StandardNormal.sample(rng);
-        sensor.expected(&self.scenario.receiver, content) + sensor.sigma() * xi
+        sensor.expected(&self.scenario.receiver, content) + bias + sensor.sigma() * xi
+    }
+
+    /// One step of the task with the pour itself left to `physics`: given the state and the
+    /// reached angle, it returns the held glass's and the receiver's volumes after the pour (the
+    /// geometric model in [`Generative::step`], the particle scene in an episode's truth).
+    pub fn step_with<N, F, E>(
+        &self,
+        s: &PourState,
+        a: &PourAction,
+        noise: &mut N,
+        mut physics: F,
+    ) -> std::result::Result<Step<PourState, PourObs>, E>
+    where
+        N: Noise + ?Sized,
+        F: FnMut(&PourState, f64) -> std::result::Result<(f64, f64), E>,
+    {
+        let sc = &self.scenario;
+        if self.is_terminal(s) {
+            return Ok(Step {
+                next_state: *s,
+                observation: PourObs::Nothing,
+                reward: 0.0,
+                terminal: true,
+            });
+        }
+        let tilt = |n: &mut N, s: &PourState, commanded: f64, physics: &mut F| {
+            let angle = self.reached(commanded, n.actuator());
+            let (volume, content) = physics(s, angle)?;
+            let mut after = self.after_pour(s, s.volume - volume, angle);
+            after.volume = volume;
+            after.content = content;
+            let value = self.read(after.content, after.bias, n.reading());
+            let read_angle = angle + sc.encoder_noise_deg * n.encoder();
+            Ok((after, read_angle, value))
+        };
+        if self.is_given_pour(s) {
+            let commanded = self.first_angle(s.v0, s.share);
+            let (after, angle, value) = tilt(noise, s, commanded, &mut physics)?;
+            let bias = sc.sensor_bias * noise.bias(1);
+            let n = self.moved_on(&after, bias);
+            return Ok(Step {
+                next_state: n,
+                observation: PourObs::First {
+                    commanded,
+                    angle,
+                    value,
+                },
+                reward: 0.0,
+                terminal: self.is_terminal(&n),
+            });
+        }
+        Ok(match self.effective(s, a) {
+            PourAction::Next => {
+                let bias = sc.sensor_bias * noise.bias(s.glass + 1);
+                let n = self.moved_on(s, bias);
+                Step {
+                    next_state: n,
+                    observation: PourObs::Nothing,
+                    reward: sc.score(s),
+                    terminal: self.is_terminal(&n),
+                }
+            }
+            PourAction::Tilt(commanded) => {
+                let (n, angle, value) = tilt(noise, s, commanded, &mut physics)?;
+                Step {
+                    next_state: n,
+                    observation: PourObs::Reading { angle, value },
+                    reward: -sc.pour_cost,
+                    terminal: false,
+                }
+            }
+        })
+    }
+
+    /// The geometric pour: the held glass keeps what the model leaves at the reached angle.
+    pub fn geometric_pour(&self, s: &PourState, angle: f64) -> (f64, f64) {
+        let poured = self
+            .scenario
+            .model
+            .poured(s.volume, angle)
+            .clamp(0.0, s.volume);
+        (
+            s.volume - poured,
+            (s.content + poured).min(self.scenario.receiver.volume()),
+        )
     }
 }
 
@@ -436,8 +635,9 @@ impl Generative for LatentPour {
     }
 
     fn initial_state<R: Rng + ?Sized>(&self, rng: &mut R) -> PourState {
-        let (lo, hi) = self.scenario.prior_range();
-        self.start(rng.random_range(lo..=hi))
+        let (v0, share) = self.draw_v0_share(rng);
+        let xi: f64 = StandardNormal.sample(rng);
+        self.start(v0, self.scenario.sensor_bias * xi, share)
     }
 
     fn step<R: Rng + ?Sized>(
@@ -446,34 +646,11 @@ impl Generative for LatentPour {
         a: &PourAction,
         rng: &mut R,
     ) -> Step<PourState, PourObs> {
-        if self.is_terminal(s) {
-            return Step {
-                next_state: *s,
-                observation: PourObs::Nothing,
-                reward: 0.0,
-                terminal: true,
-            };
-        }
-        match self.effective(s, a) {
-            PourAction::Next => {
-                let n = self.moved_on(s);
-                Step {
-                    next_state: n,
-                    observation: PourObs::Nothing,
-                    reward: self.scenario.score(s),
-                    terminal: self.is_terminal(&n),
-                }
-            }
-            PourAction::Tilt(angle) => {
-                let poured = self.noisy_pour(s.volume, angle, rng);
-                let n = self.after_pour(s, poured);
-                Step {
-                    next_state: n,
-                    observation: PourObs::Reading(self.read(n.content, rng)),
-                    reward: -self.scenario.pour_cost,
-                    terminal: false,
-                }
-            }
+        let step = self.step_with(s, a, &mut OneStream(rng), |s, angle| {
+            Ok::<_, std::convert::Infallible>(self.geometric_pour(s, angle))
+        });
+        match step {
+            Ok(step) => step,
         }
     }
 
@@ -482,16 +659,42 @@ impl Generative for LatentPour {
     }
 }
 
+/// `exp(−z²/2)` for `z = (x − mean)/sigma`; for `sigma = 0`, 1 at the mean and 0 elsewhere.
+fn gauss(x: f64, mean: f64, sigma: f64) -> f64 {
+    if sigma > 0.0 {
+        let z = (x - mean) / sigma;
+        (-0.5 * z * z).exp()
+    } else if x == mean {
+        1.0
+    } else {
+        0.0
+    }
+}
+
 impl ObsWeight for LatentPour {
-    /// The Gaussian density of a reading given the receiver's content after the pour; 1 for
-    /// "nothing" after moving on.
+    /// The Gaussian density (unnormalised) of a reading given the receiver's content and bias
+    /// after the pour, times that of the encoders' angle given the reached one; 1 for "nothing"
+    /// after moving on. For match-first's given pour the bias of receiver 0 is no longer in the
+    /// state, so it is counted as noise (σ² + σ_b²); the exact filter is
+    /// [`filter::PourFilter`].
     fn obs_weight(&self, s: &PourState, a: &PourAction, s2: &PourState, o: &PourObs) -> f64 {
+        let sc = &self.scenario;
+        let sensor = sc.sensor;
+        if self.is_given_pour(s) {
+            return match o {
+                PourObs::First { angle, value, .. } => {
+                    let e = sensor.expected(&sc.receiver, s2.first_content);
+                    let sigma = sensor.sigma().hypot(sc.sensor_bias);
+                    gauss(*value, e, sigma) * gauss(*angle, s2.angle, sc.encoder_noise_deg)
+                }
+                _ => 0.0,
+            };
+        }
         match (self.effective(s, a), o) {
             (PourAction::Next, PourObs::Nothing) => 1.0,
-            (PourAction::Tilt(_), PourObs::Reading(r)) => {
-                let sensor = self.scenario.sensor;
-                let z = (r - sensor.expected(&self.scenario.receiver, s2.content)) / sensor.sigma();
-                (-0.5 * z * z).exp()
+            (PourAction::Tilt(_), PourObs::Reading { angle, value }) => {
+                let e = sensor.expected(&sc.receiver, s2.content) + s2.bias;
+                gauss(*value, e, sensor.sigma()) * gauss(*angle, s2.angle, sc.encoder_noise_deg)
             }
             _ => 0.0,
         }
@@ -500,7 +703,7 @@ impl ObsWeight for LatentPour {
 
 impl TransitionReward for LatentPour {
     fn transition_reward(&self, s: &PourState, a: &PourAction, _s2: &PourState) -> f64 {
-        if self.is_terminal(s) {
+        if self.is_terminal(s) || self.is_given_pour(s) {
             return 0.0;
         }
         match self.effective(s, a) {
@@ -519,12 +722,12 @@ mod tests {
     fn an_episode_conserves_water_and_scores_each_receiver() {
         let scenario = Scenario {
             glasses: 3,
-            pour_noise: 0.0,
+            angle_noise_deg: 0.0,
             ..Default::default()
         };
         let m = LatentPour::new(scenario.clone()).unwrap();
         let mut rng = rng_for(1, 0);
-        let s = m.start(300.0);
+        let s = m.start(300.0, 0.0, 0.0);
         assert_eq!(s.target, 100.0);
         // pour exactly a third: tilt to the angle where the glass holds 200 mL
         let angle = scenario.source.angle_for_capacity(200.0);
@@ -532,9 +735,17 @@ mod tests {
         assert!((st.next_state.content - 100.0).abs() < 1e-6);
         assert!((st.next_state.volume + st.next_state.content - 300.0).abs() < 1e-9);
         assert_eq!(st.reward, -scenario.pour_cost);
-        let PourObs::Reading(r) = st.observation else {
+        let PourObs::Reading {
+            value: r,
+            angle: read,
+        } = st.observation
+        else {
             panic!("a reading")
         };
+        assert!(
+            (read - angle).abs() < 0.2,
+            "the encoders read {read}° for {angle}°"
+        );
         let expected = 10.0 * 100.0 / scenario.receiver.area();
         assert!((r - expected).abs() < 10.0, "{r} vs {expected}");
         let nx = m.step(&st.next_state, &PourAction::Next, &mut rng);
@@ -560,7 +771,7 @@ mod tests {
         };
         let m = LatentPour::new(scenario).unwrap();
         let mut rng = rng_for(2, 0);
-        let s = m.start(200.0);
+        let s = m.start(200.0, 0.5, 0.0);
         let st = m.step(&s, &PourAction::Tilt(70.0), &mut rng);
         let again = m.step(&st.next_state, &PourAction::Tilt(80.0), &mut rng);
         assert_eq!(again.observation, PourObs::Nothing);
@@ -569,14 +780,14 @@ mod tests {
         let exact = m
             .scenario()
             .sensor
-            .expected(&m.scenario().receiver, n.content);
-        let w0 = m.obs_weight(&s, &PourAction::Tilt(70.0), &n, &PourObs::Reading(exact));
-        let w2 = m.obs_weight(
-            &s,
-            &PourAction::Tilt(70.0),
-            &n,
-            &PourObs::Reading(exact + 2.0),
-        );
+            .expected(&m.scenario().receiver, n.content)
+            + n.bias;
+        let read = |value| PourObs::Reading {
+            angle: n.angle,
+            value,
+        };
+        let w0 = m.obs_weight(&s, &PourAction::Tilt(70.0), &n, &read(exact));
+        let w2 = m.obs_weight(&s, &PourAction::Tilt(70.0), &n, &read(exact + 2.0));
         assert!((w0 - 1.0).abs() < 1e-12 && (w2 - (-0.5f64).exp()).abs() < 1e-12);
     }
 
@@ -589,12 +800,12 @@ mod tests {
             ..Default::default()
         };
         let m = LatentPour::new(scenario).unwrap();
-        let mut s = m.start(150.0);
+        let mut s = m.start(150.0, 0.0, 0.0);
         assert_eq!(s.target, 100.0);
-        s = m.after_pour(&s, 100.0);
-        let n = m.moved_on(&s);
+        s = m.after_pour(&s, 100.0, 60.0);
+        let n = m.moved_on(&s, 0.0);
         assert_eq!(n.target, 50.0);
-        let n2 = m.moved_on(&m.after_pour(&n, 50.0));
+        let n2 = m.moved_on(&m.after_pour(&n, 50.0, 80.0), 0.0);
         assert_eq!(n2.target, 0.0);
         // an empty receiver when nothing is left is no error; measured against the serving
         assert_eq!(m.scenario().score(&n2), 0.0);
@@ -637,14 +848,46 @@ mod tests {
             ),
             (
                 Scenario {
-                    pour_noise: -0.1,
+                    angle_noise_deg: -0.1,
                     ..Default::default()
                 },
-                "pour_noise",
+                "angle_noise_deg",
+            ),
+            (
+                Scenario {
+                    sensor_bias: f64::NAN,
+                    ..Default::default()
+                },
+                "sensor_bias",
             ),
         ] {
             let err = LatentPour::new(bad).unwrap_err().to_string();
             assert!(err.contains(field), "{err}");
+        }
+    }
+
+    proptest::proptest! {
+        /// After every tilt the held glass holds no more than the glass keeps at the angle it
+        /// reached, so a second tilt to that angle pours nothing.
+        #[test]
+        fn a_glass_never_holds_more_than_it_can_at_the_angle_reached(
+            v0 in 0.0f64..=1.0,
+            angles in proptest::collection::vec(0.0f64..95.0, 1..12),
+            seed in 0u64..1000,
+        ) {
+            let m = LatentPour::new(Scenario { max_pours: 16, ..Default::default() }).unwrap();
+            let glass = m.scenario().source;
+            let mut rng = rng_for(seed, 0);
+            let mut s = m.start(v0 * glass.volume(), 0.0, 0.0);
+            for a in angles {
+                let st = m.step(&s, &PourAction::Tilt(a), &mut rng);
+                let n = st.next_state;
+                proptest::prop_assert!(n.volume <= glass.capacity(n.angle) + 1e-9,
+                    "holds {} at {}°, capacity {}", n.volume, n.angle, glass.capacity(n.angle));
+                let again = m.geometric_pour(&n, n.angle);
+                proptest::prop_assert!((again.0 - n.volume).abs() < 1e-9);
+                s = n;
+            }
         }
     }
 }

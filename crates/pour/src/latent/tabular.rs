@@ -8,8 +8,9 @@
 //! of the sensor's reading of the content, or "nothing" after "next".
 //!
 //! Volumes move between cell centres by linear interpolation (a pour that lands between two
-//! centres splits its probability between them), and the pour noise is integrated with 3-point
-//! Gauss–Hermite quadrature. Readings are Gaussian around the content's centre, integrated over
+//! centres splits its probability between them), and the actuator's angle noise is integrated with
+//! 3-point Gauss–Hermite quadrature. Readings are Gaussian around the content's centre, with the
+//! receiver's sensor bias counted as noise (σ² + σ_b²), integrated over
 //! the observation cells (cells below 1e-9 dropped, the row renormalised).
 //!
 //! Rewards are the generative model's, paid as they are earned: a pour earns the decrease of the
@@ -132,7 +133,7 @@ impl DiscretePour {
         let contents = &self.grid.contents;
         match o {
             PourObs::Nothing => contents.len(),
-            PourObs::Reading(r) => {
+            PourObs::Reading { value: r, .. } | PourObs::First { value: r, .. } => {
                 let ml = match sc.sensor {
                     Sensor::Level { .. } => r * sc.receiver.area() / 10.0,
                     Sensor::Scale { .. } => *r,
@@ -299,10 +300,10 @@ impl Grid {
                 let (t, v, c, k) = self.decode(s);
                 let before = self.error(s);
                 let volume = self.volumes[v];
-                let base = sc.model.poured(volume, angle);
                 let mut row: Vec<(usize, f64)> = Vec::new();
                 for &(xi, w) in &gh {
-                    let p = (base * (1.0 + sc.pour_noise * xi)).clamp(0.0, volume);
+                    let reached = self.model.reached(angle, xi);
+                    let p = sc.model.poured(volume, reached).clamp(0.0, volume);
                     for (v2, wv) in split(&self.volumes, volume - p) {
                         for (c2, wc) in split(&self.contents, self.contents[c] + p) {
                             let q = w * wv * wc;
@@ -344,7 +345,9 @@ impl Grid {
         transitions.push(SparseMatrix::from_rows(n, rows));
         // observations
         let n_obs = self.n_obs();
-        let sigma = sc.sensor.sigma_ml(&sc.receiver);
+        // the receiver's bias counted as noise: the tabular model's own approximation
+        let sigma = sc.sensor.sigma_ml(&sc.receiver)
+            * (1.0 + (sc.sensor_bias / sc.sensor.sigma()).powi(2)).sqrt();
         let edges: Vec<f64> = (1..nc)
             .map(|i| 0.5 * (self.contents[i - 1] + self.contents[i]))
             .collect();
@@ -477,7 +480,10 @@ mod tests {
                 .update(
                     &d.initial_belief(),
                     &PourAction::Tilt(60.0),
-                    &PourObs::Reading(20.0),
+                    &PourObs::Reading {
+                        angle: 0.0,
+                        value: 20.0,
+                    },
                 )
                 .unwrap();
             assert!((b.iter().sum::<f64>() - 1.0).abs() < 1e-9);

@@ -1,0 +1,254 @@
+//! The planners that choose tilt angles in the latent-fill task, each a kernel
+//! [`Agent`](barkeep_pomdp::sim::Agent) (one file each), and the references beside them:
+//!
+//! | kind | what it knows and does |
+//! |---|---|
+//! | [`PlannerKind::Optimum`] | **reference**: knows V0 and sees the true state; the exact optimum of that fully observed problem by dynamic programming ([`optimum`]) — a floor no planner can beat |
+//! | [`PlannerKind::PerfectSensor`] | **reference**: V0 hidden, exact readings and angles; probes by the greedy rule until a pour reveals V0, then the optimum |
+//! | [`PlannerKind::Prior`] | assumes the prior mean V0, one pour per receiver, ignores the sensor — no estimation |
+//! | [`PlannerKind::Paper`] | the seed paper's method: a·b^x pouring functions (Definition 1's families, fitted to this scenario's own pouring model) inverted at the level it believes |
+//! | [`PlannerKind::Greedy`] | the exact grid filter ([`super::filter`]) and a one-step rule: pour conservatively while unsure, the posterior median when sure |
+//! | [`PlannerKind::Pomcp`] | POMCP on a 2° angle grid and binned readings |
+//! | [`PlannerKind::Pomcpow`] | POMCPOW with continuous angles, the grid filter's belief at the root |
+//! | [`PlannerKind::Sarsop`] | the SARSOP-class solver on the discretised [`TabularPomdp`](barkeep_pomdp::TabularPomdp) of [`super::tabular`], its exact belief |
+
+pub mod greedy;
+pub mod optimum;
+pub mod paper;
+pub mod perfect_sensor;
+pub mod pomcp;
+pub mod pomcpow;
+pub mod prior;
+pub mod sarsop;
+
+use barkeep_pomdp::policy::AlphaVectorPolicy;
+use barkeep_pomdp::sim::Agent;
+use serde::{Deserialize, Serialize};
+
+use super::env::{EpisodeSetup, Sensing};
+use super::tabular::DiscretePour;
+use super::{LatentPour, PourAction, PourObs};
+use crate::error::{PourError, Result};
+
+pub use greedy::{greedy_action, weighted_quantile, GreedyAgent};
+pub use optimum::{KnownV0Optimum, OptimumAgent};
+pub use sarsop::solve_offline;
+
+/// A pouring agent, boxed.
+pub type BoxedAgent<'m> = Box<dyn Agent<PourAction, PourObs, Error = PourError> + 'm>;
+
+/// Which planner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlannerKind {
+    /// The known-V0 optimum (a reference).
+    Optimum,
+    /// The perfect-sensor reference.
+    PerfectSensor,
+    /// The prior-mean guess.
+    Prior,
+    /// The seed paper's method.
+    Paper,
+    /// The grid filter and a one-step rule.
+    Greedy,
+    /// POMCP on a discretised problem.
+    Pomcp,
+    /// POMCPOW, continuous angles.
+    Pomcpow,
+    /// Offline SARSOP-class on the discretised model.
+    Sarsop,
+}
+
+impl PlannerKind {
+    /// Every planner, in table order.
+    pub const ALL: [PlannerKind; 8] = [
+        PlannerKind::Optimum,
+        PlannerKind::PerfectSensor,
+        PlannerKind::Prior,
+        PlannerKind::Paper,
+        PlannerKind::Greedy,
+        PlannerKind::Pomcp,
+        PlannerKind::Pomcpow,
+        PlannerKind::Sarsop,
+    ];
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlannerKind::Optimum => "optimum",
+            PlannerKind::PerfectSensor => "perfect-sensor",
+            PlannerKind::Prior => "prior",
+            PlannerKind::Paper => "paper",
+            PlannerKind::Greedy => "greedy",
+            PlannerKind::Pomcp => "pomcp",
+            PlannerKind::Pomcpow => "pomcpow",
+            PlannerKind::Sarsop => "sarsop",
+        }
+    }
+
+    /// Parses a command-line name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == name)
+            .ok_or_else(|| {
+                PourError::invalid(
+                    "planner",
+                    format!(
+                        "`{name}`: expected optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow or sarsop"
+                    ),
+                )
+            })
+    }
+
+    /// How the episode shows itself to this planner: the references see exactly.
+    pub fn sensing(self) -> Sensing {
+        match self {
+            PlannerKind::Optimum | PlannerKind::PerfectSensor => Sensing::Exact,
+            _ => Sensing::Noisy,
+        }
+    }
+
+    /// Whether a row of this planner is a reference rather than a planner.
+    pub fn is_reference(self) -> bool {
+        self.sensing() == Sensing::Exact
+    }
+}
+
+/// The planners' parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlannerConfig {
+    /// Grid points of the belief over V0, also POMCP's particles (default 2000).
+    pub particles: usize,
+    /// Simulations per step for POMCP and POMCPOW (default 2000).
+    pub simulations: u64,
+    /// The greedy rule moves on when the median shortfall is below this (% of the target;
+    /// default 0.5).
+    pub stop_tolerance_pct: f64,
+    /// While unsure, the greedy rule leaves this quantile of the wanted remaining volume in the
+    /// glass, so that most of the belief under-pours (default 0.98).
+    pub cautious_quantile: f64,
+}
+
+impl PlannerConfig {
+    /// Checks the settings: particles 1 to 10^6, simulations 1 to 10^8, the stop tolerance in
+    /// (0, 20] % and the cautious quantile in [0.5, 1) (0.5 is the median: no caution).
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=1_000_000).contains(&self.particles) {
+            return Err(PourError::invalid(
+                "particles",
+                format!("{}: expected 1 to 10^6", self.particles),
+            ));
+        }
+        if !(1..=100_000_000).contains(&self.simulations) {
+            return Err(PourError::invalid(
+                "simulations",
+                format!("{}: expected 1 to 10^8", self.simulations),
+            ));
+        }
+        if !(self.stop_tolerance_pct > 0.0 && self.stop_tolerance_pct <= 20.0) {
+            return Err(PourError::invalid(
+                "stop tolerance",
+                format!(
+                    "{:?} %: expected a number in (0, 20]",
+                    self.stop_tolerance_pct
+                ),
+            ));
+        }
+        if !(self.cautious_quantile >= 0.5 && self.cautious_quantile < 1.0) {
+            return Err(PourError::invalid(
+                "cautious quantile",
+                format!(
+                    "{:?}: expected a number in [0.5, 1)",
+                    self.cautious_quantile
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            particles: 2000,
+            simulations: 2000,
+            stop_tolerance_pct: 0.5,
+            cautious_quantile: 0.98,
+        }
+    }
+}
+
+/// The horizon of a search: every receiver's pours and its "next".
+fn horizon(model: &LatentPour) -> usize {
+    let sc = model.scenario();
+    sc.glasses * (sc.max_pours + 1)
+}
+
+/// What a planner of each kind is built from, shared by the episodes of one evaluation.
+pub struct PlannerFactory<'m> {
+    model: &'m LatentPour,
+    config: PlannerConfig,
+    binned: pomcp::BinnedPour<'m>,
+    paper: paper::PaperCurves,
+    offline: Option<(&'m DiscretePour, &'m AlphaVectorPolicy)>,
+}
+
+impl<'m> PlannerFactory<'m> {
+    /// A factory; `offline` carries the discretised model and its policy for
+    /// [`PlannerKind::Sarsop`]. The paper's curves are fitted here, once, to the scenario's
+    /// pouring model.
+    pub fn new(
+        model: &'m LatentPour,
+        config: PlannerConfig,
+        offline: Option<(&'m DiscretePour, &'m AlphaVectorPolicy)>,
+    ) -> Result<Self> {
+        config.validate()?;
+        Ok(PlannerFactory {
+            model,
+            config,
+            binned: pomcp::BinnedPour::new(model, 2.0),
+            paper: paper::PaperCurves::fit(model)?,
+            offline,
+        })
+    }
+
+    /// The paper's curves as fitted to the scenario.
+    pub fn paper_curves(&self) -> &paper::PaperCurves {
+        &self.paper
+    }
+
+    /// A fresh agent for one episode. `setup` is the episode's truth: only the known-V0 optimum
+    /// reads it (its V0).
+    pub fn make(
+        &'m self,
+        kind: PlannerKind,
+        setup: &EpisodeSetup,
+        seed: u64,
+    ) -> Result<BoxedAgent<'m>> {
+        let model = self.model;
+        let c = &self.config;
+        Ok(match kind {
+            PlannerKind::Optimum => Box::new(OptimumAgent::new(model, setup.v0)?),
+            PlannerKind::PerfectSensor => {
+                Box::new(perfect_sensor::PerfectSensorAgent::new(model, c.clone())?)
+            }
+            PlannerKind::Greedy => Box::new(GreedyAgent::new(model, c.clone())?),
+            PlannerKind::Prior => Box::new(prior::PriorAgent::new(model)),
+            PlannerKind::Paper => Box::new(paper::PaperAgent::new(model, &self.paper)),
+            PlannerKind::Pomcpow => {
+                Box::new(pomcpow::PomcpowPourAgent::new(model, c.clone(), seed)?)
+            }
+            PlannerKind::Pomcp => Box::new(pomcp::PomcpAgent::new(&self.binned, c, seed)?),
+            PlannerKind::Sarsop => {
+                let (discrete, policy) = self.offline.ok_or_else(|| {
+                    PourError::invalid(
+                        "planner sarsop",
+                        "no discretised model and policy were given",
+                    )
+                })?;
+                Box::new(sarsop::SarsopAgent::new(discrete, policy))
+            }
+        })
+    }
+}

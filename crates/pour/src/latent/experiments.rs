@@ -1,0 +1,199 @@
+//! The pouring experiments as library functions, with the protocol they follow: which seeds tune
+//! and which report, how many episodes each row gets, and the sweep over tasks × K × sensor noise
+//! × planners that `barkeep pour --sweep` prints and plots.
+//!
+//! **Seeds.** Episode seeds from [`TUNING_SEEDS`] (1 to 999 999) are for choosing constants;
+//! reported figures use seeds from [`REPORTING_SEED`] (10⁶) on, the default of `--seed`. A run
+//! says which range its seeds fall in ([`seed_role`]).
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::agents::{solve_offline, PlannerConfig, PlannerFactory, PlannerKind};
+use super::eval::{evaluate, geometric_world, Summary, WorldMaker};
+use super::tabular::{DiscretePour, Discretisation};
+use super::{LatentPour, Scenario, Sensor, TaskKind};
+use crate::error::Result;
+
+/// The seeds constants are tuned on.
+pub const TUNING_SEEDS: std::ops::RangeInclusive<u64> = 1..=999_999;
+
+/// The first reporting seed (the default of `--seed`).
+pub const REPORTING_SEED: u64 = 1_000_000;
+
+/// Whether the seeds `first..=last` are tuning seeds, reporting seeds, or both.
+pub fn seed_role(first: u64, last: u64) -> &'static str {
+    if last < REPORTING_SEED {
+        if first >= *TUNING_SEEDS.start() {
+            "tuning"
+        } else {
+            "other"
+        }
+    } else if first >= REPORTING_SEED {
+        "reporting"
+    } else {
+        "mixed"
+    }
+}
+
+/// Whether a planner's episodes are expensive (a search per step).
+pub fn is_expensive(kind: PlannerKind) -> bool {
+    matches!(kind, PlannerKind::Pomcp | PlannerKind::Pomcpow)
+}
+
+/// How to run one planner on one scenario.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    /// The planners' parameters.
+    pub config: PlannerConfig,
+    /// Episodes.
+    pub episodes: usize,
+    /// The first episode's seed.
+    pub first_seed: u64,
+    /// SARSOP trials on the discretised model.
+    pub sarsop_iterations: u64,
+}
+
+/// What one run reports besides its summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunInfo {
+    /// Wall-clock seconds.
+    pub wall_s: f64,
+    /// SARSOP's bounds at the initial belief of the discretised model, when it ran.
+    pub sarsop_bounds: Option<[f64; 2]>,
+}
+
+/// Runs `kind` on `scenario` in the world `make_world` builds (the geometry when None).
+pub fn run_planner(
+    scenario: &Scenario,
+    kind: PlannerKind,
+    spec: &RunSpec,
+    make_world: Option<&WorldMaker<'_>>,
+    progress: &(dyn Fn() + Sync),
+) -> Result<(Summary, RunInfo)> {
+    let t = Instant::now();
+    let model = LatentPour::new(scenario.clone())?;
+    let mut bounds = None;
+    let offline = if kind == PlannerKind::Sarsop {
+        let d = DiscretePour::new(&model, Discretisation::default())?;
+        let (policy, lo, hi) = solve_offline(&d, spec.sarsop_iterations)?;
+        bounds = Some([lo, hi]);
+        Some((d, policy))
+    } else {
+        None
+    };
+    let factory = PlannerFactory::new(
+        &model,
+        spec.config.clone(),
+        offline.as_ref().map(|(d, p)| (d, p)),
+    )?;
+    let run = |world: &WorldMaker<'_>| {
+        evaluate(
+            &model,
+            &factory,
+            kind,
+            spec.episodes,
+            spec.first_seed,
+            world,
+            progress,
+        )
+    };
+    let (summary, _) = match make_world {
+        Some(w) => run(w)?,
+        None => run(&geometric_world(&model))?,
+    };
+    Ok((
+        summary,
+        RunInfo {
+            wall_s: t.elapsed().as_secs_f64(),
+            sarsop_bounds: bounds,
+        },
+    ))
+}
+
+/// The sweep's scenarios: every task at K = 2..6 with a 2 mm level sensor, and equal split also
+/// at 1 and 4 mm; everything else from `base`.
+pub fn sweep_scenarios(base: &Scenario) -> Vec<Scenario> {
+    let mut out = Vec::new();
+    for task in [
+        TaskKind::MatchFirst,
+        TaskKind::EqualSplit,
+        TaskKind::FixedServing,
+    ] {
+        for k in 2..=6 {
+            let sigmas: &[f64] = if task == TaskKind::EqualSplit {
+                &[1.0, 2.0, 4.0]
+            } else {
+                &[2.0]
+            };
+            for &sigma in sigmas {
+                out.push(Scenario {
+                    task,
+                    glasses: k,
+                    sensor: Sensor::Level { sigma_mm: sigma },
+                    ..base.clone()
+                });
+            }
+        }
+    }
+    out
+}
+
+/// How a sweep runs.
+#[derive(Debug, Clone)]
+pub struct SweepSpec {
+    /// The planners' parameters.
+    pub config: PlannerConfig,
+    /// Episodes for the cheap planners (default 500).
+    pub episodes: usize,
+    /// Episodes for the planners that search at every step (default 200).
+    pub expensive_episodes: usize,
+    /// The first episode's seed.
+    pub first_seed: u64,
+    /// SARSOP trials on the discretised model.
+    pub sarsop_iterations: u64,
+    /// The planners, in table order.
+    pub planners: Vec<PlannerKind>,
+}
+
+/// Runs every planner of `spec` on every scenario of [`sweep_scenarios`]; `progress` is told
+/// each row as it is done.
+pub fn run_sweep(
+    base: &Scenario,
+    spec: &SweepSpec,
+    progress: &mut dyn FnMut(&Summary, &RunInfo),
+) -> Result<Vec<Summary>> {
+    let mut rows = Vec::new();
+    for sc in sweep_scenarios(base) {
+        for &kind in &spec.planners {
+            let run = RunSpec {
+                config: spec.config.clone(),
+                episodes: if is_expensive(kind) {
+                    spec.expensive_episodes
+                } else {
+                    spec.episodes
+                },
+                first_seed: spec.first_seed,
+                sarsop_iterations: spec.sarsop_iterations,
+            };
+            let (summary, info) = run_planner(&sc, kind, &run, None, &|| {})?;
+            progress(&summary, &info);
+            rows.push(summary);
+        }
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seed_roles() {
+        assert_eq!(seed_role(1, 500), "tuning");
+        assert_eq!(seed_role(REPORTING_SEED, REPORTING_SEED + 499), "reporting");
+        assert_eq!(seed_role(999_900, 1_000_100), "mixed");
+        assert_eq!(sweep_scenarios(&Scenario::default()).len(), 25);
+    }
+}
