@@ -157,8 +157,8 @@ pub struct SweepSpec {
     pub planners: Vec<PlannerKind>,
 }
 
-/// Runs every planner of `spec` on every scenario of [`sweep_scenarios`]; `progress` is told
-/// each row as it is done.
+/// Runs every planner of `spec` on every scenario of [`sweep_scenarios`] (the references, which
+/// never see the sensor, only at 2 mm); `progress` is told each row as it is done.
 pub fn run_sweep(
     base: &Scenario,
     spec: &SweepSpec,
@@ -167,6 +167,10 @@ pub fn run_sweep(
     let mut rows = Vec::new();
     for sc in sweep_scenarios(base) {
         for &kind in &spec.planners {
+            // the references see exactly: away from 2 mm their rows would repeat the 2 mm ones
+            if kind.is_reference() && sc.sensor.sigma() != 2.0 {
+                continue;
+            }
             let run = RunSpec {
                 config: spec.config.clone(),
                 episodes: if is_expensive(kind) {

@@ -123,7 +123,7 @@ pub struct PlannerConfig {
     /// Simulations per step for POMCP and POMCPOW (default 2000).
     pub simulations: u64,
     /// The greedy rule moves on when the median shortfall is below this (% of the target;
-    /// default 0.5).
+    /// default 2, chosen with the cautious quantile on tuning seeds 1–200, see docs/pouring.md).
     pub stop_tolerance_pct: f64,
     /// While unsure, the greedy rule leaves this quantile of the wanted remaining volume in the
     /// glass, so that most of the belief under-pours (default 0.98).
@@ -173,7 +173,7 @@ impl Default for PlannerConfig {
         PlannerConfig {
             particles: 2000,
             simulations: 2000,
-            stop_tolerance_pct: 0.5,
+            stop_tolerance_pct: 2.0,
             cautious_quantile: 0.98,
         }
     }
