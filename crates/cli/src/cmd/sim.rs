@@ -9,7 +9,7 @@ use barkeep_pour::geometry::PourModel;
 use barkeep_pour_sim::calibrate::{fit, load_runs, sweep, table, write_outputs, SweepConfig};
 use barkeep_pour_sim::render::{write_frames, write_gif};
 use barkeep_pour_sim::scene::{
-    Counts, Place, Scene, SceneConfig, MAX_ANGLE_DEG, MAX_PARTICLES, MAX_SPEED_DEG_S, MIN_FILL,
+    Place, Scene, SceneConfig, MAX_ANGLE_DEG, MAX_PARTICLES, MAX_SPEED_DEG_S, MIN_FILL,
     MIN_SPEED_DEG_S,
 };
 use serde::Serialize;
@@ -167,31 +167,12 @@ pub fn pour_sim(a: PourSimArgs) -> Result<(), Fail> {
     write_output(None, text.as_bytes())
 }
 
-#[derive(Serialize)]
-struct Figure3 {
-    fill_pct: f64,
-    particles: usize,
-    first_angle: f64,
-    first: Counts,
-    first_ml: f64,
-    estimated_angle: f64,
-    model: &'static str,
-    second: Counts,
-    second_ml: f64,
-    failed_angle: f64,
-    failed: Counts,
-    failed_ml: f64,
-}
-
-/// The paper's Figure 3 measured: 60 % fill; a first pour into receiver 0; a second pour into
-/// receiver 1 at the angle estimated to pour the same; and, from the same start, the failed
-/// second pour at 63°.
+/// The paper's Figure 3 measured ([`barkeep_pour_sim::experiments::figure3`]), its scenes
+/// rendered and its figures written.
 fn figure3(a: &PourSimArgs, dir: &Path) -> Result<(), Fail> {
     barkeep_pomdp::io::ensure_output_dir(dir).map_err(Fail::pomdp)?;
     let config = SceneConfig {
-        fill: 0.6,
         particles: a.particles,
-        receivers: 2,
         speed_deg_s: a.speed,
         seed: a.seed,
         ..Default::default()
@@ -203,45 +184,20 @@ fn figure3(a: &PourSimArgs, dir: &Path) -> Result<(), Fail> {
         ),
         None => (PourModel::quasi_static(config.source), "liquid geometry"),
     };
-    let first_angle = a.angle;
-    let run = |second: Option<f64>, name: &str| -> Result<(Counts, Counts, f64), Fail> {
-        let mut scene = Scene::new(config.clone()).map_err(sim_err)?;
-        scene.record_frames(Some(1.0 / 30.0));
-        let first = scene.pour(first_angle).map_err(sim_err)?;
-        let ml = scene.ml_per_ball();
-        let p1 = first.in_receivers[0] as f64 * ml;
-        let left = first.in_source as f64 * ml;
-        let angle = second.unwrap_or_else(|| model.angle_for(left, p1));
-        scene.move_over(1).map_err(sim_err)?;
-        let after = scene.pour(angle).map_err(sim_err)?;
+    let run = barkeep_pour_sim::experiments::figure3(&config, &model, model_name, a.angle, 63.0)
+        .map_err(sim_err)?;
+    for (scene, name) in [(&run.estimated, "estimated"), (&run.failed, "failed")] {
         pictures(
-            &scene,
+            scene,
             Some(&dir.join(format!("{name}_frames"))),
             Some(&dir.join(format!("{name}.gif"))),
         )?;
-        Ok((first, after, angle))
-    };
-    let (first, second, estimated) = run(None, "estimated")?;
-    let (_, failed, _) = run(Some(63.0), "failed")?;
-    let ml = config.water_ml() / config.particles as f64;
-    let out = Figure3 {
-        fill_pct: 60.0,
-        particles: config.particles,
-        first_angle,
-        first_ml: first.in_receivers[0] as f64 * ml,
-        first: first.clone(),
-        estimated_angle: estimated,
-        model: model_name,
-        second_ml: second.in_receivers[1] as f64 * ml,
-        second,
-        failed_angle: 63.0,
-        failed_ml: failed.in_receivers[1] as f64 * ml,
-        failed,
-    };
-    write_output(Some(&dir.join("figure3.json")), json(&out).as_bytes())?;
+    }
+    let out = &run.figure;
+    write_output(Some(&dir.join("figure3.json")), json(out).as_bytes())?;
     let text = format!(
-        "Figure 3 ({} balls, 60 % fill): first pour {first_angle}° → {:.1} mL; second at the estimated {:.2}° ({model_name}) → {:.1} mL; at 63° → {:.1} mL\nwrote figure3.json, estimated.gif, failed.gif and frames to {}\n",
-        config.particles, out.first_ml, estimated, out.second_ml, out.failed_ml, dir.display()
+        "Figure 3 ({} balls, 60 % fill): first pour {}° → {:.1} mL; second at the estimated {:.2}° ({model_name}) → {:.1} mL; at 63° → {:.1} mL\nwrote figure3.json, estimated.gif, failed.gif and frames to {}\n",
+        out.particles, out.first_angle, out.first_ml, out.estimated_angle, out.second_ml, out.failed_ml, dir.display()
     );
     write_output(None, text.as_bytes())
 }
