@@ -8,6 +8,11 @@
 //!
 //! with their residuals and R² in a table and the data against each in a plot. Each run is its
 //! own seeded scene, so the sweep runs in parallel and gives the same numbers at any thread count.
+//!
+//! Each run can go on with **top-up pours** (the same glass tilted again, further), because
+//! episodes top up from glasses already poured from; those pours are fitted and reported beside
+//! the first ones. Runs at **held-out** fills or angles are left out of the fit, and the models'
+//! error on them is reported on its own: the error a planner meets on pours the fit never saw.
 
 use std::path::{Path, PathBuf};
 
@@ -30,17 +35,27 @@ pub struct SweepConfig {
     pub angles: Vec<f64>,
     /// Tilting speeds (°/s).
     pub speeds: Vec<f64>,
+    /// After the first pour, tilt again this much further (degrees), one top-up each, in order.
+    pub top_ups_deg: Vec<f64>,
+    /// Fills left out of the fit (every angle at them is a held-out run).
+    pub held_out_fills: Vec<f64>,
+    /// Angles left out of the fit (every fill at them is a held-out run).
+    pub held_out_angles: Vec<f64>,
     /// The scene of every run (its fill, speed and seed are set per run).
     pub scene: SceneConfig,
 }
 
 impl Default for SweepConfig {
-    /// Fills 0.3–1.0 by 0.1, angles 20°–90° by 5°, 30 °/s, 1000 balls.
+    /// Fills 0.3–1.0 by 0.1, angles 20°–90° by 5°, 30 °/s, 1000 balls, no top-ups, nothing held
+    /// out.
     fn default() -> Self {
         SweepConfig {
             fills: (3..=10).map(|i| i as f64 / 10.0).collect(),
             angles: (4..=18).map(|i| i as f64 * 5.0).collect(),
             speeds: vec![30.0],
+            top_ups_deg: Vec::new(),
+            held_out_fills: Vec::new(),
+            held_out_angles: Vec::new(),
             scene: SceneConfig {
                 receivers: 1,
                 ..Default::default()
@@ -50,7 +65,7 @@ impl Default for SweepConfig {
 }
 
 /// One run of the sweep.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Run {
     /// Initial fill (fraction).
@@ -65,13 +80,35 @@ pub struct Run {
     pub received_fraction: f64,
     /// Balls spilled, as a fraction.
     pub spilled_fraction: f64,
+    /// The top-up pours that followed (absent from files written before they existed).
+    #[serde(default)]
+    pub top_ups: Vec<TopUp>,
+    /// Whether the run is held out of the fit.
+    #[serde(default)]
+    pub held_out: bool,
+}
+
+/// A top-up pour: the same glass, already poured from, tilted from upright again.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TopUp {
+    /// The tilt (degrees).
+    pub angle: f64,
+    /// Balls in the held glass before it, as a fraction of all.
+    pub held_fraction: f64,
+    /// Balls that left the held glass in it, as a fraction of all.
+    pub poured_fraction: f64,
 }
 
 /// Runs the sweep; `progress(done, total)` is called after each run.
 pub fn sweep(cfg: &SweepConfig, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Vec<Run>> {
     let mut jobs = Vec::new();
-    for &fill in &cfg.fills {
-        for &angle in &cfg.angles {
+    let mut fills = cfg.fills.clone();
+    fills.extend(&cfg.held_out_fills);
+    let mut angles = cfg.angles.clone();
+    angles.extend(&cfg.held_out_angles);
+    for &fill in &fills {
+        for &angle in &angles {
             for &speed in &cfg.speeds {
                 jobs.push((fill, angle, speed));
             }
@@ -91,6 +128,20 @@ pub fn sweep(cfg: &SweepConfig, progress: &(dyn Fn(usize, usize) + Sync)) -> Res
             let mut scene = Scene::new(scene_cfg)?;
             let counts = scene.pour(angle)?;
             let n = counts.total() as f64;
+            let mut top_ups = Vec::new();
+            let mut held = counts.in_source as f64;
+            let mut at = angle;
+            for &d in &cfg.top_ups_deg {
+                at = (at + d).min(crate::scene::MAX_ANGLE_DEG);
+                let after = scene.pour(at)?;
+                let now = after.in_source as f64;
+                top_ups.push(TopUp {
+                    angle: at,
+                    held_fraction: held / n,
+                    poured_fraction: (held - now) / n,
+                });
+                held = now;
+            }
             let run = Run {
                 fill,
                 angle,
@@ -98,6 +149,9 @@ pub fn sweep(cfg: &SweepConfig, progress: &(dyn Fn(usize, usize) + Sync)) -> Res
                 poured_fraction: (n - counts.in_source as f64) / n,
                 received_fraction: counts.in_receivers[0] as f64 / n,
                 spilled_fraction: counts.spilled as f64 / n,
+                top_ups,
+                held_out: cfg.held_out_fills.contains(&fill)
+                    || cfg.held_out_angles.contains(&angle),
             };
             progress(
                 done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1,
@@ -130,7 +184,7 @@ pub fn load_runs(path: &Path) -> Result<Vec<Run>> {
     Ok(runs)
 }
 
-/// The pours of the runs, in mL of water.
+/// The first pours of the runs, in mL of water.
 pub fn samples(cfg: &SceneConfig, runs: &[Run]) -> Vec<PourSample> {
     runs.iter()
         .map(|r| {
@@ -144,10 +198,31 @@ pub fn samples(cfg: &SceneConfig, runs: &[Run]) -> Vec<PourSample> {
         .collect()
 }
 
+/// The top-up pours of the runs, in mL of water.
+pub fn top_up_samples(cfg: &SceneConfig, runs: &[Run]) -> Vec<PourSample> {
+    runs.iter()
+        .flat_map(|r| {
+            // the water of the run: its fill of the glass
+            let water = r.fill * cfg.source.volume();
+            r.top_ups.iter().map(move |t| PourSample {
+                volume_ml: t.held_fraction * water,
+                angle_deg: t.angle,
+                poured_ml: t.poured_fraction * water,
+            })
+        })
+        .collect()
+}
+
 /// Fits the models to the runs: the liquid geometry, both corrections (the better one becomes
 /// the calibration's `overshoot`) and the paper's family per category.
 pub fn fit(cfg: &SceneConfig, runs: &[Run]) -> Result<Calibration> {
-    let data = samples(cfg, runs);
+    let (training, held): (Vec<Run>, Vec<Run>) = runs.iter().cloned().partition(|r| !r.held_out);
+    let runs = &training[..];
+    let mut data = samples(cfg, runs);
+    let top_ups = top_up_samples(cfg, runs);
+    data.extend(&top_ups);
+    let mut held_data = samples(cfg, &held);
+    held_data.extend(top_up_samples(cfg, &held));
     let glass = cfg.source;
     let families: Vec<FamilyFit> = [fit_overshoot(glass, &data)?, fit_stretch(glass, &data)?]
         .into_iter()
@@ -164,6 +239,11 @@ pub fn fit(cfg: &SceneConfig, runs: &[Run]) -> Result<Calibration> {
         .expect("two families");
     let (overshoot, corrected) = (best.overshoot, best.goodness);
     let liquid = goodness(&data, |s| glass.poured(s.volume_ml, s.angle_deg));
+    let model = PourModel { glass, overshoot };
+    let on = |d: &[PourSample]| {
+        (!d.is_empty()).then(|| goodness(d, |s| model.poured(s.volume_ml, s.angle_deg)))
+    };
+    let (held_out, top_up) = (on(&held_data), on(&top_ups));
     let mut paper = Vec::new();
     for (name, lo, hi) in [("f", 70.0, 100.0), ("g", 40.0, 70.0), ("h", 0.0, 40.0)] {
         let (xs, ys): (Vec<f64>, Vec<f64>) = runs
@@ -210,6 +290,8 @@ pub fn fit(cfg: &SceneConfig, runs: &[Run]) -> Result<Calibration> {
         particles: cfg.particles,
         speed_deg_s: cfg.speed_deg_s,
         samples: data,
+        held_out,
+        top_ups: top_up,
     })
 }
 
@@ -252,6 +334,20 @@ pub fn table(c: &Calibration) -> String {
             "| {name}{used} | {params} | {:.2} | {:.4} | {} |\n",
             f.goodness.rmse_ml, f.goodness.r2, f.goodness.n
         ));
+    }
+    for (what, g) in [
+        ("the model used, on top-up pours (in the fit)", &c.top_ups),
+        (
+            "the model used, on held-out pours (not in the fit)",
+            &c.held_out,
+        ),
+    ] {
+        if let Some(g) = g {
+            s.push_str(&format!(
+                "| {what} | as above | {:.2} | {:.4} | {} |\n",
+                g.rmse_ml, g.r2, g.n
+            ));
+        }
     }
     for p in &c.paper {
         s.push_str(&format!(
@@ -387,6 +483,8 @@ mod tests {
                     poured_fraction: model.poured(v, a as f64) / v,
                     received_fraction: 0.0,
                     spilled_fraction: 0.0,
+                    top_ups: Vec::new(),
+                    held_out: false,
                 });
             }
         }
@@ -447,6 +545,57 @@ mod tests {
         assert_eq!(c.families.len(), 2);
         assert!(c.corrected.r2 > 0.9999, "{:?}", c.corrected);
         assert!(table(&c).contains("stretched onset (used)"));
+    }
+
+    #[test]
+    fn held_out_runs_stay_out_of_the_fit_and_top_ups_go_in() {
+        let cfg = SceneConfig::default();
+        let truth = PourModel {
+            glass: cfg.source,
+            overshoot: Overshoot::shift(4.0, 1.1, 2.0),
+        };
+        let mut runs = synthetic_runs(&truth, &[0.3, 0.5, 0.7, 0.9], 30);
+        let water = |r: &Run| r.fill * cfg.source.volume();
+        for r in &mut runs {
+            let v = water(r);
+            let held = v * (1.0 - r.poured_fraction);
+            let at = (r.angle + 10.0).min(90.0);
+            r.top_ups.push(TopUp {
+                angle: at,
+                held_fraction: held / v,
+                poured_fraction: truth.poured(held, at) / v,
+            });
+            r.held_out = r.fill == 0.5;
+        }
+        // a held-out run that no law explains: if it were fitted, the fit would be off
+        runs.push(Run {
+            fill: 0.6,
+            angle: 60.0,
+            speed: 30.0,
+            poured_fraction: 1.0,
+            received_fraction: 0.0,
+            spilled_fraction: 0.0,
+            top_ups: Vec::new(),
+            held_out: true,
+        });
+        let c = fit(&cfg, &runs).unwrap();
+        let fitted = runs.iter().filter(|r| !r.held_out).count();
+        assert_eq!(
+            c.samples.len(),
+            2 * fitted,
+            "first pours and top-ups of the fitted runs"
+        );
+        assert!(c.corrected.rmse_ml < 0.5, "{:?}", c.corrected);
+        let top = c.top_ups.unwrap();
+        assert_eq!(top.n, fitted);
+        let held = c.held_out.unwrap();
+        assert_eq!(
+            held.n,
+            2 * 13 + 1,
+            "13 angles at the held-out fill, and the odd run"
+        );
+        assert!(held.rmse_ml > 5.0, "the odd held-out run shows: {held:?}");
+        assert!(table(&c).contains("held-out"));
     }
 
     #[test]

@@ -55,8 +55,15 @@ pub struct Calibration {
     pub particles: usize,
     /// Tilting speed of the pours (°/s).
     pub speed_deg_s: f64,
-    /// The measured pours.
+    /// The measured pours the fit used (first pours and top-ups).
     pub samples: Vec<PourSample>,
+    /// How well the model used explains the held-out pours (fills and angles not in the fit;
+    /// absent when none were held out or in files written before).
+    #[serde(default)]
+    pub held_out: Option<Goodness>,
+    /// How well it explains the top-up pours of the fit (absent when there were none).
+    #[serde(default)]
+    pub top_ups: Option<Goodness>,
 }
 
 impl Calibration {

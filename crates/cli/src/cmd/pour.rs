@@ -53,9 +53,11 @@ pub struct Args {
     /// The pouring model calibrated from the particle scene (`barkeep calibrate` writes it).
     #[arg(long, value_name = "FILE.json")]
     pub calibration: Option<PathBuf>,
-    /// Balls of water in the particle scene (--sim), 50 to 20 000.
-    #[arg(long, default_value_t = 800, value_parser = clap::value_parser!(u64).range(50..=20_000))]
-    pub sim_particles: u64,
+    /// Balls of water in the particle scene (--sim), 50 to 20 000; by default, and necessarily,
+    /// the count the calibration was measured at (the balls' size follows their count, and the
+    /// flow follows the size).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(50..=20_000))]
+    pub sim_particles: Option<u64>,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -142,6 +144,15 @@ fn scenario(a: &Args) -> Result<Scenario, Fail> {
             )));
         }
         sc.model = cal.model();
+        if let Some(n) = a.sim_particles {
+            if n as usize != cal.particles {
+                return Err(Fail::input(format!(
+                    "--sim-particles {n}: {} was calibrated with {} balls, and the flow depends on the ball count; leave the flag out or calibrate at {n}",
+                    p.display(),
+                    cal.particles
+                )));
+            }
+        }
     }
     sc.validate().map_err(pour_err)?;
     Ok(sc)
@@ -156,6 +167,16 @@ fn config(a: &Args) -> Result<PlannerConfig, Fail> {
     };
     c.validate().map_err(pour_err)?;
     Ok(c)
+}
+
+/// The balls of a `--sim` scene: the calibration's count.
+fn sim_balls(a: &Args) -> Result<usize, Fail> {
+    match &a.calibration {
+        Some(p) => Ok(barkeep_pour::calibration::Calibration::load(p)
+            .map_err(pour_err)?
+            .particles),
+        None => Ok(a.sim_particles.unwrap_or(1000) as usize),
+    }
 }
 
 fn run_spec(a: &Args) -> Result<RunSpec, Fail> {
@@ -182,7 +203,7 @@ fn evaluate_one(sc: &Scenario, kind: PlannerKind, a: &Args) -> Result<(Summary, 
             source: sc.source,
             receiver: sc.receiver,
             receivers: sc.glasses,
-            particles: a.sim_particles as usize,
+            particles: sim_balls(a)?,
             ..Default::default()
         };
         let world = move |v0: f64, seed: u64| {

@@ -220,6 +220,16 @@ pub struct CalibrateArgs {
     /// Tilting speeds in °/s (comma-separated), each in [1, 3600].
     #[arg(long, value_delimiter = ',', default_values_t = [30.0])]
     pub speeds: Vec<f64>,
+    /// After each first pour, top up by tilting again this many degrees further
+    /// (comma-separated, one top-up each, in order; each in [0, 45], 0 for none).
+    #[arg(long, value_delimiter = ',', default_values_t = [10.0])]
+    pub top_ups: Vec<f64>,
+    /// Fills in % run at every angle but left out of the fit, for the held-out error.
+    #[arg(long, value_delimiter = ',', default_values_t = [45.0, 75.0])]
+    pub held_out_fills: Vec<f64>,
+    /// Angles in degrees run at every fill but left out of the fit, for the held-out error.
+    #[arg(long, value_delimiter = ',', default_values_t = [52.5, 72.5])]
+    pub held_out_angles: Vec<f64>,
     /// The seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -232,15 +242,30 @@ pub struct CalibrateArgs {
 /// Runs `calibrate`.
 pub fn calibrate(a: CalibrateArgs) -> Result<(), Fail> {
     let least = MIN_FILL * 100.0;
-    if a.fills.iter().any(|f| !(least..=100.0).contains(f)) {
-        return Err(Fail::input(format!(
-            "--fills: every fill must be in [{least}, 100] %"
-        )));
+    for (flag, v) in [
+        ("--fills", &a.fills),
+        ("--held-out-fills", &a.held_out_fills),
+    ] {
+        if v.iter().any(|f| !(least..=100.0).contains(f)) {
+            return Err(Fail::input(format!(
+                "{flag}: every fill must be in [{least}, 100] %"
+            )));
+        }
     }
-    if a.angles.iter().any(|x| !(0.0..=MAX_ANGLE_DEG).contains(x)) {
-        return Err(Fail::input(format!(
-            "--angles: every angle must be in [0, {MAX_ANGLE_DEG}]°"
-        )));
+    for (flag, v) in [
+        ("--angles", &a.angles),
+        ("--held-out-angles", &a.held_out_angles),
+    ] {
+        if v.iter().any(|x| !(0.0..=MAX_ANGLE_DEG).contains(x)) {
+            return Err(Fail::input(format!(
+                "{flag}: every angle must be in [0, {MAX_ANGLE_DEG}]°"
+            )));
+        }
+    }
+    if a.top_ups.iter().any(|x| !(0.0..=45.0).contains(x)) {
+        return Err(Fail::input(
+            "--top-ups: every top-up must be in [0, 45]° further than the pour before it (0: none)",
+        ));
     }
     if a.speeds
         .iter()
@@ -262,6 +287,9 @@ pub fn calibrate(a: CalibrateArgs) -> Result<(), Fail> {
         fills: a.fills.iter().map(|f| f / 100.0).collect(),
         angles: a.angles.clone(),
         speeds: a.speeds.clone(),
+        top_ups_deg: a.top_ups.iter().copied().filter(|x| *x > 0.0).collect(),
+        held_out_fills: a.held_out_fills.iter().map(|f| f / 100.0).collect(),
+        held_out_angles: a.held_out_angles.clone(),
         scene: SceneConfig {
             particles: a.particles,
             receivers: 1,
@@ -273,7 +301,9 @@ pub fn calibrate(a: CalibrateArgs) -> Result<(), Fail> {
     let runs = match &a.runs {
         Some(path) => load_runs(path).map_err(Fail::sim)?,
         None => {
-            let total = cfg.fills.len() * cfg.angles.len() * cfg.speeds.len();
+            let total = (cfg.fills.len() + cfg.held_out_fills.len())
+                * (cfg.angles.len() + cfg.held_out_angles.len())
+                * cfg.speeds.len();
             let bar = crate::progress::Progress::new(total as u64, "pours", false);
             let runs = sweep(&cfg, &|_, _| bar.tick()).map_err(sim_err)?;
             bar.finish();
