@@ -77,8 +77,10 @@ pub struct Args {
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     pub sarsop_iterations: u64,
     /// Sweep tasks × K = 2..6 at σ = 2 mm, and equal split also at σ = 1 and 4 mm, × every
-    /// planner (--planner, --task, --glasses and --noise-mm are ignored); write results.json,
-    /// table.md and errors.png to --out.
+    /// planner (--planner, --task, --glasses and --noise-mm are ignored), each row with
+    /// --episodes (500) or --expensive-episodes (200, POMCP and POMCPOW) and more, up to 4×, while
+    /// its 95 % CI is wider than a tenth of its mean; write results.json, table.md, errors.png
+    /// and pareto.png to --out.
     #[arg(long)]
     pub sweep: bool,
     /// The sweep's output folder.
@@ -185,6 +187,8 @@ fn run_spec(a: &Args) -> Result<RunSpec, Fail> {
         episodes: a.episodes.unwrap_or(500) as usize,
         first_seed: a.seed,
         sarsop_iterations: a.sarsop_iterations,
+        relative_precision: None,
+        max_episodes: a.episodes.unwrap_or(500) as usize,
     })
 }
 
@@ -305,14 +309,16 @@ fn sweep(a: &Args) -> Result<(), Fail> {
         first_seed: a.seed,
         sarsop_iterations: a.sarsop_iterations,
         planners: PlannerKind::ALL.to_vec(),
+        relative_precision: 0.1,
     };
     let rows = run_sweep(&base, &spec, &mut |s: &Summary, info: &RunInfo| {
         crate::out::note(format_args!(
-            "{} K={} σ={} {}: mean {:.2} % [{:.2}, {:.2}] worst {:.2} %, {:.1} pours ({:.1} s)",
+            "{} K={} σ={} {}: {} episodes, mean {:.2} % [{:.2}, {:.2}] worst {:.2} %, {:.1} pours ({:.1} s)",
             s.task.name(),
             s.glasses,
             s.noise,
             s.planner.name(),
+            s.episodes,
             s.mean_error_pct,
             s.ci95[0],
             s.ci95[1],

@@ -11,7 +11,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::agents::{solve_offline, PlannerConfig, PlannerFactory, PlannerKind};
-use super::eval::{evaluate, geometric_world, Summary, WorldMaker};
+use super::eval::{evaluate, geometric_world, summarise, Summary, WorldMaker};
 use super::tabular::{DiscretePour, Discretisation};
 use super::{LatentPour, Scenario, Sensor, TaskKind};
 use crate::error::Result;
@@ -53,6 +53,23 @@ pub struct RunSpec {
     pub first_seed: u64,
     /// SARSOP trials on the discretised model.
     pub sarsop_iterations: u64,
+    /// Episodes are added (doubling, on the next seeds) while the 95 % CI's half-width is above
+    /// this fraction of the mean, up to `max_episodes` (None: exactly `episodes`).
+    pub relative_precision: Option<f64>,
+    /// The most episodes the precision rule may run.
+    pub max_episodes: usize,
+}
+
+/// The half-width of a summary's 95 % CI over its mean (∞ for a zero mean).
+pub fn relative_half_width(s: &Summary) -> f64 {
+    let h = 0.5 * (s.ci95[1] - s.ci95[0]);
+    if s.mean_error_pct > 0.0 {
+        h / s.mean_error_pct
+    } else if h > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    }
 }
 
 /// What one run reports besides its summary.
@@ -88,8 +105,8 @@ pub fn run_planner(
         spec.config.clone(),
         offline.as_ref().map(|(d, p)| (d, p)),
     )?;
-    let run = |world: &WorldMaker<'_>| {
-        evaluate(
+    let run = |world: &WorldMaker<'_>| -> Result<Summary> {
+        let (mut summary, mut episodes) = evaluate(
             &model,
             &factory,
             kind,
@@ -97,9 +114,21 @@ pub fn run_planner(
             spec.first_seed,
             world,
             progress,
-        )
+        )?;
+        if let Some(rel) = spec.relative_precision {
+            while relative_half_width(&summary) > rel && episodes.len() < spec.max_episodes {
+                let more = episodes.len().min(spec.max_episodes - episodes.len());
+                let next = spec.first_seed + episodes.len() as u64;
+                let (_, extra) =
+                    evaluate(&model, &factory, kind, more, next, world, progress)?;
+                episodes.extend(extra);
+                let last = spec.first_seed + episodes.len() as u64 - 1;
+                summary = summarise(&model, kind, [spec.first_seed, last], &episodes);
+            }
+        }
+        Ok(summary)
     };
-    let (summary, _) = match make_world {
+    let summary = match make_world {
         Some(w) => run(w)?,
         None => run(&geometric_world(&model))?,
     };
@@ -155,10 +184,16 @@ pub struct SweepSpec {
     pub sarsop_iterations: u64,
     /// The planners, in table order.
     pub planners: Vec<PlannerKind>,
+    /// A row gets more episodes (doubling, up to 4× its count) while its 95 % CI's half-width
+    /// is above this fraction of its mean (default 0.1).
+    pub relative_precision: f64,
 }
 
 /// Runs every planner of `spec` on every scenario of [`sweep_scenarios`] (the references, which
-/// never see the sensor, only at 2 mm); `progress` is told each row as it is done.
+/// never see the sensor, only at 2 mm), each row with at least its episode count and more while
+/// its CI is wider than `spec.relative_precision` of its mean (a sequential rule, so the
+/// interval's coverage is a little below 95 % on the rows that needed more); `progress` is told
+/// each row as it is done.
 pub fn run_sweep(
     base: &Scenario,
     spec: &SweepSpec,
@@ -171,15 +206,18 @@ pub fn run_sweep(
             if kind.is_reference() && sc.sensor.sigma() != 2.0 {
                 continue;
             }
+            let episodes = if is_expensive(kind) {
+                spec.expensive_episodes
+            } else {
+                spec.episodes
+            };
             let run = RunSpec {
                 config: spec.config.clone(),
-                episodes: if is_expensive(kind) {
-                    spec.expensive_episodes
-                } else {
-                    spec.episodes
-                },
+                episodes,
                 first_seed: spec.first_seed,
                 sarsop_iterations: spec.sarsop_iterations,
+                relative_precision: Some(spec.relative_precision),
+                max_episodes: 4 * episodes,
             };
             let (summary, info) = run_planner(&sc, kind, &run, None, &|| {})?;
             progress(&summary, &info);
