@@ -209,11 +209,7 @@ pub fn pour_pareto(path: &Path, rows: &[crate::latent::eval::Summary]) -> Result
     ensure_font();
     let root = BitMapBackend::new(path, (1500, 520)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let noise = if rows.iter().any(|r| r.noise == 2.0) {
-        2.0
-    } else {
-        rows.first().map_or(2.0, |r| r.noise)
-    };
+    let noise = plotted_noise(rows);
     let per_receiver = |r: &crate::latent::eval::Summary| {
         let scored = if r.task == TaskKind::MatchFirst {
             r.glasses - 1
@@ -270,16 +266,7 @@ pub fn pour_pareto(path: &Path, rows: &[crate::latent::eval::Summary]) -> Result
                 .label(kind.name())
                 .legend(move |(x, y)| Circle::new((x + 10, y), 4, colour.filled()));
             chart
-                .draw_series(mine.iter().map(|r| {
-                    ErrorBar::new_vertical(
-                        per_receiver(r),
-                        r.ci95[0].max(0.05),
-                        r.mean_error_pct.max(0.05),
-                        r.ci95[1].max(0.05),
-                        colour.stroke_width(1),
-                        6,
-                    )
-                }))
+                .draw_series(mine.iter().map(|r| mean_ci_bar(per_receiver(r), r, colour)))
                 .map_err(|e| plot_err(path, e))?;
             chart
                 .draw_series(mine.iter().map(|r| {
@@ -292,14 +279,7 @@ pub fn pour_pareto(path: &Path, rows: &[crate::latent::eval::Summary]) -> Result
                 .map_err(|e| plot_err(path, e))?;
         }
         if i == 0 {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font(("sans-serif", 12))
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|e| plot_err(path, e))?;
+            legend(&mut chart, SeriesLabelPosition::UpperRight).map_err(|e| plot_err(path, e))?;
         }
     }
     root.present().map_err(|e| plot_err(path, e))
@@ -323,6 +303,45 @@ const PLANNER_COLOURS: [RGBColor; 8] = [
     RGBColor(214, 39, 40),
 ];
 
+/// The sensor noise the pouring plots show: 2 mm when the rows have it, else the first row's.
+fn plotted_noise(rows: &[crate::latent::eval::Summary]) -> f64 {
+    if rows.iter().any(|r| r.noise == 2.0) {
+        2.0
+    } else {
+        rows.first().map_or(2.0, |r| r.noise)
+    }
+}
+
+/// A row's mean error with its 95 % CI as an error bar at `x` (log axes: floored at 0.05).
+fn mean_ci_bar(
+    x: f64,
+    r: &crate::latent::eval::Summary,
+    colour: RGBColor,
+) -> ErrorBar<f64, f64, plotters::element::ErrorBarOrientV<f64, f64>> {
+    ErrorBar::new_vertical(
+        x,
+        r.ci95[0].max(0.05),
+        r.mean_error_pct.max(0.05),
+        r.ci95[1].max(0.05),
+        colour.stroke_width(1),
+        6,
+    )
+}
+
+/// The planners' legend at `position`.
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font(("sans-serif", 12))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+}
+
 /// The pouring evaluation: for each task (columns) the mean error with its 95 % confidence
 /// interval (top row) and the worst error (bottom row) against K, one line per planner, at the
 /// sensor noise of 2 mm (or the only noise present); log scale.
@@ -332,11 +351,7 @@ pub fn pour_errors(path: &Path, rows: &[crate::latent::eval::Summary]) -> Result
     ensure_font();
     let root = BitMapBackend::new(path, (1500, 900)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let noise = if rows.iter().any(|r| r.noise == 2.0) {
-        2.0
-    } else {
-        rows.first().map_or(2.0, |r| r.noise)
-    };
+    let noise = plotted_noise(rows);
     let areas = root.split_evenly((2, 3));
     let tasks = [
         TaskKind::MatchFirst,
@@ -397,28 +412,12 @@ pub fn pour_errors(path: &Path, rows: &[crate::latent::eval::Summary]) -> Result
                 let bars = rows
                     .iter()
                     .filter(|r| r.task == task && r.planner == *kind && r.noise == noise)
-                    .map(|r| {
-                        ErrorBar::new_vertical(
-                            r.glasses as f64,
-                            r.ci95[0].max(0.05),
-                            r.mean_error_pct.max(0.05),
-                            r.ci95[1].max(0.05),
-                            colour.stroke_width(1),
-                            6,
-                        )
-                    });
+                    .map(|r| mean_ci_bar(r.glasses as f64, r, colour));
                 chart.draw_series(bars).map_err(|e| plot_err(path, e))?;
             }
         }
         if i == 0 {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .label_font(("sans-serif", 12))
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|e| plot_err(path, e))?;
+            legend(&mut chart, SeriesLabelPosition::UpperLeft).map_err(|e| plot_err(path, e))?;
         }
     }
     root.present().map_err(|e| plot_err(path, e))

@@ -119,8 +119,7 @@ pub fn run_planner(
             while relative_half_width(&summary) > rel && episodes.len() < spec.max_episodes {
                 let more = episodes.len().min(spec.max_episodes - episodes.len());
                 let next = spec.first_seed + episodes.len() as u64;
-                let (_, extra) =
-                    evaluate(&model, &factory, kind, more, next, world, progress)?;
+                let (_, extra) = evaluate(&model, &factory, kind, more, next, world, progress)?;
                 episodes.extend(extra);
                 let last = spec.first_seed + episodes.len() as u64 - 1;
                 summary = summarise(&model, kind, [spec.first_seed, last], &episodes);

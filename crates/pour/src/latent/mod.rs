@@ -111,6 +111,16 @@ impl Sensor {
         }
     }
 
+    /// The content (mL, at least 0) a reading `value` of `receiver` stands for, noise and bias
+    /// taken as zero.
+    pub fn to_ml(&self, receiver: &Glass, value: f64) -> f64 {
+        match self {
+            Sensor::Level { .. } => value * receiver.area() / 10.0,
+            Sensor::Scale { .. } => value,
+        }
+        .max(0.0)
+    }
+
     /// The noise's standard deviation, in the reading's unit.
     pub fn sigma(&self) -> f64 {
         match *self {

@@ -25,7 +25,7 @@ use barkeep_pomdp::belief::update_belief;
 use barkeep_pomdp::{SparseMatrix, TabularParts, TabularPomdp, ValueKind};
 use serde::{Deserialize, Serialize};
 
-use super::{LatentPour, PourAction, PourObs, Sensor, TaskKind};
+use super::{LatentPour, PourAction, PourObs, TaskKind};
 use crate::error::{PourError, Result};
 
 /// The resolution of the discretisation.
@@ -134,10 +134,7 @@ impl DiscretePour {
         match o {
             PourObs::Nothing => contents.len(),
             PourObs::Reading { value: r, .. } | PourObs::First { value: r, .. } => {
-                let ml = match sc.sensor {
-                    Sensor::Level { .. } => r * sc.receiver.area() / 10.0,
-                    Sensor::Scale { .. } => *r,
-                };
+                let ml = sc.sensor.to_ml(&sc.receiver, *r);
                 let [(a, wa), (b, _)] = split(contents, ml);
                 if wa >= 0.5 {
                     a

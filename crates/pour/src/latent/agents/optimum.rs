@@ -28,7 +28,7 @@ use barkeep_pomdp::sim::Agent;
 
 use crate::error::{PourError, Result};
 use crate::geometry::Overshoot;
-use crate::latent::{LatentPour, PourAction, PourObs, Sensor, TaskKind};
+use crate::latent::{LatentPour, PourAction, PourObs, TaskKind};
 
 /// 7-point Gauss–Hermite quadrature for a standard normal: (node, weight).
 const GH7: [(f64, f64); 7] = [
@@ -366,11 +366,7 @@ impl<'m> OptimumAgent<'m> {
 
     fn to_ml(&self, value: f64) -> f64 {
         let sc = self.model.scenario();
-        match sc.sensor {
-            Sensor::Level { .. } => value * sc.receiver.area() / 10.0,
-            Sensor::Scale { .. } => value,
-        }
-        .max(0.0)
+        sc.sensor.to_ml(&sc.receiver, value)
     }
 }
 

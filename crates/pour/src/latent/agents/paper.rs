@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::error::{PourError, Result};
 use crate::fit::fit_exponential;
-use crate::latent::{LatentPour, PourAction, PourObs, Sensor, TaskKind};
+use crate::latent::{LatentPour, PourAction, PourObs, TaskKind};
 use crate::paper::pouring::{PouringFunction, F, G, H};
 
 /// The three functions fitted to a scenario, with the fit's goodness.
@@ -138,11 +138,7 @@ impl<'m> PaperAgent<'m> {
 
     fn sense(&mut self, value: f64) {
         let sc = self.model.scenario();
-        let content = match sc.sensor {
-            Sensor::Level { .. } => value * sc.receiver.area() / 10.0,
-            Sensor::Scale { .. } => value,
-        }
-        .max(0.0);
+        let content = sc.sensor.to_ml(&sc.receiver, value);
         let poured = (content - self.sensed).max(0.0);
         self.sensed = content;
         self.level -= 100.0 * poured / sc.source.volume();

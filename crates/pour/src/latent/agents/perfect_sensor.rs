@@ -15,7 +15,7 @@ use super::optimum::{OptimumAgent, SeenState};
 use super::PlannerConfig;
 use crate::error::{PourError, Result};
 use crate::latent::filter::{PourBelief, PourFilter};
-use crate::latent::{LatentPour, PourAction, PourObs, Sensor};
+use crate::latent::{LatentPour, PourAction, PourObs};
 
 /// The perfect-sensor agent.
 pub struct PerfectSensorAgent<'m> {
@@ -39,11 +39,7 @@ impl<'m> PerfectSensorAgent<'m> {
 
     fn to_ml(&self, value: f64) -> f64 {
         let sc = self.model.scenario();
-        match sc.sensor {
-            Sensor::Level { .. } => value * sc.receiver.area() / 10.0,
-            Sensor::Scale { .. } => value,
-        }
-        .max(0.0)
+        sc.sensor.to_ml(&sc.receiver, value)
     }
 
     /// The volume a glass held before a tilt to `angle` poured `poured` mL (bisection on the
