@@ -30,10 +30,12 @@ pub struct Args {
     /// A scale with this σ in g instead of a level sensor.
     #[arg(long, value_name = "SIGMA")]
     pub noise_g: Option<f64>,
-    /// Episodes to run, 1 to 10^6 (default 500; --sweep: 500, and 200 for pomcp and pomcpow).
+    /// Episodes to run, 1 to 10^6 (default 500; --sweep: 500, and --expensive-episodes for
+    /// pomcp, pomcpow, optimum and perfect-sensor).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub episodes: Option<u64>,
-    /// Episodes of the planners that search at every step in --sweep, 1 to 10^6.
+    /// Episodes of the expensive planners in --sweep (a search per step or a dynamic programme
+    /// per episode: pomcp, pomcpow, optimum, perfect-sensor), 1 to 10^6.
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub expensive_episodes: u64,
     /// optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow or sarsop.
@@ -77,8 +79,9 @@ pub struct Args {
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     pub sarsop_iterations: u64,
     /// Sweep tasks × K = 2..6 at σ = 2 mm, and equal split also at σ = 1 and 4 mm, × every
-    /// planner (--planner, --task, --glasses and --noise-mm are ignored), each row with
-    /// --episodes (500) or --expensive-episodes (200, POMCP and POMCPOW) and more, up to 4×, while
+    /// planner (the references, POMCP and POMCPOW only at 2 mm; --planner, --task, --glasses and
+    /// --noise-mm are ignored), each row with --episodes (500) or --expensive-episodes (200) and
+    /// more, up to 4×, while
     /// its 95 % CI is wider than a tenth of its mean; write results.json, table.md, errors.png
     /// and pareto.png to --out.
     #[arg(long)]

@@ -37,9 +37,16 @@ pub fn seed_role(first: u64, last: u64) -> &'static str {
     }
 }
 
-/// Whether a planner's episodes are expensive (a search per step).
+/// Whether a planner's episodes are expensive: a search per step (POMCP, POMCPOW) or a dynamic
+/// programme per episode (the references).
 pub fn is_expensive(kind: PlannerKind) -> bool {
-    matches!(kind, PlannerKind::Pomcp | PlannerKind::Pomcpow)
+    matches!(
+        kind,
+        PlannerKind::Pomcp
+            | PlannerKind::Pomcpow
+            | PlannerKind::Optimum
+            | PlannerKind::PerfectSensor
+    )
 }
 
 /// How to run one planner on one scenario.
@@ -175,7 +182,7 @@ pub struct SweepSpec {
     pub config: PlannerConfig,
     /// Episodes for the cheap planners (default 500).
     pub episodes: usize,
-    /// Episodes for the planners that search at every step (default 200).
+    /// Episodes for the expensive planners ([`is_expensive`]; default 200).
     pub expensive_episodes: usize,
     /// The first episode's seed.
     pub first_seed: u64,
@@ -189,7 +196,7 @@ pub struct SweepSpec {
 }
 
 /// Runs every planner of `spec` on every scenario of [`sweep_scenarios`] (the references, which
-/// never see the sensor, only at 2 mm), each row with at least its episode count and more while
+/// never see the sensor, and the searching planners, POMCP and POMCPOW, only at 2 mm), each row with at least its episode count and more while
 /// its CI is wider than `spec.relative_precision` of its mean (a sequential rule, so the
 /// interval's coverage is a little below 95 % on the rows that needed more); `progress` is told
 /// each row as it is done.
@@ -201,8 +208,12 @@ pub fn run_sweep(
     let mut rows = Vec::new();
     for sc in sweep_scenarios(base) {
         for &kind in &spec.planners {
-            // the references see exactly: away from 2 mm their rows would repeat the 2 mm ones
-            if kind.is_reference() && sc.sensor.sigma() != 2.0 {
+            // away from 2 mm: the references see exactly, so their rows would repeat the 2 mm
+            // ones; the searching planners are left to the 2 mm table, for time
+            if sc.sensor.sigma() != 2.0
+                && (kind.is_reference()
+                    || matches!(kind, PlannerKind::Pomcp | PlannerKind::Pomcpow))
+            {
                 continue;
             }
             let episodes = if is_expensive(kind) {
