@@ -397,8 +397,8 @@ pub fn write_outputs(dir: &Path, c: &Calibration, runs: &[Run]) -> Result<Vec<Pa
     Ok(vec![json, runs_file, md, png])
 }
 
-/// The plot: poured fraction against angle, one colour per fill; dots the scene, dashed the
-/// liquid geometry, solid the corrected geometry.
+/// The plot: the first pours' poured fraction against angle, one colour per fill; dots the scene
+/// (hollow when held out of the fit), dashed the liquid geometry, solid the corrected geometry.
 fn plot(path: &Path, c: &Calibration, runs: &[Run]) -> Result<()> {
     barkeep_pour::figures::ensure_font();
     let err = |e: &dyn std::fmt::Display| SimError::Plot {
@@ -408,7 +408,7 @@ fn plot(path: &Path, c: &Calibration, runs: &[Run]) -> Result<()> {
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption("poured fraction — dots: particle scene, dashed: liquid geometry, solid: the corrected geometry (best family)", ("sans-serif", 18))
+        .caption("first pours — dots: particle scene (hollow: held out of the fit), dashed: liquid geometry, solid: corrected geometry", ("sans-serif", 17))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
@@ -432,7 +432,14 @@ fn plot(path: &Path, c: &Calibration, runs: &[Run]) -> Result<()> {
             .draw_series(
                 runs.iter()
                     .filter(|r| r.fill == fill)
-                    .map(|r| Circle::new((r.angle, r.poured_fraction), 4, colour.filled())),
+                    .map(|r| {
+                        let style = if r.held_out {
+                            colour.stroke_width(2)
+                        } else {
+                            colour.filled()
+                        };
+                        Circle::new((r.angle, r.poured_fraction), 4, style)
+                    }),
             )
             .map_err(|e| err(&e))?
             .label(format!("fill {:.0} %", 100.0 * fill))
