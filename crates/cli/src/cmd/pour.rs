@@ -110,6 +110,7 @@ struct Report<'a> {
     sensor: Sensor,
     sensor_bias: f64,
     angle_noise_deg: f64,
+    model_error_ml: f64,
     wall_s: f64,
     sarsop_bounds: Option<[f64; 2]>,
 }
@@ -192,7 +193,19 @@ fn run_spec(a: &Args) -> Result<RunSpec, Fail> {
         sarsop_iterations: a.sarsop_iterations,
         relative_precision: None,
         max_episodes: a.episodes.unwrap_or(500) as usize,
+        model_error_ml: if a.sim { model_error(a)? } else { 0.0 },
     })
+}
+
+/// The calibration's error per pour (mL): on its held-out pours, else on the fitted ones.
+fn model_error(a: &Args) -> Result<f64, Fail> {
+    match &a.calibration {
+        Some(p) => {
+            let cal = barkeep_pour::calibration::Calibration::load(p).map_err(pour_err)?;
+            Ok(cal.held_out.unwrap_or(cal.corrected).rmse_ml)
+        }
+        None => Ok(0.0),
+    }
 }
 
 /// Evaluates one planner on one scenario, in the geometric world or (`--sim`) the particle scene.
@@ -274,6 +287,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
         sensor: sc.sensor,
         sensor_bias: sc.sensor_bias,
         angle_noise_deg: sc.angle_noise_deg,
+        model_error_ml: if a.sim { model_error(&a)? } else { 0.0 },
         wall_s: info.wall_s,
         sarsop_bounds: info.sarsop_bounds,
     };

@@ -67,7 +67,8 @@ pub fn geometric_world<'m>(
     move |v0, _| Ok(Box::new(GeometricWorld::new(model, v0)) as Box<dyn World>)
 }
 
-/// Runs the episode with seed `seed` of `kind` in the world `make_world` builds.
+/// Runs the episode with seed `seed` of `kind` in the world `make_world` builds; `model` is the
+/// world's truth (its actuator, encoder and sensor), and the factory's model the planners'.
 pub fn run_one(
     model: &LatentPour,
     factory: &PlannerFactory<'_>,

@@ -65,6 +65,21 @@ pub struct RunSpec {
     pub relative_precision: Option<f64>,
     /// The most episodes the precision rule may run.
     pub max_episodes: usize,
+    /// How far the planners' pouring model is from the world's, per pour (mL RMS; 0 when the
+    /// world is the model; the calibration's held-out error in the particle scene). The
+    /// planners count it as part of each receiver's sensor bias (a pour's error stays in the
+    /// receiver's content, as a bias stays in its readings); the world's sensor is unchanged.
+    pub model_error_ml: f64,
+}
+
+/// The scenario the planners plan with: `world`'s, with a model error of `error_ml` per pour
+/// added to the sensor bias in quadrature.
+pub fn planning_scenario(world: &Scenario, error_ml: f64) -> Scenario {
+    let extra = world.sensor.expected(&world.receiver, error_ml);
+    Scenario {
+        sensor_bias: world.sensor_bias.hypot(extra),
+        ..world.clone()
+    }
 }
 
 /// The half-width of a summary's 95 % CI over its mean (∞ for a zero mean).
@@ -98,9 +113,10 @@ pub fn run_planner(
 ) -> Result<(Summary, RunInfo)> {
     let t = Instant::now();
     let model = LatentPour::new(scenario.clone())?;
+    let planning = LatentPour::new(planning_scenario(scenario, spec.model_error_ml))?;
     let mut bounds = None;
     let offline = if kind == PlannerKind::Sarsop {
-        let d = DiscretePour::new(&model, Discretisation::default())?;
+        let d = DiscretePour::new(&planning, Discretisation::default())?;
         let (policy, lo, hi) = solve_offline(&d, spec.sarsop_iterations)?;
         bounds = Some([lo, hi]);
         Some((d, policy))
@@ -108,7 +124,7 @@ pub fn run_planner(
         None
     };
     let factory = PlannerFactory::new(
-        &model,
+        &planning,
         spec.config.clone(),
         offline.as_ref().map(|(d, p)| (d, p)),
     )?;
@@ -228,6 +244,7 @@ pub fn run_sweep(
                 sarsop_iterations: spec.sarsop_iterations,
                 relative_precision: Some(spec.relative_precision),
                 max_episodes: 4 * episodes,
+                model_error_ml: 0.0,
             };
             let (summary, info) = run_planner(&sc, kind, &run, None, &|| {})?;
             progress(&summary, &info);
