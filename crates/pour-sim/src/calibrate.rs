@@ -429,18 +429,14 @@ fn plot(path: &Path, c: &Calibration, runs: &[Run]) -> Result<()> {
         let colour = Palette99::pick(i).to_rgba();
         let v = fill * c.source.volume();
         chart
-            .draw_series(
-                runs.iter()
-                    .filter(|r| r.fill == fill)
-                    .map(|r| {
-                        let style = if r.held_out {
-                            colour.stroke_width(2)
-                        } else {
-                            colour.filled()
-                        };
-                        Circle::new((r.angle, r.poured_fraction), 4, style)
-                    }),
-            )
+            .draw_series(runs.iter().filter(|r| r.fill == fill).map(|r| {
+                let style = if r.held_out {
+                    colour.stroke_width(2)
+                } else {
+                    colour.filled()
+                };
+                Circle::new((r.angle, r.poured_fraction), 4, style)
+            }))
             .map_err(|e| err(&e))?
             .label(format!("fill {:.0} %", 100.0 * fill))
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, colour.filled()));

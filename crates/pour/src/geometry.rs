@@ -337,7 +337,7 @@ impl PourModel {
         if qs <= 0.0 {
             0.0
         } else {
-            (o.gain * qs + o.offset_ml).clamp(0.0, volume)
+            (o.gain * qs + o.offset_ml).min(volume).max(0.0)
         }
     }
 
@@ -349,7 +349,7 @@ impl PourModel {
         let qs = if amount <= 0.0 {
             0.0
         } else {
-            ((amount - o.offset_ml) / o.gain).clamp(0.0, volume)
+            ((amount - o.offset_ml) / o.gain).min(volume).max(0.0)
         };
         let phi = self.glass.angle_for_capacity(volume - qs);
         match o.map {

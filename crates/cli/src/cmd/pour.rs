@@ -89,6 +89,10 @@ pub struct Args {
     /// The sweep's output folder.
     #[arg(long, default_value = "pour-out")]
     pub out: PathBuf,
+    /// Go on with an interrupted sweep: keep the rows of --out/results.json that have the same
+    /// first seed and run the rest (results.json is rewritten after every row).
+    #[arg(long)]
+    pub resume: bool,
 }
 
 #[derive(Serialize)]
@@ -328,7 +332,30 @@ fn sweep(a: &Args) -> Result<(), Fail> {
         planners: PlannerKind::ALL.to_vec(),
         relative_precision: 0.1,
     };
-    let rows = run_sweep(&base, &spec, &mut |s: &Summary, info: &RunInfo| {
+    let results = a.out.join("results.json");
+    let done: Vec<Summary> = if a.resume && results.exists() {
+        let text = barkeep_pomdp::io::read_capped(&results, 64 << 20).map_err(Fail::pomdp)?;
+        serde_json::from_str(&text).map_err(|e| {
+            Fail::input(format!(
+                "{}:{}:{}: not a sweep's results.json: {e}",
+                results.display(),
+                e.line(),
+                e.column()
+            ))
+        })?
+    } else {
+        Vec::new()
+    };
+    let mut so_far: Vec<Summary> = Vec::new();
+    let mut write_err = None;
+    let rows = run_sweep(&base, &spec, &done, &mut |s: &Summary, info: &RunInfo| {
+        so_far.push(s.clone());
+        // every finished row is on disk: an interrupted sweep loses nothing (--resume)
+        let mut all = done.clone();
+        all.extend(so_far.iter().cloned());
+        if let Err(e) = write_output(Some(&results), json(&all).as_bytes()) {
+            write_err.get_or_insert(e);
+        }
         crate::out::note(format_args!(
             "{} K={} σ={} {}: {} episodes, mean {:.2} % [{:.2}, {:.2}] worst {:.2} %, {:.1} pours ({:.1} s)",
             s.task.name(),
@@ -345,7 +372,10 @@ fn sweep(a: &Args) -> Result<(), Fail> {
         ));
     })
     .map_err(Fail::pour)?;
-    write_output(Some(&a.out.join("results.json")), json(&rows).as_bytes())?;
+    if let Some(e) = write_err {
+        return Err(e);
+    }
+    write_output(Some(&results), json(&rows).as_bytes())?;
     write_output(
         Some(&a.out.join("table.md")),
         summary_table(&rows).as_bytes(),

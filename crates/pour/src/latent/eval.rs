@@ -23,7 +23,7 @@ use crate::error::{PourError, Result};
 pub type Episode = Outcome;
 
 /// The figure of merit of one planner over many episodes.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Summary {
     /// The task.
     pub task: TaskKind,

@@ -211,7 +211,8 @@ pub struct SweepSpec {
     pub relative_precision: f64,
 }
 
-/// Runs every planner of `spec` on every scenario of [`sweep_scenarios`] (the references, which
+/// Runs every planner of `spec` on every scenario of [`sweep_scenarios`], taking the rows of
+/// `done` (an earlier, interrupted run from the same first seed) as they are (the references, which
 /// never see the sensor, and the searching planners, POMCP and POMCPOW, only at 2 mm), each row with at least its episode count and more while
 /// its CI is wider than `spec.relative_precision` of its mean (a sequential rule, so the
 /// interval's coverage is a little below 95 % on the rows that needed more); `progress` is told
@@ -219,11 +220,23 @@ pub struct SweepSpec {
 pub fn run_sweep(
     base: &Scenario,
     spec: &SweepSpec,
+    done: &[Summary],
     progress: &mut dyn FnMut(&Summary, &RunInfo),
 ) -> Result<Vec<Summary>> {
     let mut rows = Vec::new();
     for sc in sweep_scenarios(base) {
         for &kind in &spec.planners {
+            let same = |r: &&Summary| {
+                r.task == sc.task
+                    && r.glasses == sc.glasses
+                    && r.noise == sc.sensor.sigma()
+                    && r.planner == kind
+                    && r.seeds[0] == spec.first_seed
+            };
+            if let Some(r) = done.iter().find(same) {
+                rows.push(r.clone());
+                continue;
+            }
             // away from 2 mm: the references see exactly, so their rows would repeat the 2 mm
             // ones; the searching planners are left to the 2 mm table, for time
             if sc.sensor.sigma() != 2.0

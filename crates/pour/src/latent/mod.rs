@@ -528,7 +528,7 @@ impl LatentPour {
     /// receiver is lost).
     pub fn after_pour(&self, s: &PourState, poured: f64, angle: f64) -> PourState {
         let mut n = *s;
-        let poured = poured.clamp(0.0, s.volume);
+        let poured = poured.min(s.volume).max(0.0);
         n.volume = s.volume - poured;
         n.content = (s.content + poured).min(self.scenario.receiver.volume());
         n.pours += 1;
@@ -627,7 +627,8 @@ impl LatentPour {
             .scenario
             .model
             .poured(s.volume, angle)
-            .clamp(0.0, s.volume);
+            .min(s.volume)
+            .max(0.0);
         (
             s.volume - poured,
             (s.content + poured).min(self.scenario.receiver.volume()),

@@ -300,7 +300,7 @@ impl Grid {
                 let mut row: Vec<(usize, f64)> = Vec::new();
                 for &(xi, w) in &gh {
                     let reached = self.model.reached(angle, xi);
-                    let p = sc.model.poured(volume, reached).clamp(0.0, volume);
+                    let p = sc.model.poured(volume, reached).min(volume).max(0.0);
                     for (v2, wv) in split(&self.volumes, volume - p) {
                         for (c2, wc) in split(&self.contents, self.contents[c] + p) {
                             let q = w * wv * wc;

@@ -66,7 +66,8 @@ impl World for GeometricWorld<'_> {
             .scenario()
             .model
             .poured(self.volume, angle_deg)
-            .clamp(0.0, self.volume);
+            .min(self.volume)
+            .max(0.0);
         self.volume -= poured;
         let cap = self.model.scenario().receiver.volume();
         let c = &mut self.contents[receiver];

@@ -201,7 +201,7 @@ impl<'m> KnownV0Optimum<'m> {
         let mut out = [0.0; 7];
         for (o, &(xi, _)) in out.iter_mut().zip(&GH7) {
             let reached = self.model.reached(angle, xi);
-            *o = v - m.poured(v, reached).clamp(0.0, v);
+            *o = v - m.poured(v, reached).min(v).max(0.0);
         }
         out
     }
@@ -215,7 +215,7 @@ impl<'m> KnownV0Optimum<'m> {
         let u_min = (c_min / h).floor() as usize;
         let u_max = ((c_max / h).ceil() as usize).min(jmax);
         let budget = sc.max_pours;
-        let vol = |j: usize| va - j as f64 * h;
+        let vol = |j: usize| (va - j as f64 * h).max(0.0);
         let stop: Vec<f64> = (0..=jmax).map(|j| self.stop_value(g, va, vol(j))).collect();
         // the outcomes of aiming at grid point u from grid point j: for the quasi-static model
         // they do not depend on j beyond min(V_j, ·)
