@@ -532,6 +532,29 @@ mod tests {
     }
 
     #[test]
+    fn a_volume_a_rounding_below_zero_pours_nothing_and_does_not_panic() {
+        let g = Glass::new(3.5, 10.0).unwrap();
+        for model in [
+            PourModel::quasi_static(g),
+            PourModel {
+                glass: g,
+                overshoot: Overshoot::shift(3.0, 1.1, 2.0),
+            },
+            PourModel {
+                glass: g,
+                overshoot: Overshoot::stretch(17.0, 35.0, 0.9),
+            },
+        ] {
+            for v in [-7.1e-15, -1e-9, 0.0] {
+                for angle in [0.0, 45.0, 89.0, 95.0] {
+                    assert_eq!(model.poured(v, angle), 0.0);
+                    assert!(model.angle_for(v, 1.0).is_finite());
+                }
+            }
+        }
+    }
+
+    #[test]
     fn files_without_the_new_fields_read_as_a_shift() {
         let o: Overshoot =
             serde_json::from_str(r#"{"onset_shift_deg": 16.7, "gain": 1.1, "offset_ml": 0.0}"#)

@@ -416,3 +416,42 @@ impl Agent<PourAction, PourObs> for OptimumAgent<'_> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::latent::Scenario;
+
+    #[test]
+    fn a_grid_volume_a_rounding_below_zero_is_an_empty_glass() {
+        let model = LatentPour::new(Scenario {
+            task: TaskKind::FixedServing,
+            glasses: 3,
+            ..Default::default()
+        })
+        .unwrap();
+        let p = KnownV0Optimum::new(&model, 130.0, 0.0).unwrap();
+        // the last grid point of a receiver reached with little left can round below zero
+        assert_eq!(p.outcomes(-7.1e-15, 50.0), [-7.1e-15; 7]);
+        let dp = p.solve_receiver(2, 1e-3);
+        assert!(dp.value(0, 0.0).is_finite());
+    }
+
+    #[test]
+    fn the_optimum_pours_its_share_and_moves_on() {
+        let model = LatentPour::new(Scenario::default()).unwrap();
+        let p = KnownV0Optimum::new(&model, 300.0, 0.0).unwrap();
+        let dp = p.solve_receiver(0, 300.0);
+        let (a, value) = p.best_action(&dp, 0, 0, 300.0);
+        let PourAction::Tilt(angle) = a else {
+            panic!("{a:?}")
+        };
+        // it aims at or a little short of the 150 mL share
+        let poured = model.scenario().model.poured(300.0, angle);
+        assert!((135.0..=151.0).contains(&poured), "{poured}");
+        assert!(value < 0.0 && value > -5.0, "{value}");
+        // once there, it moves on
+        let (a2, _) = p.best_action(&dp, 0, 1, 150.0);
+        assert_eq!(a2, PourAction::Next);
+    }
+}
