@@ -841,9 +841,16 @@ fn calibrate_writes_a_loadable_calibration() {
         "50,90",
         "--angles",
         "50,70,90",
+        "--held-out-fills",
+        "70",
+        "--held-out-angles",
+        "60",
     ]);
     let cal = json(&std::fs::read_to_string(out.join("calibration.json")).unwrap());
-    assert_eq!(cal["samples"].as_array().unwrap().len(), 6);
+    // 2 fills × 3 angles fitted, each with its top-up; 3 × 4 − 6 runs held out, with theirs
+    assert_eq!(cal["samples"].as_array().unwrap().len(), 12);
+    assert_eq!(cal["top_ups"]["n"], 6);
+    assert_eq!(cal["held_out"]["n"], 12);
     assert!(out.join("calibration.png").exists() && out.join("calibration.md").exists());
     // the planners load it
     let v = json(&ok(&[

@@ -281,6 +281,13 @@ pub fn calibrate(a: CalibrateArgs) -> Result<(), Fail> {
             a.particles
         )));
     }
+    // the fits need 4 pours (3 parameters): refused before the scene runs, not after
+    let fitted = a.fills.len() * a.angles.len() * a.speeds.len();
+    if a.runs.is_none() && fitted * (1 + a.top_ups.iter().filter(|x| **x > 0.0).count()) < 4 {
+        return Err(Fail::input(format!(
+            "--fills × --angles × --speeds give {fitted} fitted pours (with their top-ups, fewer than 4); the fits need at least 4"
+        )));
+    }
     // an output folder that cannot be made is refused before the sweep runs
     barkeep_pomdp::io::check_output_dir(&a.out).map_err(Fail::pomdp)?;
     let cfg = SweepConfig {
