@@ -4,14 +4,8 @@
 
 use barkeep_pomdp::sim::t_quantile_975;
 use barkeep_pour::latent::agents::{PlannerConfig, PlannerFactory, PlannerKind};
-use barkeep_pour::latent::eval::{evaluate, geometric_world, Episode};
+use barkeep_pour::latent::eval::{episode_objective as objective, evaluate, geometric_world};
 use barkeep_pour::latent::{LatentPour, Scenario, TaskKind};
-
-fn objective(model: &LatentPour, e: &Episode) -> f64 {
-    let sc = model.scenario();
-    let scored = e.errors_pct.len().max(1) as f64;
-    e.errors_pct.iter().sum::<f64>() / scored + sc.pour_cost * e.pours as f64 / scored
-}
 
 #[test]
 fn no_planner_beats_the_known_v0_optimum() {

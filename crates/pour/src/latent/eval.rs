@@ -113,6 +113,13 @@ pub fn evaluate(
     Ok((summarise(model, kind, [first_seed, last], &out), out))
 }
 
+/// An episode's objective: the mean error of its scored receivers plus the cost of its pours
+/// per scored receiver (% of target) — what the known-V0 optimum minimises.
+pub fn episode_objective(model: &LatentPour, e: &Episode) -> f64 {
+    let scored = e.errors_pct.len().max(1) as f64;
+    (e.errors_pct.iter().sum::<f64>() + model.scenario().pour_cost * e.pours as f64) / scored
+}
+
 /// The summary of `episodes` of `kind`.
 pub fn summarise(
     model: &LatentPour,
@@ -133,7 +140,7 @@ pub fn summarise(
     let mean_of = |e: &Episode| e.errors_pct.iter().sum::<f64>() / e.errors_pct.len().max(1) as f64;
     let objective: Vec<f64> = episodes
         .iter()
-        .map(|e| mean_of(e) + sc.pour_cost * e.pours as f64 / scored as f64)
+        .map(|e| episode_objective(model, e))
         .collect();
     Summary {
         task: sc.task,
