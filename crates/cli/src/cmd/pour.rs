@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use barkeep_pour::calibration::Calibration;
 use barkeep_pour::latent::agents::{PlannerConfig, PlannerKind};
 use barkeep_pour::latent::eval::{summary_table, Summary};
 use barkeep_pour::latent::experiments::{
@@ -123,8 +124,9 @@ fn pour_err(e: barkeep_pour::PourError) -> Fail {
     Fail::pour(e)
 }
 
-/// The scenario from the config file and the flags.
-fn scenario(a: &Args) -> Result<Scenario, Fail> {
+/// The scenario from the config file and the flags, and the calibration it took its model from
+/// (read once).
+fn scenario(a: &Args) -> Result<(Scenario, Option<Calibration>), Fail> {
     let mut sc = match &a.config {
         Some(p) => load_scenario(p).map_err(pour_err)?,
         None => Scenario::default(),
@@ -141,8 +143,9 @@ fn scenario(a: &Args) -> Result<Scenario, Fail> {
     if let Some(s) = a.noise_g {
         sc.sensor = Sensor::Scale { sigma_g: s };
     }
+    let mut calibration = None;
     if let Some(p) = &a.calibration {
-        let cal = barkeep_pour::calibration::Calibration::load(p).map_err(pour_err)?;
+        let cal = Calibration::load(p).map_err(pour_err)?;
         if cal.source != sc.source {
             return Err(Fail::input(format!(
                 "{}: calibrated for a held glass of R = {} cm, H = {} cm, not the scenario's R = {} cm, H = {} cm",
@@ -163,9 +166,10 @@ fn scenario(a: &Args) -> Result<Scenario, Fail> {
                 )));
             }
         }
+        calibration = Some(cal);
     }
     sc.validate().map_err(pour_err)?;
-    Ok(sc)
+    Ok((sc, calibration))
 }
 
 fn config(a: &Args) -> Result<PlannerConfig, Fail> {
@@ -180,16 +184,14 @@ fn config(a: &Args) -> Result<PlannerConfig, Fail> {
 }
 
 /// The balls of a `--sim` scene: the calibration's count.
-fn sim_balls(a: &Args) -> Result<usize, Fail> {
-    match &a.calibration {
-        Some(p) => Ok(barkeep_pour::calibration::Calibration::load(p)
-            .map_err(pour_err)?
-            .particles),
-        None => Ok(a.sim_particles.unwrap_or(1000) as usize),
+fn sim_balls(a: &Args, cal: Option<&Calibration>) -> usize {
+    match cal {
+        Some(c) => c.particles,
+        None => a.sim_particles.unwrap_or(1000) as usize,
     }
 }
 
-fn run_spec(a: &Args) -> Result<RunSpec, Fail> {
+fn run_spec(a: &Args, cal: Option<&Calibration>) -> Result<RunSpec, Fail> {
     Ok(RunSpec {
         config: config(a)?,
         episodes: a.episodes.unwrap_or(500) as usize,
@@ -197,24 +199,27 @@ fn run_spec(a: &Args) -> Result<RunSpec, Fail> {
         sarsop_iterations: a.sarsop_iterations,
         relative_precision: None,
         max_episodes: a.episodes.unwrap_or(500) as usize,
-        model_error_ml: if a.sim { model_error(a)? } else { 0.0 },
+        model_error_ml: model_error(a, cal),
     })
 }
 
-/// The calibration's error per pour (mL): on its held-out pours, else on the fitted ones.
-fn model_error(a: &Args) -> Result<f64, Fail> {
-    match &a.calibration {
-        Some(p) => {
-            let cal = barkeep_pour::calibration::Calibration::load(p).map_err(pour_err)?;
-            Ok(cal.held_out.unwrap_or(cal.corrected).rmse_ml)
-        }
-        None => Ok(0.0),
+/// The calibration's error per pour (mL) under `--sim`: on its held-out pours, else on the
+/// fitted ones; 0 in the geometric world.
+fn model_error(a: &Args, cal: Option<&Calibration>) -> f64 {
+    match cal {
+        Some(c) if a.sim => c.held_out.unwrap_or(c.corrected).rmse_ml,
+        _ => 0.0,
     }
 }
 
 /// Evaluates one planner on one scenario, in the geometric world or (`--sim`) the particle scene.
-fn evaluate_one(sc: &Scenario, kind: PlannerKind, a: &Args) -> Result<(Summary, RunInfo), Fail> {
-    let spec = run_spec(a)?;
+fn evaluate_one(
+    sc: &Scenario,
+    cal: Option<&Calibration>,
+    kind: PlannerKind,
+    a: &Args,
+) -> Result<(Summary, RunInfo), Fail> {
+    let spec = run_spec(a, cal)?;
     let bar = crate::progress::Progress::new(spec.episodes as u64, "episodes", a.json);
     let tick = || bar.tick();
     let out = if a.sim {
@@ -227,7 +232,7 @@ fn evaluate_one(sc: &Scenario, kind: PlannerKind, a: &Args) -> Result<(Summary, 
             source: sc.source,
             receiver: sc.receiver,
             receivers: sc.glasses,
-            particles: sim_balls(a)?,
+            particles: sim_balls(a, cal),
             ..Default::default()
         };
         let world = move |v0: f64, seed: u64| {
@@ -270,9 +275,9 @@ pub fn run(a: Args) -> Result<(), Fail> {
         }
         return sweep(&a);
     }
-    let sc = scenario(&a)?;
+    let (sc, cal) = scenario(&a)?;
     let kind = PlannerKind::from_name(&a.planner).map_err(pour_err)?;
-    let (s, info) = evaluate_one(&sc, kind, &a)?;
+    let (s, info) = evaluate_one(&sc, cal.as_ref(), kind, &a)?;
     let report = Report {
         task: s.task.name(),
         glasses: s.glasses,
@@ -291,7 +296,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
         sensor: sc.sensor,
         sensor_bias: sc.sensor_bias,
         angle_noise_deg: sc.angle_noise_deg,
-        model_error_ml: if a.sim { model_error(&a)? } else { 0.0 },
+        model_error_ml: model_error(&a, cal.as_ref()),
         wall_s: info.wall_s,
         sarsop_bounds: info.sarsop_bounds,
     };
@@ -321,7 +326,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
 }
 
 fn sweep(a: &Args) -> Result<(), Fail> {
-    let base = scenario(a)?;
+    let (base, _) = scenario(a)?;
     barkeep_pomdp::io::ensure_output_dir(&a.out).map_err(Fail::pomdp)?;
     let spec = SweepSpec {
         config: config(a)?,

@@ -230,6 +230,21 @@ impl<'m> KnownV0Optimum<'m> {
         } else {
             Vec::new()
         };
+        // otherwise they do depend on j; they do not depend on n, so they are computed once:
+        // `table[j][u − first(j)]` for the aims `u` from `first(j) = max(j + 1, u_min)`
+        let first_aim = |j: usize| (j + 1).max(u_min);
+        let table: Vec<Vec<[f64; 7]>> = if quasi {
+            Vec::new()
+        } else {
+            (0..=jmax)
+                .map(|j| {
+                    let v = vol(j);
+                    (first_aim(j)..=u_max)
+                        .map(|u| self.outcomes(v, self.command(v, vol(u))))
+                        .collect()
+                })
+                .collect()
+        };
         let mut w: Vec<Vec<f64>> = vec![Vec::new(); budget + 1];
         w[budget] = stop.clone();
         let mut converged_at: Option<usize> = None;
@@ -247,10 +262,11 @@ impl<'m> KnownV0Optimum<'m> {
                 .map(|j| {
                     let mut best = stop[j];
                     let v = vol(j);
-                    for u in (j + 1).max(u_min)..=u_max {
-                        let outs = match aims.get(u) {
-                            Some(a) => a.map(|x| x.min(v)),
-                            None => self.outcomes(v, self.command(v, vol(u))),
+                    for u in first_aim(j)..=u_max {
+                        let outs = if quasi {
+                            aims[u].map(|x| x.min(v))
+                        } else {
+                            table[j][u - first_aim(j)]
                         };
                         let mut e = -sc.pour_cost;
                         for (x, &(_, wq)) in outs.iter().zip(&GH7) {
