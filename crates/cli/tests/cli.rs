@@ -637,20 +637,26 @@ fn outputs_are_byte_identical_at_one_and_two_threads() {
     };
     assert_eq!(eval("1"), eval("2"));
     let (d1, d2) = (tmp("rep-1"), tmp("rep-2"));
-    with_threads(
-        "1",
-        &["reproduce", "--quiet", "--out", d1.to_str().unwrap()],
-    );
-    with_threads(
-        "2",
-        &["reproduce", "--quiet", "--out", d2.to_str().unwrap()],
-    );
+    let rep = |d: &std::path::Path| {
+        vec![
+            "reproduce".to_string(),
+            "--quiet".into(),
+            "--seeds".into(),
+            "4".into(),
+            "--out".into(),
+            d.to_str().unwrap().into(),
+        ]
+    };
+    let (r1, r2) = (rep(&d1), rep(&d2));
+    with_threads("1", &r1.iter().map(String::as_str).collect::<Vec<_>>());
+    with_threads("2", &r2.iter().map(String::as_str).collect::<Vec<_>>());
     for f in [
         "summary.json",
         "table1.json",
         "table1.md",
         "fig1.png",
         "fig2.png",
+        "distribution.png",
     ] {
         assert_eq!(
             std::fs::read(d1.join(f)).unwrap(),

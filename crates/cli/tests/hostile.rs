@@ -552,6 +552,21 @@ fn flags_out_of_range_are_refused_by_name() {
             &["-3", "NaN", "inf", "0", "1e-9", "1e308"],
         ),
         (
+            &["reproduce", "--quiet"],
+            "--seeds",
+            &["0", "-3", "100001", "1e308"],
+        ),
+        (
+            &["reproduce", "--quiet"],
+            "--state-levels",
+            &["0", "1", "-3", "100001"],
+        ),
+        (
+            &["reproduce", "--quiet"],
+            "--stages-after",
+            &["-1", "21", "NaN"],
+        ),
+        (
             &["pour-sim"],
             "--fill",
             &["-3", "NaN", "inf", "0", "1e-300", "101"],

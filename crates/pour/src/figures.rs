@@ -200,6 +200,87 @@ pub fn figure2(path: &Path, panels: &[Panel<'_>]) -> Result<()> {
     root.present().map_err(|e| plot_err(path, e))
 }
 
+/// One panel of the distribution figure: per-seed values, and the paper's figure to mark.
+pub struct Histogram<'a> {
+    /// Title of the panel.
+    pub title: String,
+    /// The x axis.
+    pub x_desc: String,
+    /// One value per seed.
+    pub values: &'a [f64],
+    /// The paper's value (drawn as a vertical line).
+    pub paper: f64,
+}
+
+/// The reproduction's distribution over seeds: one histogram per panel (20 bins over the
+/// range of the values and the paper's figure), the paper's value as a red line.
+pub fn histograms(path: &Path, title: &str, panels: &[Histogram<'_>]) -> Result<()> {
+    ensure_font();
+    let root = BitMapBackend::new(path, (1200, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let (head, body) = root.split_vertically(40);
+    head.draw_text(title, &("sans-serif", 24).into_text_style(&head), (300, 8))
+        .map_err(|e| plot_err(path, e))?;
+    let areas = body.split_evenly((1, panels.len().max(1)));
+    for (area, p) in areas.iter().zip(panels) {
+        let finite: Vec<f64> = p.values.iter().copied().filter(|x| x.is_finite()).collect();
+        let lo = finite.iter().copied().fold(p.paper, f64::min);
+        let hi = finite.iter().copied().fold(p.paper, f64::max);
+        let pad = ((hi - lo) * 0.05).max(1e-6);
+        let (lo, hi) = (lo - pad, hi + pad);
+        let bins = 20usize;
+        let width = (hi - lo) / bins as f64;
+        let mut counts = vec![0usize; bins];
+        for &x in &finite {
+            let i = (((x - lo) / width).floor() as usize).min(bins - 1);
+            counts[i] += 1;
+        }
+        let top = counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 1.15;
+        let mut chart = ChartBuilder::on(area)
+            .caption(&p.title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(lo..hi, 0.0..top)
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc(p.x_desc.as_str())
+            .y_desc("seeds")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .draw_series(counts.iter().enumerate().map(|(i, &c)| {
+                let x0 = lo + i as f64 * width;
+                Rectangle::new([(x0, 0.0), (x0 + width, c as f64)], COLOURS[0].filled())
+            }))
+            .map_err(|e| plot_err(path, e))?
+            .label(format!("ours, {} seeds", finite.len()))
+            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], COLOURS[0].filled()));
+        let paper = p.paper;
+        chart
+            .draw_series(LineSeries::new(
+                [(paper, 0.0), (paper, top)],
+                COLOURS[1].stroke_width(3),
+            ))
+            .map_err(|e| plot_err(path, e))?
+            .label(format!("the paper: {paper}"))
+            .legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], COLOURS[1].stroke_width(3))
+            });
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+    }
+    root.present().map_err(|e| plot_err(path, e))
+}
+
 /// Error against pours: for each task, every planner's rows at the sensor noise of 2 mm (one
 /// point per K, K written beside it), the mean error (with its 95 % CI) against the mean pours
 /// per receiver — a planner can buy accuracy with pours, and the lower left is better.
