@@ -835,6 +835,49 @@ fn pour_sim_counts_every_ball_and_draws_frames() {
 }
 
 #[test]
+fn the_dynamic_simulation_writes_its_table_figure_and_scenes() {
+    let out = tmp("figure3");
+    let text = ok(&[
+        "pour-sim",
+        "--figure3",
+        out.to_str().unwrap(),
+        "--particles",
+        "200",
+        "--first-pours",
+        "1",
+        "--fit-pours",
+        "6",
+    ]);
+    assert!(text.contains("failure case"), "{text}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("figure3.json")).unwrap()).unwrap();
+    assert_eq!(v["fits"].as_array().unwrap().len(), 3);
+    // one first pour per fill, under both readings of the second pour's function
+    assert_eq!(v["trials"].as_array().unwrap().len(), 6);
+    assert_eq!(v["failures"].as_array().unwrap().len(), 3);
+    for t in v["trials"].as_array().unwrap() {
+        assert!(t["error_pct"].as_f64().unwrap() >= 0.0, "{t}");
+        assert!(t["first_pct"].as_f64().unwrap() > 0.0, "{t}");
+    }
+    let md = std::fs::read_to_string(out.join("figure3.md")).unwrap();
+    assert!(md.contains("failure case"), "{md}");
+    for f in ["figure3.png", "estimated.gif", "failed.gif", "scenes.json"] {
+        assert!(std::fs::metadata(out.join(f)).unwrap().len() > 100, "{f}");
+    }
+    let err = fails(
+        &[
+            "pour-sim",
+            "--figure3",
+            out.to_str().unwrap(),
+            "--first-pours",
+            "0",
+        ],
+        2,
+    );
+    assert!(err.contains("first-pours"), "{err}");
+}
+
+#[test]
 fn calibrate_writes_a_loadable_calibration() {
     let out = tmp("cal");
     ok(&[

@@ -1,9 +1,8 @@
-//! The paper's dynamic check (its Figure 3) as a library function: a glass at 60 % fill, a first
-//! pour into receiver 0, a second pour into receiver 1 at the angle a pouring model estimates
-//! for the same amount from what is left, and, from the same start, the failed second pour at a
-//! fixed angle (63° in the paper). The caller renders the two scenes' recorded frames.
+//! The scenes of the paper's Figure 3, recorded for rendering: a first pour into receiver 0, a
+//! second into receiver 1 at a chosen angle, and, from the same start, the failed second pour
+//! at another angle. The experiment that chooses the angles and measures the errors is
+//! [`barkeep_pour::paper::dynamic`], run in [`crate::world::SimWorld`]s.
 
-use barkeep_pour::geometry::PourModel;
 use serde::Serialize;
 
 use crate::error::Result;
@@ -22,10 +21,8 @@ pub struct Figure3 {
     pub first: Counts,
     /// What receiver 0 got (mL).
     pub first_ml: f64,
-    /// The second angle the model estimated (degrees).
+    /// The second angle chosen (degrees).
     pub estimated_angle: f64,
-    /// The model's name.
-    pub model: String,
     /// The counts after the estimated second pour.
     pub second: Counts,
     /// What receiver 1 got from it (mL).
@@ -48,45 +45,40 @@ pub struct Figure3Run {
     pub failed: Scene,
 }
 
-/// Runs Figure 3 in scenes of `config` (its receivers set to 2, its fill to 60 %): the first
-/// pour at `first_angle`, the second estimated by `model` (named `model_name`), the failed one
-/// at `failed_angle`.
-pub fn figure3(
+/// Records Figure 3's two scenes of `config` (its receivers set to 2, its fill to `fill_pct`):
+/// the first pour at `first_angle`, then the second at `chosen_angle` in one scene and at
+/// `failed_angle` in the other.
+pub fn figure3_scenes(
     config: &SceneConfig,
-    model: &PourModel,
-    model_name: &str,
+    fill_pct: f64,
     first_angle: f64,
+    chosen_angle: f64,
     failed_angle: f64,
 ) -> Result<Figure3Run> {
     let config = SceneConfig {
-        fill: 0.6,
+        fill: fill_pct / 100.0,
         receivers: 2,
         ..config.clone()
     };
-    let run = |second: Option<f64>| -> Result<(Counts, Counts, f64, Scene)> {
+    let run = |second: f64| -> Result<(Counts, Counts, Scene)> {
         let mut scene = Scene::new(config.clone())?;
         scene.record_frames(Some(1.0 / 30.0));
         let first = scene.pour(first_angle)?;
-        let ml = scene.ml_per_ball();
-        let p1 = first.in_receivers[0] as f64 * ml;
-        let left = first.in_source as f64 * ml;
-        let angle = second.unwrap_or_else(|| model.angle_for(left, p1));
         scene.move_over(1)?;
-        let after = scene.pour(angle)?;
-        Ok((first, after, angle, scene))
+        let after = scene.pour(second)?;
+        Ok((first, after, scene))
     };
-    let (first, second, estimated_angle, estimated) = run(None)?;
-    let (_, failed_counts, _, failed) = run(Some(failed_angle))?;
+    let (first, second, estimated) = run(chosen_angle)?;
+    let (_, failed_counts, failed) = run(failed_angle)?;
     let ml = config.water_ml() / config.particles as f64;
     Ok(Figure3Run {
         figure: Figure3 {
-            fill_pct: 60.0,
+            fill_pct,
             particles: config.particles,
             first_angle,
             first_ml: first.in_receivers[0] as f64 * ml,
             first,
-            estimated_angle,
-            model: model_name.to_string(),
+            estimated_angle: chosen_angle,
             second_ml: second.in_receivers[1] as f64 * ml,
             second,
             failed_angle,

@@ -200,6 +200,101 @@ pub fn figure2(path: &Path, panels: &[Panel<'_>]) -> Result<()> {
     root.present().map_err(|e| plot_err(path, e))
 }
 
+/// The dynamic simulation: `|second − first| / first` against the first angle, one panel per
+/// reading of which function the second pour follows, one series per fill; the failure cases
+/// (the second pour below the chosen angle) as crosses on the current-level panel.
+pub fn dynamic_errors(path: &Path, r: &crate::paper::dynamic::DynamicResult) -> Result<()> {
+    use crate::paper::experiment::SecondPourCategory;
+    ensure_font();
+    let root = BitMapBackend::new(path, (1300, 540)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let (head, body) = root.split_vertically(40);
+    head.draw_text(
+        "The paper's dynamic simulation in the particle scene: |second − first| / first",
+        &("sans-serif", 22).into_text_style(&head),
+        (180, 8),
+    )
+    .map_err(|e| plot_err(path, e))?;
+    let (x_lo, x_hi) = r.trials.iter().fold((90.0f64, 0.0f64), |(l, h), t| {
+        (l.min(t.first_angle), h.max(t.first_angle))
+    });
+    let y_hi = r
+        .trials
+        .iter()
+        .map(|t| t.error_pct)
+        .chain(r.failures.iter().map(|f| f.error_pct))
+        .fold(10.0, f64::max)
+        * 1.1;
+    let areas = body.split_evenly((1, 2));
+    for (area, (reading, title)) in areas.iter().zip([
+        (
+            SecondPourCategory::InitialLevel,
+            "second pour by the initial level's function (the paper's premise)",
+        ),
+        (
+            SecondPourCategory::CurrentLevel,
+            "second pour by the current level's function",
+        ),
+    ]) {
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", 15))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d((x_lo - 2.0)..(x_hi + 2.0), 0.0..y_hi)
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("first tilt angle (degrees)")
+            .y_desc("error of the second pour (%)")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        for (i, fit) in r.fits.iter().enumerate() {
+            let c = COLOURS[i % COLOURS.len()];
+            let pts: Vec<(f64, f64)> = r
+                .trials
+                .iter()
+                .filter(|t| t.reading == reading && t.fill_pct == fit.fill_pct)
+                .map(|t| (t.first_angle, t.error_pct))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                .map_err(|e| plot_err(path, e))?
+                .label(format!("fill {} %", fit.fill_pct))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
+                .map_err(|e| plot_err(path, e))?;
+        }
+        if reading == SecondPourCategory::CurrentLevel && !r.failures.is_empty() {
+            chart
+                .draw_series(
+                    r.failures.iter().map(|f| {
+                        Cross::new((f.first_angle, f.error_pct), 7, BLACK.stroke_width(2))
+                    }),
+                )
+                .map_err(|e| plot_err(path, e))?
+                .label(format!(
+                    "{}° below the chosen angle",
+                    r.config.failure_offset_deg
+                ))
+                .legend(|(x, y)| Cross::new((x + 10, y), 6, BLACK.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+    }
+    root.present().map_err(|e| plot_err(path, e))
+}
+
 /// One panel of the distribution figure: per-seed values, and the paper's figure to mark.
 pub struct Histogram<'a> {
     /// Title of the panel.

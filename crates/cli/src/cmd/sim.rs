@@ -4,8 +4,6 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use barkeep_pour::calibration::Calibration;
-use barkeep_pour::geometry::PourModel;
 use barkeep_pour_sim::calibrate::{fit, load_runs, sweep, table, write_outputs, SweepConfig};
 use barkeep_pour_sim::render::{write_frames, write_gif};
 use barkeep_pour_sim::scene::{
@@ -47,13 +45,19 @@ pub struct PourSimArgs {
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
-    /// Run the paper's Figure 3 instead (60 % fill, a first pour, the second at the estimated
-    /// angle, the failure at 63°) and write its counts, frames and GIFs to DIR.
+    /// Run the paper's dynamic simulation instead (docs/reproduction.md): the paper's functions
+    /// fitted to the scene at fills 70, 45 and 30 %, first pours, the first receiver read by the
+    /// level sensor, the second angle chosen by the paper's POMDP and poured, the failure case
+    /// 7° below; writes figure3.json, figure3.md, figure3.png, and the 70 % failure case's
+    /// frames and GIFs to DIR. --particles sets the balls (default 1000), --seed the seed.
     #[arg(long, value_name = "DIR")]
     pub figure3: Option<PathBuf>,
-    /// For --figure3: estimate the second angle with this calibration (else the liquid geometry).
-    #[arg(long, value_name = "FILE.json")]
-    pub calibration: Option<PathBuf>,
+    /// For --figure3: tested first angles per fill, in [1, 50].
+    #[arg(long, value_name = "N", default_value_t = 4, value_parser = clap::value_parser!(u64).range(1..=50))]
+    pub first_pours: u64,
+    /// For --figure3: fitting pours per fill, in [3, 50].
+    #[arg(long, value_name = "N", default_value_t = 6, value_parser = clap::value_parser!(u64).range(3..=50))]
+    pub fit_pours: u64,
 }
 
 #[derive(Serialize)]
@@ -167,38 +171,93 @@ pub fn pour_sim(a: PourSimArgs) -> Result<(), Fail> {
     write_output(None, text.as_bytes())
 }
 
-/// The paper's Figure 3 measured ([`barkeep_pour_sim::experiments::figure3`]), its scenes
-/// rendered and its figures written.
+/// The paper's dynamic simulation ([`barkeep_pour::paper::dynamic`]) in particle scenes, its
+/// figure drawn, and the 70 % failure case's scenes rendered.
 fn figure3(a: &PourSimArgs, dir: &Path) -> Result<(), Fail> {
+    use barkeep_pour::paper::dynamic::{self, DynamicConfig};
     barkeep_pomdp::io::ensure_output_dir(dir).map_err(Fail::pomdp)?;
-    let config = SceneConfig {
+    let scene = SceneConfig {
         particles: a.particles,
         speed_deg_s: a.speed,
-        seed: a.seed,
+        receivers: 2,
         ..Default::default()
     };
-    let (model, model_name): (PourModel, &'static str) = match &a.calibration {
-        Some(p) => (
-            Calibration::load(p).map_err(Fail::pour)?.model(),
-            "calibrated geometry",
-        ),
-        None => (PourModel::quasi_static(config.source), "liquid geometry"),
+    let cfg = DynamicConfig {
+        source: scene.source,
+        receiver: scene.receiver,
+        first_pours: a.first_pours as usize,
+        fit_pours: a.fit_pours as usize,
+        seed: a.seed,
+        ..DynamicConfig::default()
     };
-    let run = barkeep_pour_sim::experiments::figure3(&config, &model, model_name, a.angle, 63.0)
+    cfg.validate().map_err(Fail::pour)?;
+    let make =
+        |v0: f64, seed: u64| -> barkeep_pour::Result<Box<dyn barkeep_pour::latent::world::World>> {
+            let c = SceneConfig {
+                seed,
+                ..scene.clone()
+            };
+            barkeep_pour_sim::world::SimWorld::new(c, v0)
+                .map(|w| Box::new(w) as Box<dyn barkeep_pour::latent::world::World>)
+                .map_err(|e| barkeep_pour::PourError::invalid("particle scene", e.to_string()))
+        };
+    let bar = crate::progress::Progress::new(cfg.pour_count() as u64, "pours", false);
+    let r = dynamic::run(&cfg, &make, &|| bar.tick()).map_err(Fail::pour)?;
+    bar.finish();
+    let what = format!("the particle scene ({} balls)", a.particles);
+    write_output(Some(&dir.join("figure3.json")), json(&r).as_bytes())?;
+    write_output(
+        Some(&dir.join("figure3.md")),
+        dynamic::markdown(&r, &what).as_bytes(),
+    )?;
+    barkeep_pour::figures::draw_atomic(&dir.join("figure3.png"), &|p| {
+        barkeep_pour::figures::dynamic_errors(p, &r)
+    })
+    .map_err(Fail::pour)?;
+    // the failure case of the first fill, rendered
+    let mut rendered = String::new();
+    if let Some(f) = r.failures.first() {
+        let run = barkeep_pour_sim::experiments::figure3_scenes(
+            &SceneConfig {
+                seed: a.seed,
+                ..scene.clone()
+            },
+            f.fill_pct,
+            f.first_angle,
+            f.chosen_angle,
+            f.failed_angle,
+        )
         .map_err(sim_err)?;
-    for (scene, name) in [(&run.estimated, "estimated"), (&run.failed, "failed")] {
-        pictures(
-            scene,
-            Some(&dir.join(format!("{name}_frames"))),
-            Some(&dir.join(format!("{name}.gif"))),
-        )?;
+        for (s, name) in [(&run.estimated, "estimated"), (&run.failed, "failed")] {
+            pictures(
+                s,
+                Some(&dir.join(format!("{name}_frames"))),
+                Some(&dir.join(format!("{name}.gif"))),
+            )?;
+        }
+        write_output(Some(&dir.join("scenes.json")), json(&run.figure).as_bytes())?;
+        rendered = format!(
+            ", and the {} % failure case's scenes (estimated.gif, failed.gif, frames, scenes.json)",
+            f.fill_pct
+        );
     }
-    let out = &run.figure;
-    write_output(Some(&dir.join("figure3.json")), json(out).as_bytes())?;
-    let text = format!(
-        "Figure 3 ({} balls, 60 % fill): first pour {}° → {:.1} mL; second at the estimated {:.2}° ({model_name}) → {:.1} mL; at 63° → {:.1} mL\nwrote figure3.json, estimated.gif, failed.gif and frames to {}\n",
-        out.particles, out.first_angle, out.first_ml, out.estimated_angle, out.second_ml, out.failed_ml, dir.display()
-    );
+    let mut text = String::new();
+    for row in &r.rows {
+        text.push_str(&format!(
+            "fill {} %, second pour by the {:?} function: mean |second − first| / first {:.1} %, worst {:.1} % ({} first pours)\n",
+            row.fill_pct, row.reading, row.mean_error_pct, row.worst_error_pct, row.trials
+        ));
+    }
+    for f in &r.failures {
+        text.push_str(&format!(
+            "failure case, fill {} %: chosen {:.2}°, poured at {:.2}°: error {:.1} %\n",
+            f.fill_pct, f.chosen_angle, f.failed_angle, f.error_pct
+        ));
+    }
+    text.push_str(&format!(
+        "wrote figure3.json, figure3.md, figure3.png{rendered} to {}\n",
+        dir.display()
+    ));
     write_output(None, text.as_bytes())
 }
 

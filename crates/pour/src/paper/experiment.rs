@@ -229,13 +229,17 @@ fn second_function(level: f64, poured: f64, cfg: &ExperimentConfig) -> Result<Po
 
 /// One pouring function's POMDP, with its tabular form when stages follow the decision.
 #[derive(Debug, Clone)]
-struct FunctionModel {
-    paper: PaperPomdp,
+pub(crate) struct FunctionModel {
+    pub(crate) paper: PaperPomdp,
     tabular: Option<TabularPomdp>,
 }
 
 impl FunctionModel {
-    fn new(cfg: &ExperimentConfig, f: PouringFunction, anchor: Option<f64>) -> Result<Self> {
+    pub(crate) fn new(
+        cfg: &ExperimentConfig,
+        f: PouringFunction,
+        anchor: Option<f64>,
+    ) -> Result<Self> {
         let paper = PaperPomdp::new(cfg.pomdp, f, anchor)?;
         let tabular = if cfg.stages_after > 0 {
             Some(paper.to_tabular()?)
@@ -305,7 +309,7 @@ pub fn decide_second_pour(
     let second = second_function(level, p1, cfg)?;
     let first_model = models.get(cfg, first, p1)?;
     let second_model = models.get(cfg, second, p1)?;
-    let (fm, sm) = (&first_model.paper, &second_model.paper);
+    let fm = &first_model.paper;
     let mut rng = rng_for(seed, stream);
     let (b, reading) = match cfg.first_reading {
         FirstReading::Exact => (fm.belief_after(p1), None),
@@ -329,13 +333,33 @@ pub fn decide_second_pour(
             }
         }
     };
-    let beliefs = belief_sampling(
-        fm,
-        &fm.empty_receiver(),
+    let (beliefs, second_pour) =
+        choose_second(cfg, &first_model, &second_model, &b, first_angle, &mut rng)?;
+    Ok(Trial {
+        level,
         first_angle,
-        &cfg.sampling,
-        &mut rng,
-    )?;
+        first_poured: p1,
+        reading,
+        impossible_reading: false,
+        beliefs,
+        second: second_pour,
+    })
+}
+
+/// Algorithms 1, 3 and 4, and the refinement, once the first pour (at `first_angle`, poured by
+/// `fm`'s function) has left the belief `b`: the sampled beliefs' count and the second pour
+/// (poured by `sm`'s function; none when Algorithm 4 finds no action).
+pub(crate) fn choose_second(
+    cfg: &ExperimentConfig,
+    first_model: &FunctionModel,
+    second_model: &FunctionModel,
+    b: &[f64],
+    first_angle: f64,
+    rng: &mut barkeep_pomdp::rng::SimRng,
+) -> Result<(usize, Option<SecondPour>)> {
+    let (fm, sm) = (&first_model.paper, &second_model.paper);
+    let second = *sm.pouring();
+    let beliefs = belief_sampling(fm, &fm.empty_receiver(), first_angle, &cfg.sampling, rng)?;
     let vf = match &second_model.tabular {
         Some(t) => value_iteration(t, &beliefs, cfg.stages_after)?,
         None => value_iteration_none(),
@@ -344,10 +368,10 @@ pub fn decide_second_pour(
         Decision::PointBased => {
             point_based_decision(sm, second_model.tabular.as_ref(), &beliefs, &vf)?
         }
-        Decision::AtBelief => backups_at(sm, second_model.tabular.as_ref(), &b, &vf)?,
+        Decision::AtBelief => backups_at(sm, second_model.tabular.as_ref(), b, &vf)?,
     };
-    let sup = support(&b);
-    let second_pour = find_action(sm, &b, &vectors, cfg.find_action).map(|a| {
+    let sup = support(b);
+    let second_pour = find_action(sm, b, &vectors, cfg.find_action).map(|a| {
         let grid_angle = sm.angles()[a];
         let angle = if cfg.refine {
             let step = cfg.pomdp.action_step_deg;
@@ -373,15 +397,7 @@ pub fn decide_second_pour(
             poured: second.poured(angle),
         }
     });
-    Ok(Trial {
-        level,
-        first_angle,
-        first_poured: p1,
-        reading,
-        impossible_reading: false,
-        beliefs: beliefs.len(),
-        second: second_pour,
-    })
+    Ok((beliefs.len(), second_pour))
 }
 
 /// The value of nothing following the decision.

@@ -15,6 +15,39 @@ use crate::fit::fit_exponential;
 use crate::latent::{LatentPour, PourAction, PourObs, TaskKind};
 use crate::paper::pouring::{PouringFunction, F, G, H};
 
+/// Fits `y = a·b^x` (y > 0) the way the paper's functions are fitted here: the log-linear
+/// least-squares line as the start, refined by Levenberg–Marquardt (the start is kept if the
+/// refinement does not converge or leaves `b ≤ 1`). Returns `(a, b, rms)`, the root-mean-square
+/// residual in `y`'s units.
+pub fn fit_family(xs: &[f64], ys: &[f64]) -> (f64, f64, f64) {
+    let n = xs.len() as f64;
+    let (mx, my) = (
+        xs.iter().sum::<f64>() / n,
+        ys.iter().map(|y| y.ln()).sum::<f64>() / n,
+    );
+    let sxy: f64 = xs
+        .iter()
+        .zip(ys)
+        .map(|(x, y)| (x - mx) * (y.ln() - my))
+        .sum();
+    let sxx: f64 = xs.iter().map(|x| (x - mx).powi(2)).sum();
+    let lnb = sxy / sxx;
+    let (mut a, mut b) = ((my - lnb * mx).exp(), lnb.exp());
+    if let Ok(fit) = fit_exponential(xs, ys, a, b, 2000) {
+        if fit.converged && fit.a > 0.0 && fit.b > 1.0 {
+            (a, b) = (fit.a, fit.b);
+        }
+    }
+    let rms = (xs
+        .iter()
+        .zip(ys)
+        .map(|(x, y)| (a * b.powf(*x) - y).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    (a, b, rms)
+}
+
 /// The three functions fitted to a scenario, with the fit's goodness.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PaperCurves {
@@ -53,34 +86,10 @@ impl PaperCurves {
                     format!("the pouring model pours too little to fit {}", f.name),
                 ));
             }
-            // log-linear start: ln y = ln a + x ln b
-            let n = xs.len() as f64;
-            let (mx, my) = (
-                xs.iter().sum::<f64>() / n,
-                ys.iter().map(|y| y.ln()).sum::<f64>() / n,
-            );
-            let sxy: f64 = xs
-                .iter()
-                .zip(&ys)
-                .map(|(x, y)| (x - mx) * (y.ln() - my))
-                .sum();
-            let sxx: f64 = xs.iter().map(|x| (x - mx).powi(2)).sum();
-            let lnb = sxy / sxx;
-            let (mut a, mut b) = ((my - lnb * mx).exp(), lnb.exp());
-            if let Ok(fit) = fit_exponential(&xs, &ys, a, b, 2000) {
-                if fit.converged && fit.a > 0.0 && fit.b > 1.0 {
-                    (a, b) = (fit.a, fit.b);
-                }
-            }
+            let (a, b, r) = fit_family(&xs, &ys);
             f.a = a;
             f.b = b;
-            *rms = (xs
-                .iter()
-                .zip(&ys)
-                .map(|(x, y)| (a * b.powf(*x) - y).powi(2))
-                .sum::<f64>()
-                / n)
-                .sqrt();
+            *rms = r;
         }
         Ok(PaperCurves { functions, rms_pct })
     }
