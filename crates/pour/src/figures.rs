@@ -80,14 +80,7 @@ pub fn figure1(path: &Path, functions: &[PouringFunction]) -> Result<()> {
             ))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| plot_err(path, e))?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, 16).map_err(|e| plot_err(path, e))?;
     root.present().map_err(|e| plot_err(path, e))
 }
 
@@ -188,14 +181,7 @@ pub fn figure2(path: &Path, panels: &[Panel<'_>]) -> Result<()> {
             .map_err(|e| plot_err(path, e))?
             .label("estimated second pours")
             .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.filled()));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| plot_err(path, e))?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft, 14).map_err(|e| plot_err(path, e))?;
     }
     root.present().map_err(|e| plot_err(path, e))
 }
@@ -218,13 +204,15 @@ pub fn dynamic_errors(path: &Path, r: &crate::paper::dynamic::DynamicResult) -> 
     let (x_lo, x_hi) = r.trials.iter().fold((90.0f64, 0.0f64), |(l, h), t| {
         (l.min(t.first_angle), h.max(t.first_angle))
     });
+    // a log axis: the errors span 0.1 % to thousands; a smaller error is drawn at 0.1 %
+    let floor = 0.1;
     let y_hi = r
         .trials
         .iter()
         .map(|t| t.error_pct)
         .chain(r.failures.iter().map(|f| f.error_pct))
-        .fold(10.0, f64::max)
-        * 1.1;
+        .fold(100.0, f64::max)
+        * 2.0;
     let areas = body.split_evenly((1, 2));
     for (area, (reading, title)) in areas.iter().zip([
         (
@@ -241,12 +229,12 @@ pub fn dynamic_errors(path: &Path, r: &crate::paper::dynamic::DynamicResult) -> 
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(55)
-            .build_cartesian_2d((x_lo - 2.0)..(x_hi + 2.0), 0.0..y_hi)
+            .build_cartesian_2d((x_lo - 2.0)..(x_hi + 2.0), (floor..y_hi).log_scale())
             .map_err(|e| plot_err(path, e))?;
         chart
             .configure_mesh()
             .x_desc("first tilt angle (degrees)")
-            .y_desc("error of the second pour (%)")
+            .y_desc("error of the second pour (%, log)")
             .label_style(("sans-serif", 14))
             .draw()
             .map_err(|e| plot_err(path, e))?;
@@ -256,7 +244,7 @@ pub fn dynamic_errors(path: &Path, r: &crate::paper::dynamic::DynamicResult) -> 
                 .trials
                 .iter()
                 .filter(|t| t.reading == reading && t.fill_pct == fit.fill_pct)
-                .map(|t| (t.first_angle, t.error_pct))
+                .map(|t| (t.first_angle, t.error_pct.max(floor)))
                 .collect();
             chart
                 .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
@@ -271,11 +259,13 @@ pub fn dynamic_errors(path: &Path, r: &crate::paper::dynamic::DynamicResult) -> 
         }
         if reading == SecondPourCategory::CurrentLevel && !r.failures.is_empty() {
             chart
-                .draw_series(
-                    r.failures.iter().map(|f| {
-                        Cross::new((f.first_angle, f.error_pct), 7, BLACK.stroke_width(2))
-                    }),
-                )
+                .draw_series(r.failures.iter().map(|f| {
+                    Cross::new(
+                        (f.first_angle, f.error_pct.max(floor)),
+                        7,
+                        BLACK.stroke_width(2),
+                    )
+                }))
                 .map_err(|e| plot_err(path, e))?
                 .label(format!(
                     "{}° below the chosen angle",
@@ -283,14 +273,7 @@ pub fn dynamic_errors(path: &Path, r: &crate::paper::dynamic::DynamicResult) -> 
                 ))
                 .legend(|(x, y)| Cross::new((x + 10, y), 6, BLACK.stroke_width(2)));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| plot_err(path, e))?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 14).map_err(|e| plot_err(path, e))?;
     }
     root.present().map_err(|e| plot_err(path, e))
 }
@@ -364,14 +347,7 @@ pub fn histograms(path: &Path, title: &str, panels: &[Histogram<'_>]) -> Result<
             .legend(|(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], COLOURS[1].stroke_width(3))
             });
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| plot_err(path, e))?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft, 14).map_err(|e| plot_err(path, e))?;
     }
     root.present().map_err(|e| plot_err(path, e))
 }
@@ -455,7 +431,8 @@ pub fn pour_pareto(path: &Path, rows: &[crate::latent::eval::Summary]) -> Result
                 .map_err(|e| plot_err(path, e))?;
         }
         if i == 0 {
-            legend(&mut chart, SeriesLabelPosition::UpperRight).map_err(|e| plot_err(path, e))?;
+            legend(&mut chart, SeriesLabelPosition::UpperRight, 12)
+                .map_err(|e| plot_err(path, e))?;
         }
     }
     root.present().map_err(|e| plot_err(path, e))
@@ -508,11 +485,12 @@ fn mean_ci_bar(
 fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
     position: SeriesLabelPosition,
+    font: u32,
 ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     chart
         .configure_series_labels()
         .position(position)
-        .label_font(("sans-serif", 12))
+        .label_font(("sans-serif", font))
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()
@@ -593,7 +571,8 @@ pub fn pour_errors(path: &Path, rows: &[crate::latent::eval::Summary]) -> Result
             }
         }
         if i == 0 {
-            legend(&mut chart, SeriesLabelPosition::UpperLeft).map_err(|e| plot_err(path, e))?;
+            legend(&mut chart, SeriesLabelPosition::UpperLeft, 12)
+                .map_err(|e| plot_err(path, e))?;
         }
     }
     root.present().map_err(|e| plot_err(path, e))
