@@ -16,7 +16,7 @@ pub fn print(text: impl Display) -> Result<(), Fail> {
     write_bytes(text.to_string().as_bytes())
 }
 
-/// Writes `bytes` to stdout, as [`print`] does.
+/// Writes `bytes` to stdout, as [`print`](fn@print) does.
 pub fn write_bytes(bytes: &[u8]) -> Result<(), Fail> {
     if CLOSED.load(Ordering::Relaxed) {
         return Ok(());
@@ -32,7 +32,7 @@ pub fn write_bytes(bytes: &[u8]) -> Result<(), Fail> {
     }
 }
 
-/// Writes `text` and a newline to stdout, as [`print`] does.
+/// Writes `text` and a newline to stdout, as [`print`](fn@print) does.
 pub fn println(text: impl Display) -> Result<(), Fail> {
     print(format_args!("{text}\n"))
 }

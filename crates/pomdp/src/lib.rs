@@ -1,7 +1,7 @@
 //! # barkeep-pomdp
 //!
 //! The POMDP kernel of barkeep: models ([`TabularPomdp`] and the capability traits of
-//! [`model`]), the Cassandra `.pomdp` format ([`format`]), generators of the classic benchmarks
+//! [`model`]), the Cassandra `.pomdp` format ([`format`](mod@format)), generators of the classic benchmarks
 //! ([`gen`]), beliefs ([`belief`]), bounds ([`bounds`]), alpha-vector policies and their files
 //! ([`policy`]), and simulation with seeded, parallel evaluation ([`sim`]).
 //!

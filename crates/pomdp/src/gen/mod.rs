@@ -1,5 +1,5 @@
 //! Generators of the classic benchmark models. Each is an [`ExplicitPomdp`](crate::ExplicitPomdp)
-//! that converts into a [`TabularPomdp`](crate::TabularPomdp) equal to the published file.
+//! that converts into a [`TabularPomdp`] equal to the published file.
 
 pub mod random;
 mod rocksample;

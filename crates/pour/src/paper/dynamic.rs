@@ -1,5 +1,5 @@
 //! The paper's dynamic simulation (its Section 4 "dynamics simulation" and Figure 3), in a
-//! pouring [`World`] such as the particle scene: the paper's method is trained and tested on
+//! pouring [`World`](crate::latent::world::World) such as the particle scene: the paper's method is trained and tested on
 //! what the world actually pours.
 //!
 //! 1. **Fitting** ("obtained by trial-and-error"): for each fill, single pours from fresh glasses

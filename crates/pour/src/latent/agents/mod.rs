@@ -1,5 +1,5 @@
 //! The planners that choose tilt angles in the latent-fill task, each a kernel
-//! [`Agent`](barkeep_pomdp::sim::Agent) (one file each), and the references beside them:
+//! [`Agent`] (one file each), and the references beside them:
 //!
 //! | kind | what it knows and does |
 //! |---|---|
