@@ -716,6 +716,26 @@ fn pour_reports_the_figure_of_merit_as_json() {
         assert_eq!(v["seeds"][0], 1_000_000);
         assert_eq!(v["seeds"][1], 1_000_003);
         assert_eq!(v["seed_role"], "reporting");
+        assert!(v["time_per_step_s"].is_null(), "{v}");
+    }
+    // the search planners also take a budget of CPU seconds per decision
+    for planner in ["pomcp", "pomcpow"] {
+        let v = json(&ok(&[
+            "pour",
+            "--glasses",
+            "2",
+            "--episodes",
+            "2",
+            "--planner",
+            planner,
+            "--time-per-step",
+            "0.005",
+            "--particles",
+            "300",
+            "--json",
+        ]));
+        assert_eq!(v["time_per_step_s"], 0.005, "{v}");
+        assert!(v["mean_error_pct"].as_f64().unwrap().is_finite(), "{v}");
     }
     // the same seed, the same numbers, at one and two threads
     let args = [

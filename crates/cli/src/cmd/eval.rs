@@ -89,6 +89,10 @@ pub struct Args {
     /// Planner: simulations per step (POMDPs.jl's tree_queries), 1 to 10^9.
     #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     pub simulations: u64,
+    /// Planner: CPU seconds of search per step, in (0, 600], instead of --simulations (the
+    /// returns then depend on the machine and are not reproducible).
+    #[arg(long, value_name = "S")]
+    pub time_per_step: Option<f64>,
     /// Planner: UCB1's exploration constant (default: the model's reward range, max R − min R).
     /// Silver & Veness set it to the range of the returns seen, which random rollouts can make
     /// far wider than one step's rewards: tune it.
@@ -143,6 +147,9 @@ struct PlannerReport<'a> {
     planner: &'static str,
     rollout: &'static str,
     simulations_per_step: u64,
+    /// The CPU seconds per step when the budget is a time (then `simulations_per_step` is not
+    /// what was run; `simulations_per_s` says what was).
+    time_per_step_s: Option<f64>,
     exploration: f64,
     depth: usize,
     particles: usize,
@@ -206,6 +213,7 @@ struct Online {
     depth: usize,
     exploration: f64,
     simulations: u64,
+    budget: Budget,
     particles: usize,
     seed: u64,
 }
@@ -260,7 +268,7 @@ fn run_online<R: RolloutPolicy<usize, usize> + Clone + Sync>(
             let config = PomcpConfig {
                 max_depth: o.depth,
                 exploration: o.exploration,
-                budget: Budget::Simulations(o.simulations),
+                budget: o.budget,
                 initial_particles: o.particles,
                 ..Default::default()
             };
@@ -277,7 +285,7 @@ fn run_online<R: RolloutPolicy<usize, usize> + Clone + Sync>(
             let config = PomcpowConfig {
                 max_depth: o.depth,
                 exploration: o.exploration,
-                budget: Budget::Simulations(o.simulations),
+                budget: o.budget,
                 ..Default::default()
             };
             let make = |seed| {
@@ -341,13 +349,25 @@ pub fn run(a: Args) -> Result<(), Fail> {
             let threads = std::thread::available_parallelism()
                 .map_or(1, |n| n.get())
                 .min(episodes) as u64;
-            let bytes = a.simulations as u128 * per_simulation as u128 * threads as u128
+            if let Some(t) = a.time_per_step {
+                if !(t > 0.0 && t <= 600.0) {
+                    return Err(Fail::input(format!(
+                        "--time-per-step must be a number of CPU seconds in (0, 600], found {t:?}"
+                    )));
+                }
+            }
+            // a time budget's tree is bounded by the fastest search rate seen (about 2·10^6
+            // simulations per CPU second on small models)
+            let simulations = a
+                .time_per_step
+                .map_or(a.simulations, |t| (t * 2e6).ceil() as u64);
+            let bytes = simulations as u128 * per_simulation as u128 * threads as u128
                 + a.particles as u128 * 8 * threads as u128;
             let budget = super::memory_budget_mb(None);
             if bytes as f64 / 1e6 > budget {
                 return Err(Fail::input(format!(
                     "--simulations {} with --particles {} needs about {:.0} MB of search trees on {threads} threads ({per_simulation} B per simulation), more than the {budget:.0} MB available",
-                    a.simulations,
+                    simulations,
                     a.particles,
                     bytes as f64 / 1e6
                 )));
@@ -357,6 +377,10 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 depth: a.depth as usize,
                 exploration: a.exploration.unwrap_or(hi - lo),
                 simulations: a.simulations,
+                budget: match a.time_per_step {
+                    Some(t) => Budget::CpuTime(std::time::Duration::from_secs_f64(t)),
+                    None => Budget::Simulations(a.simulations),
+                },
                 particles: a.particles as usize,
                 seed: a.seed,
             };
@@ -384,6 +408,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
             planner: planner.name(),
             rollout: a.rollout.name(),
             simulations_per_step: online.simulations,
+            time_per_step_s: a.time_per_step,
             exploration: online.exploration,
             depth: online.depth,
             particles: online.particles,
@@ -396,9 +421,13 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 r.mean, r.std_error, r.ci95[0], r.ci95[1], r.episodes, cfg.max_steps, r.steps
             ))?;
             if let Some((planner, o, rate, wall)) = &report {
+                let budget = match a.time_per_step {
+                    Some(t) => format!("{t} CPU s per step"),
+                    None => format!("{} simulations per step", o.simulations),
+                };
                 crate::out::println(format_args!(
-                    "{}: {} simulations per step, {} rollouts, exploration {}, depth {}, {} particles; {:.0} simulations/s per search thread, {:.1} s",
-                    planner.name(), o.simulations, a.rollout.name(), o.exploration, o.depth, o.particles, rate, wall
+                    "{}: {budget}, {} rollouts, exploration {}, depth {}, {} particles; {:.0} simulations/s per search thread, {:.1} s",
+                    planner.name(), a.rollout.name(), o.exploration, o.depth, o.particles, rate, wall
                 ))?;
             }
         }

@@ -70,6 +70,10 @@ pub struct Args {
     /// Particles of the belief, 1 to 10^6.
     #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub particles: u64,
+    /// POMCP/POMCPOW: CPU seconds of search per decision, in (0, 600], instead of
+    /// --simulations (the results then depend on the machine and are not reproducible).
+    #[arg(long, value_name = "S")]
+    pub time_per_step: Option<f64>,
     /// The greedy rule's cautious quantile, in [0.5, 1) (see `PlannerConfig`).
     #[arg(long, default_value_t = PlannerConfig::default().cautious_quantile)]
     pub cautious_quantile: f64,
@@ -117,6 +121,8 @@ struct Report<'a> {
     angle_noise_deg: f64,
     model_error_ml: f64,
     wall_s: f64,
+    /// POMCP's and POMCPOW's CPU seconds per decision, when their budget is a time.
+    time_per_step_s: Option<f64>,
     sarsop_bounds: Option<[f64; 2]>,
 }
 
@@ -178,6 +184,7 @@ fn config(a: &Args) -> Result<PlannerConfig, Fail> {
         simulations: a.simulations,
         cautious_quantile: a.cautious_quantile,
         stop_tolerance_pct: a.stop_tolerance,
+        time_per_step_s: a.time_per_step,
     };
     c.validate().map_err(pour_err)?;
     Ok(c)
@@ -298,6 +305,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
         angle_noise_deg: sc.angle_noise_deg,
         model_error_ml: model_error(&a, cal.as_ref()),
         wall_s: info.wall_s,
+        time_per_step_s: a.time_per_step,
         sarsop_bounds: info.sarsop_bounds,
     };
     if a.json {

@@ -22,8 +22,12 @@ use rand::Rng;
 pub enum Budget {
     /// A fixed number of simulations (deterministic for a seed).
     Simulations(u64),
-    /// A wall-clock limit (not deterministic: the number of simulations depends on the machine).
+    /// A wall-clock limit (not deterministic: the number of simulations depends on the machine
+    /// and its load).
     Time(Duration),
+    /// A limit on the CPU time of the searching thread (a search runs on one thread): what a
+    /// decision costs whatever else the machine runs. Not deterministic either.
+    CpuTime(Duration),
 }
 
 impl Budget {
@@ -33,21 +37,46 @@ impl Budget {
                 "budget",
                 "at least one simulation is needed",
             )),
-            Budget::Time(d) if d.is_zero() => Err(crate::SolverError::invalid(
-                "budget",
-                "the time budget must be positive",
-            )),
+            Budget::Time(d) | Budget::CpuTime(d) if d.is_zero() => Err(
+                crate::SolverError::invalid("budget", "the time budget must be positive"),
+            ),
             _ => Ok(()),
         }
     }
 
-    /// True once `done` simulations started at `start` have used the budget up. The clock is
-    /// read every 32 simulations only.
+    /// Starts the clock of one search.
+    pub(crate) fn start(&self) -> BudgetClock {
+        BudgetClock {
+            budget: *self,
+            wall: Instant::now(),
+            cpu: matches!(self, Budget::CpuTime(_)).then(cpu_time::ThreadTime::now),
+        }
+    }
+}
+
+/// The clock of one search under its [`Budget`].
+pub(crate) struct BudgetClock {
+    budget: Budget,
+    wall: Instant,
+    cpu: Option<cpu_time::ThreadTime>,
+}
+
+impl BudgetClock {
+    /// Wall seconds since the search started.
+    pub(crate) fn wall_s(&self) -> f64 {
+        self.wall.elapsed().as_secs_f64()
+    }
+
+    /// True once `done` simulations have used the budget up. The clock is read every 32
+    /// simulations only.
     #[inline]
-    pub(crate) fn exhausted(&self, done: u64, start: Instant) -> bool {
-        match *self {
+    pub(crate) fn exhausted(&self, done: u64) -> bool {
+        match self.budget {
             Budget::Simulations(n) => done >= n,
-            Budget::Time(d) => done % 32 == 0 && done > 0 && start.elapsed() >= d,
+            Budget::Time(d) => done % 32 == 0 && done > 0 && self.wall.elapsed() >= d,
+            Budget::CpuTime(d) => {
+                done % 32 == 0 && done > 0 && self.cpu.as_ref().is_some_and(|t| t.elapsed() >= d)
+            }
         }
     }
 }

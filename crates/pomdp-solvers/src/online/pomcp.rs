@@ -27,7 +27,6 @@
 //! ```
 
 use std::fmt::Debug;
-use std::time::Instant;
 
 use barkeep_pomdp::rng::rng_for;
 use barkeep_pomdp::{DiscreteActions, Generative, PomdpError};
@@ -200,12 +199,12 @@ where
 
     /// Runs one search from the root and returns the action of highest estimated value.
     pub fn search(&mut self) -> Result<(M::Action, SearchInfo)> {
-        let start = Instant::now();
+        let clock = self.config.budget.start();
         let reused = self.beliefs[0].visits as u64;
         self.max_depth_seen = 0;
         let n_root = self.root_particles.len();
         let mut done = 0u64;
-        while !self.config.budget.exhausted(done, start) {
+        while !clock.exhausted(done) {
             // after a step the stream changes, so searches of consecutive steps are independent
             let i = self.rng.random_range(0..n_root);
             let s = self.root_particles[i].clone();
@@ -241,7 +240,7 @@ where
                 max_depth: self.max_depth_seen,
                 value: node.value,
                 action_visits: node.visits as u64,
-                wall_s: start.elapsed().as_secs_f64(),
+                wall_s: clock.wall_s(),
             },
         ))
     }
@@ -509,6 +508,37 @@ mod tests {
             ..Default::default()
         };
         Pomcp::new(tiger, config, UniformRollout::new(tiger.actions()).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn time_budgets_stop_the_search() {
+        let tiger = Builtin::Tiger.build().unwrap();
+        for budget in [
+            Budget::CpuTime(std::time::Duration::from_millis(20)),
+            Budget::Time(std::time::Duration::from_millis(20)),
+        ] {
+            let config = PomcpConfig {
+                budget,
+                exploration: 300.0,
+                ..Default::default()
+            };
+            let mut p = Pomcp::new(
+                &tiger,
+                config,
+                UniformRollout::new(tiger.actions()).unwrap(),
+            )
+            .unwrap();
+            let (_, info) = p.search().unwrap();
+            // it ran, and it stopped: within the budget plus the 32 simulations between reads
+            assert!(info.simulations >= 32, "{budget:?}: {info:?}");
+            assert!(info.wall_s >= 0.02, "{budget:?}: {info:?}");
+            assert!(info.wall_s < 5.0, "{budget:?}: {info:?}");
+        }
+        let zero = PomcpConfig {
+            budget: Budget::CpuTime(std::time::Duration::ZERO),
+            ..Default::default()
+        };
+        assert!(Pomcp::new(&tiger, zero, UniformRollout::new(tiger.actions()).unwrap()).is_err());
     }
 
     #[test]

@@ -17,7 +17,6 @@
 //! starts a new tree.
 
 use std::fmt::Debug;
-use std::time::Instant;
 
 use barkeep_pomdp::belief::{ParticleBelief, Updater};
 use barkeep_pomdp::rng::{rng_for, SimRng};
@@ -223,14 +222,14 @@ where
                 "its weights do not sum to a positive number",
             ));
         }
-        let start = Instant::now();
+        let clock = self.config.budget.start();
         self.beliefs[0].states = belief.particles.clone();
         self.beliefs[0].weights = belief.weights.clone();
         self.beliefs[0].weight_sum = total;
         let reused = self.beliefs[0].visits as u64;
         self.max_depth_seen = 0;
         let mut done = 0u64;
-        while !self.config.budget.exhausted(done, start) {
+        while !clock.exhausted(done) {
             let i = pick(&belief.weights, total, self.rng.random::<f64>());
             let s = belief.particles[i].clone();
             self.simulate(s, 0, 0);
@@ -271,7 +270,7 @@ where
                 max_depth: self.max_depth_seen,
                 value: node.value,
                 action_visits: node.visits as u64,
-                wall_s: start.elapsed().as_secs_f64(),
+                wall_s: clock.wall_s(),
             },
         ))
     }

@@ -128,6 +128,10 @@ pub struct PlannerConfig {
     /// While unsure, the greedy rule leaves this quantile of the wanted remaining volume in the
     /// glass, so that most of the belief under-pours (default 0.98).
     pub cautious_quantile: f64,
+    /// POMCP's and POMCPOW's budget per decision in CPU seconds of the searching thread,
+    /// instead of `simulations` (none: the simulation count, deterministic for a seed; a time
+    /// budget is not).
+    pub time_per_step_s: Option<f64>,
 }
 
 impl PlannerConfig {
@@ -145,6 +149,14 @@ impl PlannerConfig {
                 "simulations",
                 format!("{}: expected 1 to 10^8", self.simulations),
             ));
+        }
+        if let Some(t) = self.time_per_step_s {
+            if !(t > 0.0 && t <= 600.0) {
+                return Err(PourError::invalid(
+                    "time per step",
+                    format!("{t:?} s: expected a number of CPU seconds in (0, 600]"),
+                ));
+            }
         }
         if !(self.stop_tolerance_pct > 0.0 && self.stop_tolerance_pct <= 20.0) {
             return Err(PourError::invalid(
@@ -175,6 +187,19 @@ impl Default for PlannerConfig {
             simulations: 2000,
             stop_tolerance_pct: 2.0,
             cautious_quantile: 0.98,
+            time_per_step_s: None,
+        }
+    }
+}
+
+impl PlannerConfig {
+    /// The search budget per decision: [`PlannerConfig::time_per_step_s`] of CPU time when set,
+    /// else [`PlannerConfig::simulations`].
+    pub fn budget(&self) -> barkeep_pomdp_solvers::online::Budget {
+        use barkeep_pomdp_solvers::online::Budget;
+        match self.time_per_step_s {
+            Some(s) => Budget::CpuTime(std::time::Duration::from_secs_f64(s)),
+            None => Budget::Simulations(self.simulations),
         }
     }
 }

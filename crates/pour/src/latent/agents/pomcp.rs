@@ -5,7 +5,7 @@ use barkeep_pomdp::rng::{mix64, rng_for, SimRng};
 use barkeep_pomdp::sim::Agent;
 use barkeep_pomdp::{DiscreteActions, Generative};
 use barkeep_pomdp_solvers::online::pomcp::{Pomcp, PomcpConfig};
-use barkeep_pomdp_solvers::online::{Budget, PlannerRng, RolloutPolicy};
+use barkeep_pomdp_solvers::online::{PlannerRng, RolloutPolicy};
 use rand::Rng;
 
 use super::pomcpow::PourRollout;
@@ -129,7 +129,7 @@ impl<'m> PomcpAgent<'m> {
         let config = PomcpConfig {
             max_depth: horizon(model),
             exploration: 20.0,
-            budget: Budget::Simulations(c.simulations),
+            budget: c.budget(),
             initial_particles: c.particles,
             min_particles: c.particles / 4,
             seed,

@@ -6,7 +6,7 @@
 use barkeep_pomdp::rng::{rng_for, SimRng};
 use barkeep_pomdp::sim::Agent;
 use barkeep_pomdp_solvers::online::pomcpow::{ActionProposal, NodeBelief, Pomcpow, PomcpowConfig};
-use barkeep_pomdp_solvers::online::{Budget, PlannerRng, RolloutPolicy};
+use barkeep_pomdp_solvers::online::{PlannerRng, RolloutPolicy};
 use rand::Rng;
 
 use super::greedy::{angle_to_keep, greedy_action};
@@ -102,7 +102,7 @@ impl<'m> PomcpowPourAgent<'m> {
             alpha_action: 0.25,
             k_observation: 4.0,
             alpha_observation: 0.25,
-            budget: Budget::Simulations(c.simulations),
+            budget: c.budget(),
             seed,
         };
         let filter = PourFilter::new(model, c.particles)?;
