@@ -876,8 +876,12 @@ fn the_dynamic_simulation_writes_its_table_figure_and_scenes() {
     assert_eq!(v["trials"].as_array().unwrap().len(), 6);
     assert_eq!(v["failures"].as_array().unwrap().len(), 3);
     for t in v["trials"].as_array().unwrap() {
-        assert!(t["error_pct"].as_f64().unwrap() >= 0.0, "{t}");
-        assert!(t["first_pct"].as_f64().unwrap() > 0.0, "{t}");
+        // a first pour under 1 % of the glass is not scored
+        let first = t["first_pct"].as_f64().unwrap();
+        match t["error_pct"].as_f64() {
+            Some(e) => assert!(e >= 0.0 && first >= 1.0, "{t}"),
+            None => assert!(first < 1.0, "{t}"),
+        }
     }
     let md = std::fs::read_to_string(out.join("figure3.md")).unwrap();
     assert!(md.contains("failure case"), "{md}");

@@ -209,8 +209,8 @@ pub fn dynamic_errors(path: &Path, r: &crate::paper::dynamic::DynamicResult) -> 
     let y_hi = r
         .trials
         .iter()
-        .map(|t| t.error_pct)
-        .chain(r.failures.iter().map(|f| f.error_pct))
+        .filter_map(|t| t.error_pct)
+        .chain(r.failures.iter().filter_map(|f| f.error_pct))
         .fold(100.0, f64::max)
         * 2.0;
     let areas = body.split_evenly((1, 2));
@@ -244,7 +244,7 @@ pub fn dynamic_errors(path: &Path, r: &crate::paper::dynamic::DynamicResult) -> 
                 .trials
                 .iter()
                 .filter(|t| t.reading == reading && t.fill_pct == fit.fill_pct)
-                .map(|t| (t.first_angle, t.error_pct.max(floor)))
+                .filter_map(|t| t.error_pct.map(|e| (t.first_angle, e.max(floor))))
                 .collect();
             chart
                 .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
@@ -259,12 +259,10 @@ pub fn dynamic_errors(path: &Path, r: &crate::paper::dynamic::DynamicResult) -> 
         }
         if reading == SecondPourCategory::CurrentLevel && !r.failures.is_empty() {
             chart
-                .draw_series(r.failures.iter().map(|f| {
-                    Cross::new(
-                        (f.first_angle, f.error_pct.max(floor)),
-                        7,
-                        BLACK.stroke_width(2),
-                    )
+                .draw_series(r.failures.iter().filter_map(|f| {
+                    f.error_pct.map(|e| {
+                        Cross::new((f.first_angle, e.max(floor)), 7, BLACK.stroke_width(2))
+                    })
                 }))
                 .map_err(|e| plot_err(path, e))?
                 .label(format!(

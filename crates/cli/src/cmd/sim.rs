@@ -244,14 +244,20 @@ fn figure3(a: &PourSimArgs, dir: &Path) -> Result<(), Fail> {
     let mut text = String::new();
     for row in &r.rows {
         text.push_str(&format!(
-            "fill {} %, second pour by the {:?} function: mean |second − first| / first {:.1} %, worst {:.1} % ({} first pours)\n",
-            row.fill_pct, row.reading, row.mean_error_pct, row.worst_error_pct, row.trials
+            "fill {} %, second pour by the {:?} function: mean |second − first| / first {:.1} %, worst {:.1} % ({} first pours scored, {} under 1 %)\n",
+            row.fill_pct, row.reading, row.mean_error_pct, row.worst_error_pct, row.trials, row.too_small
         ));
     }
     for f in &r.failures {
         text.push_str(&format!(
-            "failure case, fill {} %: chosen {:.2}°, poured at {:.2}°: error {:.1} %\n",
-            f.fill_pct, f.chosen_angle, f.failed_angle, f.error_pct
+            "failure case, fill {} %: chosen {:.2}°, poured at {:.2}°: error {}\n",
+            f.fill_pct,
+            f.chosen_angle,
+            f.failed_angle,
+            f.error_pct
+                .map_or("not scored (first pour under 1 %)".into(), |e| format!(
+                    "{e:.1} %"
+                ))
         ));
     }
     text.push_str(&format!(

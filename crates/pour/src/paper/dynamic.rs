@@ -36,6 +36,14 @@ use crate::latent::agents::paper::fit_family;
 use crate::latent::eval::WorldMaker;
 use crate::latent::Sensor;
 
+/// First pours below this (% of the held glass) are not scored, as in the numerical sweep.
+pub const MIN_FIRST_PCT: f64 = 1.0;
+
+/// `|second − first| / first` in %, or none for a first pour below [`MIN_FIRST_PCT`].
+fn relative_error(first: f64, second: f64) -> Option<f64> {
+    (first >= MIN_FIRST_PCT).then(|| 100.0 * (second - first).abs() / first)
+}
+
 /// The experiment's parameters.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DynamicConfig {
@@ -194,8 +202,10 @@ pub struct DynamicTrial {
     pub predicted_pct: Option<f64>,
     /// What it poured, counted (%; 0 without a second pour).
     pub second_pct: f64,
-    /// `|second − first| / first` (%).
-    pub error_pct: f64,
+    /// `|second − first| / first` (%); none when the first pour poured less than
+    /// [`MIN_FIRST_PCT`] (the numerical experiment's floor: the relative error of nothing is
+    /// no measure).
+    pub error_pct: Option<f64>,
 }
 
 /// The failure case of one fill.
@@ -213,8 +223,8 @@ pub struct DynamicFailure {
     pub failed_angle: f64,
     /// What that poured, counted (%).
     pub second_pct: f64,
-    /// `|second − first| / first` (%).
-    pub error_pct: f64,
+    /// `|second − first| / first` (%); none below [`MIN_FIRST_PCT`].
+    pub error_pct: Option<f64>,
 }
 
 /// Mean and worst error of one fill under one reading.
@@ -224,8 +234,10 @@ pub struct DynamicRow {
     pub fill_pct: f64,
     /// Which function the second pour follows.
     pub reading: SecondPourCategory,
-    /// Trials.
+    /// Trials whose first pour reached [`MIN_FIRST_PCT`] (the others are left out).
     pub trials: usize,
+    /// Trials left out: their first pour poured less than [`MIN_FIRST_PCT`].
+    pub too_small: usize,
     /// Mean `|second − first| / first` (%).
     pub mean_error_pct: f64,
     /// Worst (%).
@@ -430,7 +442,7 @@ pub fn run(
                 second_angle: chosen.map(|s| s.angle),
                 predicted_pct: chosen.map(|s| s.poured),
                 second_pct: p2,
-                error_pct: 100.0 * (p2 - p1).abs() / p1.max(1e-9),
+                error_pct: relative_error(p1, p2),
             })
         })
         .collect::<Result<_>>()?;
@@ -461,7 +473,7 @@ pub fn run(
                 chosen_angle: chosen,
                 failed_angle: failed,
                 second_pct: p2,
-                error_pct: 100.0 * (p2 - p1).abs() / p1.max(1e-9),
+                error_pct: relative_error(p1, p2),
             })
         })
         .collect::<Result<_>>()?;
@@ -470,15 +482,16 @@ pub fn run(
         .iter()
         .flat_map(|&fill| readings.iter().map(move |&r| (fill, r)))
         .map(|(fill, reading)| {
-            let e: Vec<f64> = trials
+            let all: Vec<&DynamicTrial> = trials
                 .iter()
                 .filter(|t| t.fill_pct == fill && t.reading == reading)
-                .map(|t| t.error_pct)
                 .collect();
+            let e: Vec<f64> = all.iter().filter_map(|t| t.error_pct).collect();
             DynamicRow {
                 fill_pct: fill,
                 reading,
                 trials: e.len(),
+                too_small: all.len() - e.len(),
                 mean_error_pct: e.iter().sum::<f64>() / e.len().max(1) as f64,
                 worst_error_pct: e.iter().copied().fold(0.0, f64::max),
             }
@@ -545,16 +558,17 @@ pub fn markdown(r: &DynamicResult, what: &str) -> String {
     let _ = writeln!(s, "\n## |second − first| / first\n");
     let _ = writeln!(
         s,
-        "| fill % | second pour follows | trials | mean error % | worst error % |"
+        "| fill % | second pour follows | trials scored | first pour under {MIN_FIRST_PCT} % (not scored) | mean error % | worst error % |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
     for row in &r.rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.1} | {:.1} |",
+            "| {} | {} | {} | {} | {:.1} | {:.1} |",
             row.fill_pct,
             name(row.reading),
             row.trials,
+            row.too_small,
             row.mean_error_pct,
             row.worst_error_pct
         );
@@ -565,7 +579,7 @@ pub fn markdown(r: &DynamicResult, what: &str) -> String {
     for t in &r.trials {
         let _ = writeln!(
             s,
-            "| {} | {} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {:.2} | {:.1} |",
+            "| {} | {} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {:.2} | {} |",
             t.fill_pct,
             name(t.reading),
             t.first_angle,
@@ -576,6 +590,7 @@ pub fn markdown(r: &DynamicResult, what: &str) -> String {
             t.predicted_pct.map_or("–".into(), |p| format!("{p:.2}")),
             t.second_pct,
             t.error_pct
+                .map_or("not scored".into(), |e| format!("{e:.1}"))
         );
     }
     let _ = writeln!(
@@ -591,7 +606,7 @@ pub fn markdown(r: &DynamicResult, what: &str) -> String {
     for f in &r.failures {
         let _ = writeln!(
             s,
-            "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} |",
+            "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} |",
             f.fill_pct,
             f.first_angle,
             f.first_pct,
@@ -599,6 +614,7 @@ pub fn markdown(r: &DynamicResult, what: &str) -> String {
             f.failed_angle,
             f.second_pct,
             f.error_pct
+                .map_or("not scored".into(), |e| format!("{e:.1}"))
         );
     }
     s
@@ -669,7 +685,7 @@ mod tests {
                 .trials
                 .iter()
                 .filter(|t| t.reading == c)
-                .map(|t| t.error_pct)
+                .filter_map(|t| t.error_pct)
                 .collect();
             e.iter().sum::<f64>() / e.len() as f64
         };
