@@ -552,6 +552,11 @@ fn flags_out_of_range_are_refused_by_name() {
             &["-3", "NaN", "inf", "0", "1e-9", "1e308"],
         ),
         (
+            &["pour", "--planner", "rollout"],
+            "--rollouts",
+            &["0", "-3", "100001", "NaN"],
+        ),
+        (
             &["pour", "--planner", "pomcp"],
             "--time-per-step",
             &["-3", "NaN", "inf", "0", "601", "1e308"],

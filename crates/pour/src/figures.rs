@@ -443,7 +443,7 @@ pub fn draw_atomic(path: &Path, draw: &dyn Fn(&Path) -> Result<()>) -> Result<()
     barkeep_pomdp::io::write_by_path(path, draw)
 }
 
-const PLANNER_COLOURS: [RGBColor; 8] = [
+const PLANNER_COLOURS: [RGBColor; 9] = [
     RGBColor(0, 0, 0),
     RGBColor(127, 127, 127),
     RGBColor(148, 103, 189),
@@ -452,6 +452,7 @@ const PLANNER_COLOURS: [RGBColor; 8] = [
     RGBColor(255, 127, 14),
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
+    RGBColor(23, 190, 207),
 ];
 
 /// The sensor noise the pouring plots show: 2 mm when the rows have it, else the first row's.

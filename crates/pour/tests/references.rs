@@ -38,6 +38,7 @@ fn no_planner_beats_the_known_v0_optimum() {
             PlannerKind::Prior,
             PlannerKind::Paper,
             PlannerKind::Pomcpow,
+            PlannerKind::Rollout,
         ] {
             let other = run(kind);
             let d: Vec<f64> = other

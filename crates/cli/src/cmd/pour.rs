@@ -39,7 +39,7 @@ pub struct Args {
     /// per episode: pomcp, pomcpow, optimum, perfect-sensor), 1 to 10^6.
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub expensive_episodes: u64,
-    /// optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow or sarsop.
+    /// optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow, sarsop or rollout.
     #[arg(long, default_value = "greedy")]
     pub planner: String,
     /// The first episode's seed (episode i has seed S + i). The default, 10^6, starts the
@@ -70,6 +70,9 @@ pub struct Args {
     /// Particles of the belief, 1 to 10^6.
     #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub particles: u64,
+    /// The rollout planner's simulations per candidate action, 1 to 10^5.
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    pub rollouts: u64,
     /// POMCP/POMCPOW: CPU seconds of search per decision, in (0, 600], instead of
     /// --simulations (the results then depend on the machine and are not reproducible).
     #[arg(long, value_name = "S")]
@@ -184,6 +187,7 @@ fn config(a: &Args) -> Result<PlannerConfig, Fail> {
         simulations: a.simulations,
         cautious_quantile: a.cautious_quantile,
         stop_tolerance_pct: a.stop_tolerance,
+        rollouts: a.rollouts as usize,
         time_per_step_s: a.time_per_step,
     };
     c.validate().map_err(pour_err)?;

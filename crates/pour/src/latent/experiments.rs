@@ -44,6 +44,7 @@ pub fn is_expensive(kind: PlannerKind) -> bool {
         kind,
         PlannerKind::Pomcp
             | PlannerKind::Pomcpow
+            | PlannerKind::Rollout
             | PlannerKind::Optimum
             | PlannerKind::PerfectSensor
     )
@@ -241,7 +242,10 @@ pub fn run_sweep(
             // ones; the searching planners are left to the 2 mm table, for time
             if sc.sensor.sigma() != 2.0
                 && (kind.is_reference()
-                    || matches!(kind, PlannerKind::Pomcp | PlannerKind::Pomcpow))
+                    || matches!(
+                        kind,
+                        PlannerKind::Pomcp | PlannerKind::Pomcpow | PlannerKind::Rollout
+                    ))
             {
                 continue;
             }

@@ -10,6 +10,7 @@
 //! | [`PlannerKind::Greedy`] | the exact grid filter ([`super::filter`]) and a one-step rule: pour conservatively while unsure, the posterior median when sure |
 //! | [`PlannerKind::Pomcp`] | POMCP on a 2° angle grid and binned readings |
 //! | [`PlannerKind::Pomcpow`] | POMCPOW with continuous angles, the grid filter's belief at the root |
+//! | [`PlannerKind::Rollout`] | Bertsekas's rollout on the greedy rule: candidate actions around the greedy one, each scored by simulating the greedy rule to the end from the posterior ([`rollout`]) |
 //! | [`PlannerKind::Sarsop`] | the SARSOP-class solver on the discretised [`TabularPomdp`](barkeep_pomdp::TabularPomdp) of [`super::tabular`], its exact belief |
 
 pub mod greedy;
@@ -19,6 +20,7 @@ pub mod perfect_sensor;
 pub mod pomcp;
 pub mod pomcpow;
 pub mod prior;
+pub mod rollout;
 pub mod sarsop;
 
 use barkeep_pomdp::policy::AlphaVectorPolicy;
@@ -57,11 +59,13 @@ pub enum PlannerKind {
     Pomcpow,
     /// Offline SARSOP-class on the discretised model.
     Sarsop,
+    /// Rollout on the greedy rule.
+    Rollout,
 }
 
 impl PlannerKind {
     /// Every planner, in table order.
-    pub const ALL: [PlannerKind; 8] = [
+    pub const ALL: [PlannerKind; 9] = [
         PlannerKind::Optimum,
         PlannerKind::PerfectSensor,
         PlannerKind::Prior,
@@ -70,6 +74,7 @@ impl PlannerKind {
         PlannerKind::Pomcp,
         PlannerKind::Pomcpow,
         PlannerKind::Sarsop,
+        PlannerKind::Rollout,
     ];
 
     /// The command-line name.
@@ -83,6 +88,7 @@ impl PlannerKind {
             PlannerKind::Pomcp => "pomcp",
             PlannerKind::Pomcpow => "pomcpow",
             PlannerKind::Sarsop => "sarsop",
+            PlannerKind::Rollout => "rollout",
         }
     }
 
@@ -95,7 +101,7 @@ impl PlannerKind {
                 PourError::invalid(
                     "planner",
                     format!(
-                        "`{name}`: expected optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow or sarsop"
+                        "`{name}`: expected optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow, sarsop or rollout"
                     ),
                 )
             })
@@ -128,6 +134,8 @@ pub struct PlannerConfig {
     /// While unsure, the greedy rule leaves this quantile of the wanted remaining volume in the
     /// glass, so that most of the belief under-pours (default 0.98).
     pub cautious_quantile: f64,
+    /// The rollout planner's simulations per candidate action (default 16).
+    pub rollouts: usize,
     /// POMCP's and POMCPOW's budget per decision in CPU seconds of the searching thread,
     /// instead of `simulations` (none: the simulation count, deterministic for a seed; a time
     /// budget is not).
@@ -148,6 +156,12 @@ impl PlannerConfig {
             return Err(PourError::invalid(
                 "simulations",
                 format!("{}: expected 1 to 10^8", self.simulations),
+            ));
+        }
+        if !(1..=100_000).contains(&self.rollouts) {
+            return Err(PourError::invalid(
+                "rollouts",
+                format!("{}: expected 1 to 10^5 per candidate", self.rollouts),
             ));
         }
         if let Some(t) = self.time_per_step_s {
@@ -187,6 +201,7 @@ impl Default for PlannerConfig {
             simulations: 2000,
             stop_tolerance_pct: 2.0,
             cautious_quantile: 0.98,
+            rollouts: 16,
             time_per_step_s: None,
         }
     }
@@ -265,6 +280,7 @@ impl<'m> PlannerFactory<'m> {
                 Box::new(pomcpow::PomcpowPourAgent::new(model, c.clone(), seed)?)
             }
             PlannerKind::Pomcp => Box::new(pomcp::PomcpAgent::new(&self.binned, c, seed)?),
+            PlannerKind::Rollout => Box::new(rollout::RolloutAgent::new(model, c.clone(), seed)?),
             PlannerKind::Sarsop => {
                 let (discrete, policy) = self.offline.ok_or_else(|| {
                     PourError::invalid(
