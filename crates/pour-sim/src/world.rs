@@ -29,6 +29,14 @@ impl SimWorld {
         })
     }
 
+    /// [`SimWorld::new`] as the boxed [`World`] a pouring evaluation or experiment takes, its
+    /// error as a pouring error.
+    pub fn boxed(config: SceneConfig, v0: f64) -> barkeep_pour::Result<Box<dyn World>> {
+        SimWorld::new(config, v0)
+            .map(|w| Box::new(w) as Box<dyn World>)
+            .map_err(to_pour)
+    }
+
     /// The scene.
     pub fn scene(&self) -> &Scene {
         &self.scene

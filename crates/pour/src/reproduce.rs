@@ -662,10 +662,7 @@ pub fn run(
             .then(i.cmp(&j))
     });
     let rep = order[(order.len() - 1) / 2];
-    let acc: Vec<f64> = seeds.iter().map(|s| s.accuracy_pct).collect();
-    let err: Vec<f64> = seeds.iter().map(|s| s.pour_error_max_pct).collect();
     let ang: Vec<f64> = seeds.iter().map(|s| s.angle_error_max_pct).collect();
-    let (accuracy, pour_error) = (Spread::of(&acc), Spread::of(&err));
     let categories = cfg
         .levels
         .iter()
@@ -689,11 +686,10 @@ pub fn run(
             })
         })
         .collect::<Result<Vec<_>>>()?;
-    let mut rows = vec![VariantRow::new(
-        "this run",
-        "the configuration of this run",
-        &seeds,
-    )];
+    // this run's own row: its figures are the summary's
+    let this = VariantRow::new("this run", "the configuration of this run", &seeds);
+    let (accuracy, pour_error) = (this.accuracy, this.pour_error);
+    let mut rows = vec![this.clone()];
     if with_variants {
         for v in variants(cfg) {
             let r = run_seeds(&v.config, patience, progress)?;
@@ -710,14 +706,14 @@ pub fn run(
         accuracy_max: accuracy.max,
         accuracy,
         paper_accuracy_pct: PAPER_ACCURACY_PCT,
-        paper_accuracy_percentile: percentile_of(&acc, PAPER_ACCURACY_PCT),
+        paper_accuracy_percentile: this.paper_accuracy_percentile,
         pour_error_max_pct: pour_error.mean,
         pour_error,
         paper_pour_error_pct: PAPER_POUR_ERROR_PCT,
-        paper_pour_error_percentile: percentile_of(&err, PAPER_POUR_ERROR_PCT),
+        paper_pour_error_percentile: this.paper_pour_error_percentile,
         angle_error: Spread::of(&ang),
         paper_angle_error_percentile: percentile_of(&ang, PAPER_POUR_ERROR_PCT),
-        agrees: accuracy.holds(PAPER_ACCURACY_PCT) && pour_error.holds(PAPER_POUR_ERROR_PCT),
+        agrees: this.agrees,
         representative_seed: seeds[rep].seed,
         categories,
         per_seed: seeds

@@ -251,9 +251,7 @@ fn evaluate_one(
                 seed: barkeep_pomdp::rng::mix64(seed ^ 0x5CE4E),
                 ..scene.clone()
             };
-            barkeep_pour_sim::world::SimWorld::new(cfg, v0)
-                .map(|w| Box::new(w) as Box<dyn barkeep_pour::latent::world::World>)
-                .map_err(|e| barkeep_pour::PourError::invalid("particle scene", e.to_string()))
+            barkeep_pour_sim::world::SimWorld::boxed(cfg, v0)
         };
         run_planner(sc, kind, &spec, Some(&world), &tick)
     } else {

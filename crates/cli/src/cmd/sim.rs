@@ -197,9 +197,7 @@ fn figure3(a: &PourSimArgs, dir: &Path) -> Result<(), Fail> {
                 seed,
                 ..scene.clone()
             };
-            barkeep_pour_sim::world::SimWorld::new(c, v0)
-                .map(|w| Box::new(w) as Box<dyn barkeep_pour::latent::world::World>)
-                .map_err(|e| barkeep_pour::PourError::invalid("particle scene", e.to_string()))
+            barkeep_pour_sim::world::SimWorld::boxed(c, v0)
         };
     let bar = crate::progress::Progress::new(cfg.pour_count() as u64, "pours", false);
     let r = dynamic::run(&cfg, &make, &|| bar.tick()).map_err(Fail::pour)?;

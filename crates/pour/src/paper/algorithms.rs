@@ -328,6 +328,8 @@ pub fn point_based_decision(
         let sup = support(b);
         if future.iterations == 0 {
             // the reward vectors, compared on the belief's support without building them
+            // (building every action's vector through `backups_at` makes the default
+            // `reproduce` 1.5× slower: 5.7 s against 3.7 s)
             let mut best = (f64::NEG_INFINITY, 0);
             for a in 0..paper.angles().len() {
                 let x: f64 = sup.iter().map(|&(s, p)| p * paper.grid_reward(s, a)).sum();
