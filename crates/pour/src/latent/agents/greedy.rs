@@ -124,18 +124,23 @@ impl<'m> GreedyAgent<'m> {
     pub fn belief(&self) -> &PourBelief {
         &self.belief
     }
+
+    /// The grid filter it updates its belief with.
+    pub fn filter(&self) -> &PourFilter<'m> {
+        &self.filter
+    }
+
+    /// The rule's action at `belief` (its own, or one it is simulated on).
+    pub fn action_at(&self, belief: &PourBelief) -> PourAction {
+        greedy_action(self.model, &belief.particles, &belief.weights, &self.config)
+    }
 }
 
 impl Agent<PourAction, PourObs> for GreedyAgent<'_> {
     type Error = PourError;
 
     fn act(&mut self, _rng: &mut SimRng) -> Result<PourAction> {
-        Ok(greedy_action(
-            self.model,
-            &self.belief.particles,
-            &self.belief.weights,
-            &self.config,
-        ))
+        Ok(self.action_at(&self.belief))
     }
 
     fn observe(&mut self, a: &PourAction, o: &PourObs, _rng: &mut SimRng) -> Result<()> {

@@ -16,10 +16,9 @@ use barkeep_pomdp::sim::Agent;
 use barkeep_pomdp::Generative;
 use rand::Rng;
 
-use super::greedy::greedy_action;
+use super::greedy::GreedyAgent;
 use super::PlannerConfig;
 use crate::error::{PourError, Result};
-use crate::latent::filter::{PourBelief, PourFilter};
 use crate::latent::{LatentPour, PourAction, PourObs};
 
 /// The offsets (degrees) of the tilt candidates around the greedy rule's angle.
@@ -28,9 +27,9 @@ pub const OFFSETS_DEG: [f64; 4] = [-1.5, -0.5, 0.5, 1.5];
 /// The rollout planner on the greedy base policy.
 pub struct RolloutAgent<'m> {
     model: &'m LatentPour,
-    filter: PourFilter<'m>,
-    belief: PourBelief,
-    config: PlannerConfig,
+    /// The base policy, whose belief is the planner's.
+    base: GreedyAgent<'m>,
+    rollouts: usize,
     rng: SimRng,
 }
 
@@ -38,26 +37,21 @@ impl<'m> RolloutAgent<'m> {
     /// The agent, its belief on `config.particles` grid points, `config.rollouts` simulations
     /// per candidate.
     pub fn new(model: &'m LatentPour, config: PlannerConfig, seed: u64) -> Result<Self> {
-        let filter = PourFilter::new(model, config.particles)?;
+        let rollouts = config.rollouts;
         Ok(RolloutAgent {
             model,
-            belief: filter.prior(),
-            filter,
-            config,
+            base: GreedyAgent::new(model, config)?,
+            rollouts,
             rng: rng_for(seed, 17),
         })
     }
 
     /// The candidates at the current belief: the greedy rule's action first.
     fn candidates(&self) -> Vec<PourAction> {
-        let base = greedy_action(
-            self.model,
-            &self.belief.particles,
-            &self.belief.weights,
-            &self.config,
-        );
+        let belief = self.base.belief();
+        let base = self.base.action_at(belief);
         let sc = self.model.scenario();
-        let pours = self.belief.particles.first().map_or(0, |s| s.pours);
+        let pours = belief.particles.first().map_or(0, |s| s.pours);
         let mut out = vec![base];
         if let PourAction::Tilt(angle) = base {
             for d in OFFSETS_DEG {
@@ -78,7 +72,8 @@ impl<'m> RolloutAgent<'m> {
     /// belief, with the randomness of `seed`.
     fn simulate(&self, first: PourAction, seed: u64) -> Result<f64> {
         let mut rng = rng_for(seed, 0);
-        let root = self.belief.sampled(&self.filter, &mut rng);
+        let filter = self.base.filter();
+        let root = self.base.belief().sampled(filter, &mut rng);
         let u: f64 = rng.random();
         let mut acc = 0.0;
         let mut i = root.particles.len() - 1;
@@ -90,7 +85,7 @@ impl<'m> RolloutAgent<'m> {
             }
         }
         let mut s = root.particles[i];
-        let mut b = self.belief.clone();
+        let mut b = self.base.belief().clone();
         let mut a = first;
         let mut total = 0.0;
         // at most every receiver's budget of pours and its move: the episode always ends
@@ -104,9 +99,9 @@ impl<'m> RolloutAgent<'m> {
             if step.terminal {
                 break;
             }
-            b = self.filter.step(&b, &a, &step.observation)?;
+            b = filter.step(&b, &a, &step.observation)?;
             s = step.next_state;
-            a = greedy_action(self.model, &b.particles, &b.weights, &self.config);
+            a = self.base.action_at(&b);
         }
         Ok(total)
     }
@@ -120,9 +115,7 @@ impl Agent<PourAction, PourObs> for RolloutAgent<'_> {
         if candidates.len() == 1 {
             return Ok(candidates[0]);
         }
-        let seeds: Vec<u64> = (0..self.config.rollouts)
-            .map(|_| self.rng.random())
-            .collect();
+        let seeds: Vec<u64> = (0..self.rollouts).map(|_| self.rng.random()).collect();
         let mut best = (f64::NEG_INFINITY, candidates[0]);
         for &c in &candidates {
             let mut sum = 0.0;
@@ -137,9 +130,8 @@ impl Agent<PourAction, PourObs> for RolloutAgent<'_> {
         Ok(best.1)
     }
 
-    fn observe(&mut self, a: &PourAction, o: &PourObs, _rng: &mut SimRng) -> Result<()> {
-        self.belief = self.filter.step(&self.belief, a, o)?;
-        Ok(())
+    fn observe(&mut self, a: &PourAction, o: &PourObs, rng: &mut SimRng) -> Result<()> {
+        self.base.observe(a, o, rng)
     }
 }
 
