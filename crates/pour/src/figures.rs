@@ -443,7 +443,8 @@ pub fn draw_atomic(path: &Path, draw: &dyn Fn(&Path) -> Result<()>) -> Result<()
     barkeep_pomdp::io::write_by_path(path, draw)
 }
 
-const PLANNER_COLOURS: [RGBColor; 9] = [
+/// One colour per planner, in [`PlannerKind::ALL`]'s order (the length is checked by the type).
+const PLANNER_COLOURS: [RGBColor; crate::latent::agents::PlannerKind::ALL.len()] = [
     RGBColor(0, 0, 0),
     RGBColor(127, 127, 127),
     RGBColor(148, 103, 189),
@@ -453,6 +454,7 @@ const PLANNER_COLOURS: [RGBColor; 9] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(23, 190, 207),
+    RGBColor(188, 189, 34),
 ];
 
 /// The sensor noise the pouring plots show: 2 mm when the rows have it, else the first row's.

@@ -4,11 +4,14 @@
 //!   belief is the particle set the tree itself collects.
 //! - [`pomcpow`]: POMCPOW (Sunberg & Kochenderfer 2018), with progressive widening over
 //!   continuous actions and observations and weighted particle beliefs in every node.
+//! - [`pft`]: PFT-DPW (Sunberg & Kochenderfer 2018), a search on the belief MDP: every node holds
+//!   a belief from the caller's updater, and leaves are valued by a base policy run on the belief.
 //!
-//! Both keep their trees in arena arrays (nodes are indices into `Vec`s, never boxes), take a
+//! All keep their trees in arena arrays (nodes are indices into `Vec`s, never boxes), take a
 //! [`Budget`] of simulations or time, keep the subtree below the actual action and observation
 //! between steps, and return [`SearchInfo`] diagnostics with each action.
 
+pub mod pft;
 pub mod pomcp;
 pub mod pomcpow;
 

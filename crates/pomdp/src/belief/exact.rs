@@ -95,6 +95,11 @@ impl<'m> ExactUpdater<'m> {
     pub fn new(model: &'m TabularPomdp) -> Self {
         ExactUpdater { model }
     }
+
+    /// The model it filters for.
+    pub fn model(&self) -> &'m TabularPomdp {
+        self.model
+    }
 }
 
 impl Updater for ExactUpdater<'_> {

@@ -37,7 +37,7 @@ pub fn seed_role(first: u64, last: u64) -> &'static str {
     }
 }
 
-/// Whether a planner's episodes are expensive: a search per step (POMCP, POMCPOW) or a dynamic
+/// Whether a planner's episodes are expensive: a search per step (POMCP, POMCPOW, rollout, PFT) or a dynamic
 /// programme per episode (the references).
 pub fn is_expensive(kind: PlannerKind) -> bool {
     matches!(
@@ -45,6 +45,7 @@ pub fn is_expensive(kind: PlannerKind) -> bool {
         PlannerKind::Pomcp
             | PlannerKind::Pomcpow
             | PlannerKind::Rollout
+            | PlannerKind::Pft
             | PlannerKind::Optimum
             | PlannerKind::PerfectSensor
     )
@@ -244,7 +245,10 @@ pub fn run_sweep(
                 && (kind.is_reference()
                     || matches!(
                         kind,
-                        PlannerKind::Pomcp | PlannerKind::Pomcpow | PlannerKind::Rollout
+                        PlannerKind::Pomcp
+                            | PlannerKind::Pomcpow
+                            | PlannerKind::Rollout
+                            | PlannerKind::Pft
                     ))
             {
                 continue;

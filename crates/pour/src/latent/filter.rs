@@ -16,7 +16,9 @@
 
 use barkeep_pomdp::belief::{ParticleBelief, Updater};
 use barkeep_pomdp::rng::SimRng;
-use barkeep_pomdp::PomdpError;
+use barkeep_pomdp::{Generative, PomdpError};
+use barkeep_pomdp_solvers::online::pft::BeliefSampler;
+use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use super::{LatentPour, PourAction, PourObs, PourState};
@@ -63,6 +65,32 @@ impl PourBelief {
             particles,
             weights: self.weights.clone(),
         }
+    }
+
+    /// The belief on a grid `factor` times coarser: each run of `factor` neighbouring grid values
+    /// (the last run may be shorter) is represented by its middle value, which carries the
+    /// run's total weight and keeps its own replayed state and residuals. A planner that steps
+    /// many beliefs plans on it; a factor of 1 is the belief itself.
+    pub fn coarsened(&self, factor: usize) -> PourBelief {
+        let factor = factor.max(1);
+        if factor == 1 {
+            return self.clone();
+        }
+        let n = self.particles.len();
+        let mut out = PourBelief {
+            particles: Vec::with_capacity(n / factor + 1),
+            weights: Vec::with_capacity(n / factor + 1),
+            residual_sum: Vec::with_capacity(n / factor + 1),
+            readings: self.readings,
+        };
+        for start in (0..n).step_by(factor) {
+            let end = (start + factor).min(n);
+            let mid = (start + end) / 2;
+            out.particles.push(self.particles[mid]);
+            out.weights.push(self.weights[start..end].iter().sum());
+            out.residual_sum.push(self.residual_sum[mid]);
+        }
+        out
     }
 }
 
@@ -241,6 +269,52 @@ impl Updater for PourFilter<'_> {
         _rng: &mut SimRng,
     ) -> barkeep_pomdp::Result<PourBelief> {
         self.step(belief, action, observation)
+    }
+}
+
+/// The grid filter draws a state for a planner: a grid value of V0 by weight, the current
+/// receiver's bias from its posterior given that V0. A pour's expected reward is its cost; moving
+/// on is worth the receiver's score averaged over the grid (the bias does not enter it).
+impl BeliefSampler for PourFilter<'_> {
+    type State = PourState;
+
+    fn sample_state(&self, belief: &PourBelief, rng: &mut SimRng) -> PourState {
+        let u: f64 = rng.random();
+        let mut acc = 0.0;
+        let mut i = belief.particles.len().saturating_sub(1);
+        for (k, w) in belief.weights.iter().enumerate() {
+            acc += w;
+            if u < acc {
+                i = k;
+                break;
+            }
+        }
+        let (_, v_b) = self.bias_posterior(0.0, belief.readings);
+        let xi: f64 = StandardNormal.sample(rng);
+        let s = belief.particles[i];
+        PourState {
+            bias: s.bias + v_b.sqrt() * xi,
+            ..s
+        }
+    }
+
+    fn expected_reward(&self, belief: &PourBelief, action: &PourAction, sampled: f64) -> f64 {
+        let Some(s0) = belief.particles.first() else {
+            return sampled;
+        };
+        let sc = self.model.scenario();
+        if self.model.is_given_pour(s0) || self.model.is_terminal(s0) {
+            return sampled;
+        }
+        match self.model.effective(s0, action) {
+            PourAction::Tilt(_) => -sc.pour_cost,
+            PourAction::Next => belief
+                .particles
+                .iter()
+                .zip(&belief.weights)
+                .map(|(s, w)| w * sc.score(s))
+                .sum(),
+        }
     }
 }
 

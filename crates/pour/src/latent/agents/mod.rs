@@ -11,12 +11,14 @@
 //! | [`PlannerKind::Pomcp`] | POMCP on a 2° angle grid and binned readings |
 //! | [`PlannerKind::Pomcpow`] | POMCPOW with continuous angles, the grid filter's belief at the root |
 //! | [`PlannerKind::Rollout`] | Bertsekas's rollout on the greedy rule: candidate actions around the greedy one, each scored by simulating the greedy rule to the end from the posterior ([`rollout`]) |
+//! | [`PlannerKind::Pft`] | PFT-DPW, a tree search on the grid filter's beliefs: candidates on both sides of the greedy rule's action, leaves valued by the greedy rule run on the leaf's belief ([`pft`]) |
 //! | [`PlannerKind::Sarsop`] | the SARSOP-class solver on the discretised [`TabularPomdp`](barkeep_pomdp::TabularPomdp) of [`super::tabular`], its exact belief |
 
 pub mod greedy;
 pub mod optimum;
 pub mod paper;
 pub mod perfect_sensor;
+pub mod pft;
 pub mod pomcp;
 pub mod pomcpow;
 pub mod prior;
@@ -61,11 +63,13 @@ pub enum PlannerKind {
     Sarsop,
     /// Rollout on the greedy rule.
     Rollout,
+    /// PFT-DPW on the grid filter's beliefs, the greedy rule as base policy.
+    Pft,
 }
 
 impl PlannerKind {
     /// Every planner, in table order.
-    pub const ALL: [PlannerKind; 9] = [
+    pub const ALL: [PlannerKind; 10] = [
         PlannerKind::Optimum,
         PlannerKind::PerfectSensor,
         PlannerKind::Prior,
@@ -75,6 +79,7 @@ impl PlannerKind {
         PlannerKind::Pomcpow,
         PlannerKind::Sarsop,
         PlannerKind::Rollout,
+        PlannerKind::Pft,
     ];
 
     /// The command-line name.
@@ -89,6 +94,7 @@ impl PlannerKind {
             PlannerKind::Pomcpow => "pomcpow",
             PlannerKind::Sarsop => "sarsop",
             PlannerKind::Rollout => "rollout",
+            PlannerKind::Pft => "pft",
         }
     }
 
@@ -101,7 +107,7 @@ impl PlannerKind {
                 PourError::invalid(
                     "planner",
                     format!(
-                        "`{name}`: expected optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow, sarsop or rollout"
+                        "`{name}`: expected optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow, sarsop, rollout or pft"
                     ),
                 )
             })
@@ -281,6 +287,7 @@ impl<'m> PlannerFactory<'m> {
             }
             PlannerKind::Pomcp => Box::new(pomcp::PomcpAgent::new(&self.binned, c, seed)?),
             PlannerKind::Rollout => Box::new(rollout::RolloutAgent::new(model, c.clone(), seed)?),
+            PlannerKind::Pft => Box::new(pft::PftPourAgent::new(model, c.clone(), seed)?),
             PlannerKind::Sarsop => {
                 let (discrete, policy) = self.offline.ok_or_else(|| {
                     PourError::invalid(
