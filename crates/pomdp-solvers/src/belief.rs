@@ -88,8 +88,13 @@ pub struct Workspace {
     post: Vec<Vec<(u32, f64)>>,
 }
 
-/// The successors of `(b, a)`: for each observation with positive probability, its probability
-/// and the posterior belief.
+/// Observations less likely than this are left out of [`Successors`]: their posteriors cannot be
+/// normalised in floating point (`1 / P(o)` overflows below about 5.6e-309), and what they could
+/// add to a backup is below any bound's precision.
+pub const NEGLIGIBLE_OBSERVATION: f64 = 1e-300;
+
+/// The successors of `(b, a)`: for each observation with a probability of at least
+/// [`NEGLIGIBLE_OBSERVATION`], its probability and the posterior belief.
 pub struct Successors {
     /// `(o, P(o | b, a), b')`.
     pub items: Vec<(usize, f64, SparseBelief)>,
@@ -170,6 +175,13 @@ impl Workspace {
         let mut items = Vec::with_capacity(self.obs_touched.len());
         for &o in &self.obs_touched {
             let mass = self.obs_mass[o as usize];
+            if mass < NEGLIGIBLE_OBSERVATION {
+                // 1/mass may overflow to infinity and the posterior to inf/NaN, which poisoned
+                // every bound it touched (SARSOP descended such beliefs to its depth limit)
+                self.post[o as usize].clear();
+                self.obs_mass[o as usize] = 0.0;
+                continue;
+            }
             let inv = 1.0 / mass;
             let entries: Vec<(u32, f64)> = self.post[o as usize]
                 .drain(..)
@@ -234,6 +246,36 @@ mod tests {
         let s2 = ws.successors(&m, &b, 0);
         assert_eq!(s2.items.len(), 2);
         assert!((s2.items[1].1 - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_observation_too_unlikely_to_normalise_is_left_out() {
+        // o1 is seen only in s1, which the belief holds with a subnormal probability: 1/P(o1)
+        // overflows, and the posterior was inf/NaN before this was handled
+        let text = "discount: 0.95\nvalues: reward\nstates: 2\nactions: 1\nobservations: 2\n\
+                    T: 0 identity\nO: 0 : 0 : 0 1.0\nO: 0 : 1 : 1 1.0\nR: 0 : * : * : * 1.0\n";
+        let m = barkeep_pomdp::format::read_pomdp(text.as_bytes(), "tiny.pomdp").unwrap();
+        let mut ws = Workspace::new(&m);
+        let b = SparseBelief {
+            entries: vec![(0, 1.0), (1, 1e-310)],
+        };
+        let s = ws.successors(&m, &b, 0);
+        for (_, p, post) in &s.items {
+            assert!(p.is_finite() && *p > 0.0);
+            let total: f64 = post.entries.iter().map(|e| e.1).sum();
+            assert!(
+                post.entries.iter().all(|e| e.1.is_finite()),
+                "{:?}",
+                post.entries
+            );
+            assert!((total - 1.0).abs() < 1e-12, "{total}");
+        }
+        assert_eq!(s.items.len(), 1);
+        // a small but normal probability is kept
+        let b = SparseBelief {
+            entries: vec![(0, 1.0 - 1e-200), (1, 1e-200)],
+        };
+        assert_eq!(ws.successors(&m, &b, 0).items.len(), 2);
     }
 
     #[test]

@@ -222,8 +222,10 @@ impl<'m> Sarsop<'m> {
             let gap_small = u_b - l_b <= eps * scale;
             let no_gain = u_b <= lt && u_b <= ut.max(l_b + eps * scale);
             // a deadline or Ctrl-C ends the descent here: the path so far is backed up as usual
+            // (a gap that is not a number ends the descent too: nothing below it can be trusted)
             if depth >= self.cfg.max_depth
                 || gap_small
+                || !(u_b - l_b).is_finite()
                 || (depth > 0 && no_gain && !self.stalled)
                 || (depth > 0 && self.cfg.cancel.requested())
             {

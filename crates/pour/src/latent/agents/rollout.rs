@@ -3,8 +3,10 @@
 //! scored by simulating the rest of the episode from the current belief: a state drawn from
 //! the grid filter's posterior (its biases from theirs), the candidate, then the greedy rule on
 //! the filter's belief updated by the simulated readings, to the end. The candidate of highest
-//! mean return (the task's objective, negated) is taken. All candidates meet the same drawn
-//! states and noise (common random numbers), so their differences are not noise of the draws.
+//! mean return (the task's objective, negated) is taken, provided its gain over the greedy
+//! rule's action passes a paired one-sided test ([`paired_gain`]); otherwise the greedy rule's
+//! action is kept. All candidates meet the same drawn states and noise (common random numbers),
+//! so their differences are not noise of the draws.
 //!
 //! Since the greedy rule's own action is always a candidate, the rollout is not worse than the
 //! greedy rule in expectation, up to the Monte-Carlo error of its estimates (Bertsekas,
@@ -23,6 +25,24 @@ use crate::latent::{LatentPour, PourAction, PourObs};
 
 /// The offsets (degrees) of the tilt candidates around the greedy rule's angle.
 pub const OFFSETS_DEG: [f64; 4] = [-1.5, -0.5, 0.5, 1.5];
+
+/// One-sided z of the paired test that lets the rollout leave the base action (95 %).
+pub const LEAVE_BASE_Z: f64 = 1.645;
+
+/// The mean of the paired differences `diffs` (candidate minus base, on the same draws) when it
+/// is positive beyond [`LEAVE_BASE_Z`] standard errors, else `None`: the rollout leaves the
+/// base action only for a candidate whose gain is not the luck of its draws (the winner's curse
+/// of taking the best of several noisy means, measured at fixed serving K = 2 before this test).
+pub fn paired_gain(diffs: &[f64]) -> Option<f64> {
+    let n = diffs.len();
+    if n < 2 {
+        return None;
+    }
+    let mean = diffs.iter().sum::<f64>() / n as f64;
+    let var = diffs.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let se = (var / n as f64).sqrt();
+    (mean > LEAVE_BASE_Z * se && mean > 0.0).then_some(mean)
+}
 
 /// The rollout planner on the greedy base policy.
 pub struct RolloutAgent<'m> {
@@ -116,15 +136,21 @@ impl Agent<PourAction, PourObs> for RolloutAgent<'_> {
             return Ok(candidates[0]);
         }
         let seeds: Vec<u64> = (0..self.rollouts).map(|_| self.rng.random()).collect();
-        let mut best = (f64::NEG_INFINITY, candidates[0]);
-        for &c in &candidates {
-            let mut sum = 0.0;
-            for &seed in &seeds {
-                sum += self.simulate(c, seed)?;
-            }
-            // ties go to the earlier candidate: the greedy rule's own action
-            if sum > best.0 {
-                best = (sum, c);
+        let base: Vec<f64> = seeds
+            .iter()
+            .map(|&seed| self.simulate(candidates[0], seed))
+            .collect::<Result<_>>()?;
+        let mut best = (0.0, candidates[0]);
+        for &c in &candidates[1..] {
+            let diffs: Vec<f64> = seeds
+                .iter()
+                .zip(&base)
+                .map(|(&seed, b)| Ok(self.simulate(c, seed)? - b))
+                .collect::<Result<_>>()?;
+            if let Some(gain) = paired_gain(&diffs) {
+                if gain > best.0 {
+                    best = (gain, c);
+                }
             }
         }
         Ok(best.1)
@@ -141,6 +167,15 @@ mod tests {
     use crate::latent::agents::{PlannerFactory, PlannerKind};
     use crate::latent::eval::{evaluate, geometric_world};
     use crate::latent::Scenario;
+
+    #[test]
+    fn the_paired_test_needs_a_gain_beyond_its_noise() {
+        assert_eq!(paired_gain(&[1.0, 1.0, 1.0]), Some(1.0));
+        assert_eq!(paired_gain(&[3.0, -2.0, 0.5]), None);
+        assert_eq!(paired_gain(&[-1.0, -1.0]), None);
+        assert_eq!(paired_gain(&[5.0]), None);
+        assert_eq!(paired_gain(&[0.0, 0.0, 0.0]), None);
+    }
 
     #[test]
     fn the_rollout_is_no_worse_than_its_base_policy_on_the_objective() {
