@@ -31,6 +31,9 @@ pub struct Args {
     /// For pour: a scenario file (TOML); the flags above override it.
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
+    /// For pour: the discretisation.
+    #[command(flatten)]
+    pub tabular: super::pour::TabularArgs,
 }
 
 /// Runs `gen`.
@@ -52,7 +55,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
 
 /// The discretised latent-fill pouring POMDP.
 fn pour(a: &Args) -> Result<(), Fail> {
-    use barkeep_pour::latent::tabular::{DiscretePour, Discretisation};
+    use barkeep_pour::latent::tabular::DiscretePour;
     use barkeep_pour::latent::{LatentPour, Sensor, TaskKind};
     if !a.params.is_empty() {
         return Err(Fail::input(
@@ -73,6 +76,6 @@ fn pour(a: &Args) -> Result<(), Fail> {
         sc.sensor = Sensor::Level { sigma_mm: s };
     }
     let model = LatentPour::new(sc).map_err(Fail::pour)?;
-    let d = DiscretePour::new(&model, Discretisation::default()).map_err(Fail::pour)?;
+    let d = DiscretePour::new(&model, a.tabular.discretisation()?).map_err(Fail::pour)?;
     write_output(a.output.as_deref(), write_pomdp(&d.pomdp).as_bytes())
 }

@@ -9,6 +9,7 @@ use barkeep_pour::latent::eval::{summary_table, Summary};
 use barkeep_pour::latent::experiments::{
     run_planner, run_sweep, seed_role, RunInfo, RunSpec, SweepSpec, REPORTING_SEED,
 };
+use barkeep_pour::latent::tabular::{Discretisation, Shaping};
 use barkeep_pour::latent::{Scenario, Sensor, TaskKind};
 use barkeep_pour::scenario::load_scenario;
 use serde::Serialize;
@@ -86,6 +87,9 @@ pub struct Args {
     /// SARSOP trials on the discretised model, 1 to 10^7.
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     pub sarsop_iterations: u64,
+    /// The discretised model SARSOP plans on.
+    #[command(flatten)]
+    pub tabular: TabularArgs,
     /// Sweep tasks × K = 2..6 at σ = 2 mm, and equal split also at σ = 1 and 4 mm, × every
     /// planner (the references, POMCP and POMCPOW only at 2 mm; --planner, --task, --glasses and
     /// --noise-mm are ignored), each row with --episodes (500) or --expensive-episodes (200) and
@@ -101,6 +105,52 @@ pub struct Args {
     /// first seed and run the rest (results.json is rewritten after every row).
     #[arg(long)]
     pub resume: bool,
+}
+
+/// The resolution and form of the discretised pouring model (`pour --planner sarsop`, `gen pour`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct TabularArgs {
+    /// Cells of the target (V0 or first pour), of the held glass's volume and of a receiver's
+    /// content, each 1 to 1000 (at least 2 for volume and content).
+    #[arg(long, value_name = "T,V,C", value_delimiter = ',',
+          value_parser = clap::value_parser!(u64).range(1..=1000))]
+    pub tabular_cells: Option<Vec<u64>>,
+    /// The step of the tabular angle grid in degrees, 0.5 to 45.
+    #[arg(long, value_name = "DEG")]
+    pub tabular_angle_step: Option<f64>,
+    /// Pours per receiver counted in the state, 0 to 100 (0: not counted).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=100))]
+    pub tabular_pour_cap: Option<u64>,
+    /// How rewards are paid: error-decrease or potential.
+    #[arg(long, value_name = "SHAPING")]
+    pub tabular_shaping: Option<String>,
+}
+
+impl TabularArgs {
+    /// The discretisation these flags ask for (the default where they are silent).
+    pub fn discretisation(&self) -> Result<Discretisation, Fail> {
+        let mut d = Discretisation::default();
+        if let Some(c) = &self.tabular_cells {
+            let [t, v, c] = c.as_slice() else {
+                return Err(Fail::input(format!(
+                    "--tabular-cells: expected three numbers T,V,C, got {}",
+                    c.len()
+                )));
+            };
+            (d.target_cells, d.volume_cells, d.content_cells) =
+                (*t as usize, *v as usize, *c as usize);
+        }
+        if let Some(a) = self.tabular_angle_step {
+            d.angle_step_deg = a;
+        }
+        if let Some(p) = self.tabular_pour_cap {
+            d.pour_cap = p as usize;
+        }
+        if let Some(s) = &self.tabular_shaping {
+            d.shaping = Shaping::from_name(s).map_err(pour_err)?;
+        }
+        Ok(d)
+    }
 }
 
 #[derive(Serialize)]
@@ -208,6 +258,7 @@ fn run_spec(a: &Args, cal: Option<&Calibration>) -> Result<RunSpec, Fail> {
         episodes: a.episodes.unwrap_or(500) as usize,
         first_seed: a.seed,
         sarsop_iterations: a.sarsop_iterations,
+        discretisation: a.tabular.discretisation()?,
         relative_precision: None,
         max_episodes: a.episodes.unwrap_or(500) as usize,
         model_error_ml: model_error(a, cal),
@@ -344,6 +395,7 @@ fn sweep(a: &Args) -> Result<(), Fail> {
         expensive_episodes: a.expensive_episodes as usize,
         first_seed: a.seed,
         sarsop_iterations: a.sarsop_iterations,
+        discretisation: a.tabular.discretisation()?,
         planners: PlannerKind::ALL.to_vec(),
         relative_precision: 0.1,
     };

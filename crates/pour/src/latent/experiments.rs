@@ -62,6 +62,8 @@ pub struct RunSpec {
     pub first_seed: u64,
     /// SARSOP trials on the discretised model.
     pub sarsop_iterations: u64,
+    /// The discretised model SARSOP plans on.
+    pub discretisation: Discretisation,
     /// Episodes are added (doubling, on the next seeds) while the 95 % CI's half-width is above
     /// this fraction of the mean, up to `max_episodes` (None: exactly `episodes`).
     pub relative_precision: Option<f64>,
@@ -118,7 +120,7 @@ pub fn run_planner(
     let planning = LatentPour::new(planning_scenario(scenario, spec.model_error_ml))?;
     let mut bounds = None;
     let offline = if kind == PlannerKind::Sarsop {
-        let d = DiscretePour::new(&planning, Discretisation::default())?;
+        let d = DiscretePour::new(&planning, spec.discretisation)?;
         let (policy, lo, hi) = solve_offline(&d, spec.sarsop_iterations)?;
         bounds = Some([lo, hi]);
         Some((d, policy))
@@ -206,6 +208,8 @@ pub struct SweepSpec {
     pub first_seed: u64,
     /// SARSOP trials on the discretised model.
     pub sarsop_iterations: u64,
+    /// The discretised model SARSOP plans on.
+    pub discretisation: Discretisation,
     /// The planners, in table order.
     pub planners: Vec<PlannerKind>,
     /// A row gets more episodes (doubling, up to 4× its count) while its 95 % CI's half-width
@@ -263,6 +267,7 @@ pub fn run_sweep(
                 episodes,
                 first_seed: spec.first_seed,
                 sarsop_iterations: spec.sarsop_iterations,
+                discretisation: spec.discretisation,
                 relative_precision: Some(spec.relative_precision),
                 max_episodes: 4 * episodes,
                 model_error_ml: 0.0,

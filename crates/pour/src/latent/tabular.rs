@@ -13,13 +13,18 @@
 //! receiver's sensor bias counted as noise (σ² + σ_b²), integrated over
 //! the observation cells (cells below 1e-9 dropped, the row renormalised).
 //!
-//! Rewards are the generative model's, paid as they are earned: a pour earns the decrease of the
-//! receiver's error (in % of the scale, [`Scenario::error_pct`](super::Scenario::error_pct)) minus
-//! the pour cost, moving on earns nothing, and the starting errors (every receiver empty) are a
-//! constant left out. Undiscounted, the return is the generative one plus that constant; paid this
-//! way, a discount (0.95, so that offline bounds are finite and converge in a few hundred sweeps)
-//! cannot make endless tilting cheaper than finishing, as a penalty paid on moving on would. The count of pours into a receiver is not in the state: the limit is applied when the
-//! policy runs.
+//! Rewards come in two forms ([`Shaping`]), with the discount 0.95 (so that offline bounds are
+//! finite and converge in a few hundred sweeps):
+//! - [`Shaping::ErrorDecrease`] (the default): a pour earns the decrease of the receiver's error
+//!   (in % of the scale, [`Scenario::error_pct`](super::Scenario::error_pct)) minus the pour
+//!   cost, moving on earns nothing. Undiscounted, the return is the generative one plus the
+//!   starting errors; discounted, it is not potential-based and changes the optimal policy.
+//! - [`Shaping::Potential`]: the generative rewards plus `γΦ(s′) − Φ(s)` with `Φ = −error`,
+//!   which leaves the discounted problem's optimal policy as it is.
+//!
+//! The count of pours into a receiver is in the state when [`Discretisation::pour_cap`] is set
+//! (a tilt once they are used moves on, as in the generative model); otherwise it is not, the
+//! limit is applied when the policy runs, and a tilt that pours nothing is a self-loop.
 
 use barkeep_pomdp::belief::update_belief;
 use barkeep_pomdp::{SparseMatrix, TabularParts, TabularPomdp, ValueKind};
@@ -27,6 +32,45 @@ use serde::{Deserialize, Serialize};
 
 use super::{LatentPour, PourAction, PourObs, TaskKind};
 use crate::error::{PourError, Result};
+
+/// How the tabular model pays the task's rewards (both sum, undiscounted, to the generative
+/// return plus a constant).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Shaping {
+    /// A pour earns the decrease of the receiver's error minus its cost; moving on earns nothing.
+    /// Under the discount it is not potential-based, so it changes the discounted problem's
+    /// optimal policy.
+    #[default]
+    ErrorDecrease,
+    /// The generative rewards (moving on: minus the receiver's error; a pour: minus its cost)
+    /// plus the potential-based term `γΦ(s′) − Φ(s)` with `Φ(s) = −error(s)` (Ng, Harada &
+    /// Russell 1999): the discounted problem's optimal policy is unchanged by the shaping, and
+    /// the value at a belief is the discounted generative one plus the belief's mean error.
+    Potential,
+}
+
+impl Shaping {
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Shaping::ErrorDecrease => "error-decrease",
+            Shaping::Potential => "potential",
+        }
+    }
+
+    /// Parses [`Shaping::name`].
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "error-decrease" => Ok(Shaping::ErrorDecrease),
+            "potential" => Ok(Shaping::Potential),
+            _ => Err(PourError::invalid(
+                "shaping",
+                format!("`{name}`: expected error-decrease or potential"),
+            )),
+        }
+    }
+}
 
 /// The resolution of the discretisation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -39,6 +83,14 @@ pub struct Discretisation {
     pub content_cells: usize,
     /// The step of the angle grid in degrees (default 4).
     pub angle_step_deg: f64,
+    /// Pours per receiver counted in the state, at most this many (also at most the scenario's
+    /// `max_pours`); a tilt once they are used moves on, as in the generative model. 0 (the
+    /// default) leaves the count out: a tilt that pours nothing is then a self-loop.
+    #[serde(default)]
+    pub pour_cap: usize,
+    /// How rewards are paid (default [`Shaping::ErrorDecrease`]).
+    #[serde(default)]
+    pub shaping: Shaping,
 }
 
 impl Default for Discretisation {
@@ -48,6 +100,8 @@ impl Default for Discretisation {
             volume_cells: 14,
             content_cells: 10,
             angle_step_deg: 4.0,
+            pour_cap: 0,
+            shaping: Shaping::ErrorDecrease,
         }
     }
 }
@@ -68,7 +122,11 @@ struct Grid {
     volumes: Vec<f64>,
     contents: Vec<f64>,
     angles: Vec<f64>,
+    /// Cells of target, volume, content, receivers.
     dims: (usize, usize, usize, usize),
+    /// Pour counts in the state (1 when the count is left out).
+    counts: usize,
+    shaping: Shaping,
 }
 
 /// Cell centres: `n` points spread evenly from `lo` to `hi`.
@@ -145,6 +203,21 @@ impl DiscretePour {
         }
     }
 
+    /// The action the model takes for `a` at belief `b`: a tilt once the receiver's counted
+    /// pours are used up moves on, as the generative model does (the count is the same in every
+    /// state a belief holds).
+    pub fn effective(&self, b: &[f64], a: PourAction) -> PourAction {
+        let capped = b
+            .iter()
+            .position(|&p| p > 0.0)
+            .is_some_and(|s| self.grid.capped(s));
+        if capped {
+            PourAction::Next
+        } else {
+            a
+        }
+    }
+
     /// The initial belief.
     pub fn initial_belief(&self) -> Vec<f64> {
         self.pomdp.initial_belief().to_vec()
@@ -187,6 +260,12 @@ impl Grid {
                 "at least 2 volume and content cells and 1 target cell are needed",
             ));
         }
+        if d.target_cells > 1000 || d.volume_cells > 1000 || d.content_cells > 1000 {
+            return Err(PourError::invalid(
+                "discretisation",
+                "at most 1000 cells per dimension",
+            ));
+        }
         if !(d.angle_step_deg >= 0.5 && d.angle_step_deg <= 45.0) {
             return Err(PourError::invalid(
                 "discretisation",
@@ -213,6 +292,20 @@ impl Grid {
         let n_steps = (90.0 / d.angle_step_deg).round().max(1.0) as usize;
         let angles = centres(0.0, 90.0, n_steps + 1);
         let dims = (targets.len(), volumes.len(), contents.len(), sc.glasses);
+        let counts = if d.pour_cap == 0 {
+            1
+        } else {
+            d.pour_cap.min(sc.max_pours) + 1
+        };
+        let states = (dims.0 * dims.1)
+            .checked_mul(dims.2 * dims.3)
+            .and_then(|n| n.checked_mul(counts));
+        if states.is_none_or(|n| n > 2_000_000) {
+            return Err(PourError::invalid(
+                "discretisation",
+                "more than 2 000 000 states: use fewer cells or a lower pour cap",
+            ));
+        }
         Ok(Grid {
             model: model.clone(),
             targets,
@@ -220,30 +313,46 @@ impl Grid {
             contents,
             angles,
             dims,
+            counts,
+            shaping: d.shaping,
         })
     }
 
     fn n_states(&self) -> usize {
         let (t, v, c, k) = self.dims;
-        t * v * c * k + 1
+        t * v * c * k * self.counts + 1
     }
 
     fn terminal(&self) -> usize {
         self.n_states() - 1
     }
 
-    fn index(&self, t: usize, v: usize, c: usize, k: usize) -> usize {
+    /// The state of cells `(t, v, c, k)` with `p` pours into receiver `k` (0 when not counted).
+    fn index(&self, t: usize, v: usize, c: usize, k: usize, p: usize) -> usize {
         let (_, nv, nc, nk) = self.dims;
-        ((t * nv + v) * nc + c) * nk + k
+        (((t * nv + v) * nc + c) * nk + k) * self.counts + p
     }
 
-    fn decode(&self, s: usize) -> (usize, usize, usize, usize) {
+    /// `(t, v, c, k)` and the pour count of a non-terminal state.
+    fn decode(&self, s: usize) -> ((usize, usize, usize, usize), usize) {
         let (_, nv, nc, nk) = self.dims;
+        let p = s % self.counts;
+        let s = s / self.counts;
         let k = s % nk;
         let c = (s / nk) % nc;
         let v = (s / (nk * nc)) % nv;
         let t = s / (nk * nc * nv);
-        (t, v, c, k)
+        ((t, v, c, k), p)
+    }
+
+    /// Whether the pours of a state's receiver are used up (never when they are not counted).
+    fn capped(&self, s: usize) -> bool {
+        self.counts > 1 && s != self.terminal() && self.decode(s).1 + 1 == self.counts
+    }
+
+    /// The potential `Φ(s) = −error(s)` of [`Shaping::Potential`].
+    fn potential(&self, s: usize) -> f64 {
+        -self.error(s)
     }
 
     /// The target (mL) of a decoded state.
@@ -264,7 +373,7 @@ impl Grid {
             return 0.0;
         }
         let sc = self.model.scenario();
-        let (t, v, c, k) = self.decode(s);
+        let ((t, v, c, k), _) = self.decode(s);
         if sc.task == TaskKind::MatchFirst && k == 0 {
             return 0.0;
         }
@@ -285,6 +394,41 @@ impl Grid {
             (0.0, 2.0 / 3.0),
             (3.0f64.sqrt(), 1.0 / 6.0),
         ];
+        let g = 0.95;
+        // "next": on to the next receiver, empty, its pours not yet counted
+        let next_rows: Vec<Vec<(usize, f64)>> = (0..n)
+            .map(|s| {
+                if s == self.terminal() {
+                    return vec![(s, 1.0)];
+                }
+                let ((t, v, c, k), _) = self.decode(s);
+                let t2 = if sc.task == TaskKind::MatchFirst && k == 0 {
+                    c
+                } else {
+                    t
+                };
+                if k + 1 == nk {
+                    vec![(self.terminal(), 1.0)]
+                } else {
+                    vec![(self.index(t2, v, 0, k + 1, 0), 1.0)]
+                }
+            })
+            .collect();
+        let next_reward = |s: usize| -> f64 {
+            if s == self.terminal() {
+                return 0.0;
+            }
+            match self.shaping {
+                Shaping::ErrorDecrease => 0.0,
+                Shaping::Potential => {
+                    let phi2: f64 = next_rows[s]
+                        .iter()
+                        .map(|&(s2, q)| q * self.potential(s2))
+                        .sum();
+                    -self.error(s) + g * phi2 - self.potential(s)
+                }
+            }
+        };
         let mut transitions = Vec::with_capacity(n_actions);
         let mut reward_sa = vec![0.0; n_actions * n];
         for (a, &angle) in self.angles.iter().enumerate() {
@@ -294,52 +438,52 @@ impl Grid {
                     rows.push(vec![(s, 1.0)]);
                     continue;
                 }
-                let (t, v, c, k) = self.decode(s);
+                if self.capped(s) {
+                    // the receiver's pours are used up: a tilt moves on
+                    reward_sa[a * n + s] = next_reward(s);
+                    rows.push(next_rows[s].clone());
+                    continue;
+                }
+                let ((t, v, c, k), p) = self.decode(s);
+                let p2 = if self.counts > 1 { p + 1 } else { 0 };
                 let before = self.error(s);
                 let volume = self.volumes[v];
                 let mut row: Vec<(usize, f64)> = Vec::new();
                 for &(xi, w) in &gh {
                     let reached = self.model.reached(angle, xi);
-                    let p = sc.model.poured(volume, reached).min(volume).max(0.0);
-                    for (v2, wv) in split(&self.volumes, volume - p) {
-                        for (c2, wc) in split(&self.contents, self.contents[c] + p) {
+                    let poured = sc.model.poured(volume, reached).min(volume).max(0.0);
+                    for (v2, wv) in split(&self.volumes, volume - poured) {
+                        for (c2, wc) in split(&self.contents, self.contents[c] + poured) {
                             let q = w * wv * wc;
                             if q > 0.0 {
-                                row.push((self.index(t, v2, c2, k), q));
+                                row.push((self.index(t, v2, c2, k, p2), q));
                             }
                         }
                     }
                 }
                 let row = merge(row);
-                let gain: f64 = row
-                    .iter()
-                    .map(|&(s2, q)| q * (before - self.error(s2)))
-                    .sum();
-                reward_sa[a * n + s] = gain - sc.pour_cost;
+                reward_sa[a * n + s] = match self.shaping {
+                    Shaping::ErrorDecrease => {
+                        let gain: f64 = row
+                            .iter()
+                            .map(|&(s2, q)| q * (before - self.error(s2)))
+                            .sum();
+                        gain - sc.pour_cost
+                    }
+                    Shaping::Potential => {
+                        let phi2: f64 = row.iter().map(|&(s2, q)| q * self.potential(s2)).sum();
+                        -sc.pour_cost + g * phi2 - self.potential(s)
+                    }
+                };
                 rows.push(row);
             }
             transitions.push(SparseMatrix::from_rows(n, rows));
         }
-        // "next"
-        let mut rows = Vec::with_capacity(n);
+        let na = self.angles.len();
         for s in 0..n {
-            if s == self.terminal() {
-                rows.push(vec![(s, 1.0)]);
-                continue;
-            }
-            let (t, v, c, k) = self.decode(s);
-            let t2 = if sc.task == TaskKind::MatchFirst && k == 0 {
-                c
-            } else {
-                t
-            };
-            rows.push(if k + 1 == nk {
-                vec![(self.terminal(), 1.0)]
-            } else {
-                vec![(self.index(t2, v, 0, k + 1), 1.0)]
-            });
+            reward_sa[na * n + s] = next_reward(s);
         }
-        transitions.push(SparseMatrix::from_rows(n, rows));
+        transitions.push(SparseMatrix::from_rows(n, next_rows));
         // observations
         let n_obs = self.n_obs();
         // the receiver's bias counted as noise: the tabular model's own approximation
@@ -353,7 +497,7 @@ impl Grid {
                 if s == self.terminal() {
                     return vec![(nc, 1.0)];
                 }
-                let (_, _, c, _) = self.decode(s);
+                let ((_, _, c, _), _) = self.decode(s);
                 let x = self.contents[c];
                 let mut cdf_prev = 0.0;
                 let mut row: Vec<(usize, f64)> = (0..nc)
@@ -390,7 +534,7 @@ impl Grid {
             };
             for (t, wt) in ts {
                 for (v, wv) in split(&self.volumes, v0) {
-                    initial[self.index(t, v, 0, 0)] += wt * wv / samples as f64;
+                    initial[self.index(t, v, 0, 0, 0)] += wt * wv / samples as f64;
                 }
             }
         }
@@ -399,7 +543,7 @@ impl Grid {
             .iter()
             .map(|a| format!("tilt{:.1}", a).replace('.', "_"));
         let parts = TabularParts {
-            discount: 0.95,
+            discount: g,
             value_kind: ValueKind::Reward,
             transitions,
             observations,
@@ -461,6 +605,7 @@ mod tests {
                     volume_cells: 6,
                     content_cells: 5,
                     angle_step_deg: 15.0,
+                    ..Default::default()
                 },
             )
             .unwrap();
@@ -485,6 +630,98 @@ mod tests {
                 .unwrap();
             assert!((b.iter().sum::<f64>() - 1.0).abs() < 1e-9);
         }
+    }
+
+    fn small(task: TaskKind, pour_cap: usize, shaping: Shaping) -> DiscretePour {
+        let model = LatentPour::new(Scenario {
+            task,
+            glasses: 2,
+            ..Default::default()
+        })
+        .unwrap();
+        DiscretePour::new(
+            &model,
+            Discretisation {
+                target_cells: 3,
+                volume_cells: 5,
+                content_cells: 4,
+                angle_step_deg: 15.0,
+                pour_cap,
+                shaping,
+            },
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn the_pour_count_is_in_the_state_and_a_capped_tilt_moves_on() {
+        let plain = small(TaskKind::EqualSplit, 0, Shaping::ErrorDecrease);
+        let d = small(TaskKind::EqualSplit, 2, Shaping::ErrorDecrease);
+        assert_eq!(d.pomdp.n_states() - 1, 3 * (plain.pomdp.n_states() - 1));
+        let next = d.pomdp.n_actions() - 1;
+        let tilt = d.action_index(&PourAction::Tilt(60.0));
+        let mut b = d.initial_belief();
+        for pours in 0..2 {
+            assert_eq!(
+                d.effective(&b, PourAction::Tilt(60.0)),
+                PourAction::Tilt(60.0)
+            );
+            b = d.predict(&b, &PourAction::Tilt(60.0));
+            let s = b.iter().position(|&p| p > 0.0).unwrap();
+            assert_eq!(d.grid.decode(s).1, pours + 1);
+        }
+        // two pours made: a third tilt is "next", in the model and for the agent
+        assert_eq!(d.effective(&b, PourAction::Tilt(60.0)), PourAction::Next);
+        let s = b.iter().position(|&p| p > 0.0).unwrap();
+        let t = d.pomdp.transition(tilt);
+        let n = d.pomdp.transition(next);
+        assert_eq!(
+            t.row_iter(s).collect::<Vec<_>>(),
+            n.row_iter(s).collect::<Vec<_>>()
+        );
+        assert_eq!(d.pomdp.reward(s, tilt), d.pomdp.reward(s, next));
+        // without the count a tilt that pours nothing stays where it is (a self-loop)
+        let s0 = plain
+            .initial_belief()
+            .iter()
+            .position(|&p| p > 0.0)
+            .unwrap();
+        let zero = plain.action_index(&PourAction::Tilt(0.0));
+        let row: Vec<_> = plain.pomdp.transition(zero).row_iter(s0).collect();
+        assert!(
+            row.len() == 1 && row[0].0 == s0 && (row[0].1 - 1.0).abs() < 1e-12,
+            "{row:?}"
+        );
+    }
+
+    #[test]
+    fn potential_shaping_telescopes_to_the_generative_return() {
+        // moving on twice from an empty receiver 0: the generative return is −100 − γ·100; the
+        // potential-shaped one is that minus Φ(s₀) = −100
+        let d = small(TaskKind::EqualSplit, 0, Shaping::Potential);
+        let m = &d.pomdp;
+        let g = m.discount();
+        let next = m.n_actions() - 1;
+        let s0 = d.initial_belief().iter().position(|&p| p > 0.0).unwrap();
+        let s1 = m.transition(next).row_iter(s0).next().unwrap().0;
+        let shaped = m.reward(s0, next) + g * m.reward(s1, next);
+        assert!(
+            (shaped - (-100.0 - g * 100.0 + 100.0)).abs() < 1e-9,
+            "{shaped}"
+        );
+        // the old shaping pays nothing for moving on
+        let old = small(TaskKind::EqualSplit, 0, Shaping::ErrorDecrease);
+        assert_eq!(old.pomdp.reward(s0, next), 0.0);
+        // a pour pays minus its cost plus the change of potential
+        let tilt = d.action_index(&PourAction::Tilt(60.0));
+        let expected: f64 = -d.grid.model.scenario().pour_cost
+            + m.transition(tilt)
+                .row_iter(s0)
+                .map(|(s2, q)| q * g * d.grid.potential(s2))
+                .sum::<f64>()
+            - d.grid.potential(s0);
+        assert!((m.reward(s0, tilt) - expected).abs() < 1e-9);
+        assert!(Shaping::from_name("potential").is_ok() && Shaping::from_name("x").is_err());
     }
 
     #[test]

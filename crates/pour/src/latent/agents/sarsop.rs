@@ -45,7 +45,9 @@ impl Agent<PourAction, PourObs> for SarsopAgent<'_> {
 
     fn act(&mut self, _rng: &mut SimRng) -> Result<PourAction> {
         let a = self.policy.action(&self.belief);
-        Ok(self.discrete.action(a))
+        Ok(self
+            .discrete
+            .effective(&self.belief, self.discrete.action(a)))
     }
 
     fn observe(&mut self, a: &PourAction, o: &PourObs, _rng: &mut SimRng) -> Result<()> {
