@@ -74,6 +74,9 @@ pub struct Args {
     /// The rollout planner's simulations per candidate action, 1 to 10^5.
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     pub rollouts: u64,
+    /// The step of POMCP's angle grid in degrees, 0.1 to 10.
+    #[arg(long, value_name = "DEG", default_value_t = PlannerConfig::default().pomcp_angle_step_deg)]
+    pub pomcp_angle_step: f64,
     /// POMCP/POMCPOW: CPU seconds of search per decision, in (0, 600], instead of
     /// --simulations (the results then depend on the machine and are not reproducible).
     #[arg(long, value_name = "S")]
@@ -238,6 +241,7 @@ fn config(a: &Args) -> Result<PlannerConfig, Fail> {
         cautious_quantile: a.cautious_quantile,
         stop_tolerance_pct: a.stop_tolerance,
         rollouts: a.rollouts as usize,
+        pomcp_angle_step_deg: a.pomcp_angle_step,
         time_per_step_s: a.time_per_step,
     };
     c.validate().map_err(pour_err)?;

@@ -71,7 +71,7 @@ pub struct PftConfig {
 }
 
 /// How a search picks the action it returns.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum RootChoice {
     /// The highest estimated value among the tried actions (ties to the most visited).
     #[default]
@@ -80,6 +80,14 @@ pub enum RootChoice {
     /// actions it believes best, and a count is less exposed than a mean to a few lucky
     /// returns (the winner's curse of a rarely tried action).
     MostVisited,
+    /// The first action the proposal gave at the root (a base policy's, for a proposal that
+    /// starts with it) unless the most visited action's mean beats it by more than `z`
+    /// standard errors of the difference (Welch, from the returns' variances): the search
+    /// leaves its base policy only on evidence.
+    KeepFirst {
+        /// The one-sided z of the test (1.645 for 95 %).
+        z: f64,
+    },
 }
 
 impl Default for PftConfig {
@@ -360,6 +368,10 @@ struct ActionNode<A> {
     action: A,
     visits: u32,
     value: f64,
+    /// `Σ (return − mean)²` over the visits (Welford), for [`RootChoice::KeepFirst`].
+    m2: f64,
+    /// How many actions the node had when this one was proposed (0: the first).
+    order: u32,
     next: u32,
     first_child: u32,
     n_children: u32,
@@ -461,7 +473,7 @@ where
                             RootChoice::BestValue => {
                                 n.value > m.value || (n.value == m.value && n.visits > m.visits)
                             }
-                            RootChoice::MostVisited => {
+                            RootChoice::MostVisited | RootChoice::KeepFirst { .. } => {
                                 n.visits > m.visits || (n.visits == m.visits && n.value > m.value)
                             }
                         }
@@ -471,6 +483,30 @@ where
                 best = Some(a);
             }
             a = n.next;
+        }
+        if let (RootChoice::KeepFirst { z }, Some(b)) = (self.config.choice, best) {
+            let mut first = NONE;
+            let mut a = self.beliefs[0].first_action;
+            while a != NONE {
+                if self.actions[a as usize].order == 0 {
+                    first = a;
+                }
+                a = self.actions[a as usize].next;
+            }
+            if first != NONE && first != b && self.actions[first as usize].visits > 1 {
+                let (f, m) = (&self.actions[first as usize], &self.actions[b as usize]);
+                let var = |n: &ActionNode<M::Action>| {
+                    if n.visits > 1 {
+                        n.m2 / (n.visits - 1) as f64 / n.visits as f64
+                    } else {
+                        f64::INFINITY
+                    }
+                };
+                let se = (var(f) + var(m)).sqrt();
+                if !(m.value - f.value > z * se) {
+                    best = Some(first);
+                }
+            }
         }
         let Some(b) = best else {
             return Err(SolverError::invalid(
@@ -512,6 +548,8 @@ where
                     action,
                     visits: 0,
                     value: 0.0,
+                    m2: 0.0,
+                    order: tried as u32,
                     next: node.first_action,
                     first_child: NONE,
                     n_children: 0,
@@ -615,7 +653,9 @@ where
         self.beliefs[h as usize].visits += 1;
         let an = &mut self.actions[a as usize];
         an.visits += 1;
-        an.value += (total - an.value) / an.visits as f64;
+        let delta = total - an.value;
+        an.value += delta / an.visits as f64;
+        an.m2 += delta * (total - an.value);
         Ok(total)
     }
 
@@ -905,6 +945,38 @@ mod tests {
         );
         let act = a.act(&mut rng).unwrap();
         assert_eq!(tiger.action_name(act).unwrap(), "listen");
+    }
+
+    #[test]
+    fn keep_first_leaves_the_first_action_only_on_evidence() {
+        let tiger = Builtin::Tiger.build().unwrap();
+        let name = |a: usize| tiger.action_name(a).unwrap();
+        let find = |n: &str| (0..3).find(|&a| name(a) == n).unwrap();
+        // the first proposal opens a door at the uniform belief: clearly worse than listening
+        let order = vec![find("open-left"), find("listen"), find("open-right")];
+        let search = |z: f64| {
+            let config = PftConfig {
+                budget: Budget::Simulations(3000),
+                exploration: 20.0,
+                max_depth: 4,
+                k_action: 3.0,
+                choice: RootChoice::KeepFirst { z },
+                seed: 2,
+                ..Default::default()
+            };
+            let mut p = Pft::new(
+                &tiger,
+                ExactUpdater::new(&tiger),
+                config,
+                ActionsInOrder::new(order.clone()).unwrap(),
+                ZeroLeaf,
+            )
+            .unwrap();
+            p.search(&vec![0.5, 0.5]).unwrap().0
+        };
+        assert_eq!(name(search(1.645)), "listen");
+        // an impossible bar keeps the first action whatever the search found
+        assert_eq!(name(search(1e9)), "open-left");
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //! | [`PlannerKind::Prior`] | assumes the prior mean V0, one pour per receiver, ignores the sensor — no estimation |
 //! | [`PlannerKind::Paper`] | the seed paper's method: a·b^x pouring functions (Definition 1's families, fitted to this scenario's own pouring model) inverted at the level it believes |
 //! | [`PlannerKind::Greedy`] | the exact grid filter ([`super::filter`]) and a one-step rule: pour conservatively while unsure, the posterior median when sure |
-//! | [`PlannerKind::Pomcp`] | POMCP on a 2° angle grid and binned readings |
+//! | [`PlannerKind::Pomcp`] | POMCP on an angle grid (2° by default) and binned readings |
 //! | [`PlannerKind::Pomcpow`] | POMCPOW with continuous angles, the grid filter's belief at the root |
 //! | [`PlannerKind::Rollout`] | Bertsekas's rollout on the greedy rule: candidate actions around the greedy one, each scored by simulating the greedy rule to the end from the posterior ([`rollout`]) |
 //! | [`PlannerKind::Pft`] | PFT-DPW, a tree search on the grid filter's beliefs: candidates on both sides of the greedy rule's action, leaves valued by the greedy rule run on the leaf's belief ([`pft`]) |
@@ -142,6 +142,9 @@ pub struct PlannerConfig {
     pub cautious_quantile: f64,
     /// The rollout planner's simulations per candidate action (default 16).
     pub rollouts: usize,
+    /// The step of POMCP's angle grid in degrees (default 2; 0.1 to 10).
+    #[serde(default = "default_pomcp_step")]
+    pub pomcp_angle_step_deg: f64,
     /// POMCP's and POMCPOW's budget per decision in CPU seconds of the searching thread,
     /// instead of `simulations` (none: the simulation count, deterministic for a seed; a time
     /// budget is not).
@@ -168,6 +171,12 @@ impl PlannerConfig {
             return Err(PourError::invalid(
                 "rollouts",
                 format!("{}: expected 1 to 10^5 per candidate", self.rollouts),
+            ));
+        }
+        if !(self.pomcp_angle_step_deg >= 0.1 && self.pomcp_angle_step_deg <= 10.0) {
+            return Err(PourError::invalid(
+                "POMCP angle step",
+                format!("{:?}°: expected 0.1 to 10", self.pomcp_angle_step_deg),
             ));
         }
         if let Some(t) = self.time_per_step_s {
@@ -200,6 +209,10 @@ impl PlannerConfig {
     }
 }
 
+fn default_pomcp_step() -> f64 {
+    2.0
+}
+
 impl Default for PlannerConfig {
     fn default() -> Self {
         PlannerConfig {
@@ -208,6 +221,7 @@ impl Default for PlannerConfig {
             stop_tolerance_pct: 2.0,
             cautious_quantile: 0.98,
             rollouts: 16,
+            pomcp_angle_step_deg: default_pomcp_step(),
             time_per_step_s: None,
         }
     }
@@ -250,10 +264,11 @@ impl<'m> PlannerFactory<'m> {
         offline: Option<(&'m DiscretePour, &'m AlphaVectorPolicy)>,
     ) -> Result<Self> {
         config.validate()?;
+        let step = config.pomcp_angle_step_deg;
         Ok(PlannerFactory {
             model,
             config,
-            binned: pomcp::BinnedPour::new(model, 2.0),
+            binned: pomcp::BinnedPour::new(model, step),
             paper: paper::PaperCurves::fit(model)?,
             offline,
         })

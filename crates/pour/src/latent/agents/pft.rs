@@ -151,7 +151,9 @@ impl<'m> PftPourAgent<'m> {
             k_observation: 4.0,
             alpha_observation: 0.25,
             budget: config.budget(),
-            choice: RootChoice::MostVisited,
+            // the greedy rule's action unless the search beats it on evidence (chosen against the
+            // most visited action on tuning seeds 1000–1099, docs/pouring.md)
+            choice: RootChoice::KeepFirst { z: 1.645 },
             // measured worse on the tuning seeds (docs/pouring.md)
             common_numbers: false,
             seed,
