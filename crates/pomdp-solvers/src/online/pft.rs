@@ -503,7 +503,9 @@ where
                     }
                 };
                 let se = (var(f) + var(m)).sqrt();
-                if !(m.value - f.value > z * se) {
+                // (an infinite or undefined bar keeps the first action too)
+                let beaten = (m.value - f.value).partial_cmp(&(z * se));
+                if beaten != Some(std::cmp::Ordering::Greater) {
                     best = Some(first);
                 }
             }
