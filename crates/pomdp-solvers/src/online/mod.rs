@@ -14,6 +14,7 @@
 pub mod pft;
 pub mod pomcp;
 pub mod pomcpow;
+mod tree;
 
 use std::time::{Duration, Instant};
 

@@ -37,10 +37,9 @@ use barkeep_pomdp::rng::{rng_for, SimRng};
 use barkeep_pomdp::{Generative, ObsWeight, TabularPomdp};
 use rand::Rng;
 
+use super::tree::{self, ActionNode, NONE};
 use super::{Budget, PlannerRng, SearchInfo, UcbTables};
 use crate::{Result, SolverError};
-
-const NONE: u32 = u32::MAX;
 
 /// PFT-DPW's parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -363,22 +362,6 @@ impl<B, O> BeliefNode<B, O> {
     }
 }
 
-#[derive(Debug, Clone)]
-struct ActionNode<A> {
-    action: A,
-    visits: u32,
-    value: f64,
-    /// `Σ (return − mean)²` over the visits (Welford), for [`RootChoice::KeepFirst`].
-    m2: f64,
-    /// How many actions the node had when this one was proposed (0: the first).
-    order: u32,
-    next: u32,
-    first_child: u32,
-    n_children: u32,
-    /// `Σ count` over the children.
-    child_count: u32,
-}
-
 /// The PFT-DPW planner on model `M` with belief updater `U`, proposal `P` and leaf value `V`.
 pub struct Pft<'m, M: Generative, U: Updater, P, V> {
     model: &'m M,
@@ -438,14 +421,7 @@ where
 
     /// The actions tried at the root with their estimated values and visit counts.
     pub fn root_actions(&self) -> Vec<(&M::Action, f64, u64)> {
-        let mut out = Vec::new();
-        let mut a = self.beliefs[0].first_action;
-        while a != NONE {
-            let n = &self.actions[a as usize];
-            out.push((&n.action, n.value, n.visits as u64));
-            a = n.next;
-        }
-        out
+        tree::summary(&self.actions, self.beliefs[0].first_action)
     }
 
     /// Runs one search from `belief` (the caller's current belief) and returns the action of
@@ -460,49 +436,15 @@ where
             self.simulate(0, 0)?;
             done += 1;
         }
-        let mut best: Option<u32> = None;
-        let mut a = self.beliefs[0].first_action;
-        while a != NONE {
-            let n = &self.actions[a as usize];
-            let better = match best {
-                None => n.visits > 0,
-                Some(b) => {
-                    let m = &self.actions[b as usize];
-                    n.visits > 0
-                        && match self.config.choice {
-                            RootChoice::BestValue => {
-                                n.value > m.value || (n.value == m.value && n.visits > m.visits)
-                            }
-                            RootChoice::MostVisited | RootChoice::KeepFirst { .. } => {
-                                n.visits > m.visits || (n.visits == m.visits && n.value > m.value)
-                            }
-                        }
-                }
-            };
-            if better {
-                best = Some(a);
-            }
-            a = n.next;
-        }
+        let by_visits = !matches!(self.config.choice, RootChoice::BestValue);
+        let mut best = tree::best(&self.actions, self.beliefs[0].first_action, by_visits);
         if let (RootChoice::KeepFirst { z }, Some(b)) = (self.config.choice, best) {
-            let mut first = NONE;
-            let mut a = self.beliefs[0].first_action;
-            while a != NONE {
-                if self.actions[a as usize].order == 0 {
-                    first = a;
-                }
-                a = self.actions[a as usize].next;
-            }
+            let first = tree::list(&self.actions, self.beliefs[0].first_action)
+                .find(|&a| self.actions[a as usize].order == 0)
+                .unwrap_or(NONE);
             if first != NONE && first != b && self.actions[first as usize].visits > 1 {
                 let (f, m) = (&self.actions[first as usize], &self.actions[b as usize]);
-                let var = |n: &ActionNode<M::Action>| {
-                    if n.visits > 1 {
-                        n.m2 / (n.visits - 1) as f64 / n.visits as f64
-                    } else {
-                        f64::INFINITY
-                    }
-                };
-                let se = (var(f) + var(m)).sqrt();
+                let se = (f.mean_variance() + m.mean_variance()).sqrt();
                 // (an infinite or undefined bar keeps the first action too)
                 let beaten = (m.value - f.value).partial_cmp(&(z * se));
                 if beaten != Some(std::cmp::Ordering::Greater) {
@@ -539,42 +481,18 @@ where
             let action =
                 self.proposal
                     .propose(held(&self.beliefs[h as usize]), tried, depth, &mut self.rng);
-            let mut a = node.first_action;
-            while a != NONE && self.actions[a as usize].action != action {
-                a = self.actions[a as usize].next;
-            }
-            if a == NONE {
+            if tree::find(&self.actions, node.first_action, &action) == NONE {
                 let idx = self.actions.len() as u32;
                 let node = &mut self.beliefs[h as usize];
-                self.actions.push(ActionNode {
-                    action,
-                    visits: 0,
-                    value: 0.0,
-                    m2: 0.0,
-                    order: tried as u32,
-                    next: node.first_action,
-                    first_child: NONE,
-                    n_children: 0,
-                    child_count: 0,
-                });
+                self.actions
+                    .push(ActionNode::new(action, node.first_action, tried as u32));
                 node.first_action = idx;
                 node.n_actions += 1;
             }
         }
         let node = &self.beliefs[h as usize];
         let c_sqrt_ln = self.config.exploration * self.ucb.ln(node.visits).sqrt();
-        let (mut best, mut best_score) = (node.first_action, f64::NEG_INFINITY);
-        let mut a = node.first_action;
-        while a != NONE {
-            let n = &self.actions[a as usize];
-            let score = self.ucb.score(n.value, n.visits, c_sqrt_ln);
-            if score > best_score {
-                best_score = score;
-                best = a;
-            }
-            a = n.next;
-        }
-        best
+        tree::ucb_pick(&self.actions, node.first_action, &self.ucb, c_sqrt_ln)
     }
 
     /// One simulation from belief node `h` at `depth`: its discounted return.
@@ -653,11 +571,7 @@ where
             reward + gamma * self.simulate(child, depth + 1)?
         };
         self.beliefs[h as usize].visits += 1;
-        let an = &mut self.actions[a as usize];
-        an.visits += 1;
-        let delta = total - an.value;
-        an.value += delta / an.visits as f64;
-        an.m2 += delta * (total - an.value);
+        self.actions[a as usize].record(total);
         Ok(total)
     }
 
@@ -667,10 +581,7 @@ where
     pub fn update(&mut self, action: &M::Action, observation: &M::Observation) {
         self.steps += 1;
         self.rng = rng_for(self.config.seed, 1 + (self.steps << 20));
-        let mut a = self.beliefs[0].first_action;
-        while a != NONE && self.actions[a as usize].action != *action {
-            a = self.actions[a as usize].next;
-        }
+        let a = tree::find(&self.actions, self.beliefs[0].first_action, action);
         let mut child = NONE;
         if a != NONE {
             let mut c = self.actions[a as usize].first_child;
@@ -709,13 +620,7 @@ where
             while a != NONE {
                 let an = &self.actions[a as usize];
                 let idx = actions.len() as u32;
-                actions.push(ActionNode {
-                    action: an.action.clone(),
-                    next: beliefs[new as usize].first_action,
-                    first_child: NONE,
-                    n_children: 0,
-                    ..*an
-                });
+                actions.push(an.detached(beliefs[new as usize].first_action));
                 beliefs[new as usize].first_action = idx;
                 beliefs[new as usize].n_actions += 1;
                 let mut c = an.first_child;

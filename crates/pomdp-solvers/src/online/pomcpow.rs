@@ -27,7 +27,7 @@ use rand::Rng;
 use super::{Budget, PlannerRng, RolloutPolicy, SearchInfo, UcbTables};
 use crate::{Result, SolverError};
 
-const NONE: u32 = u32::MAX;
+use super::tree::{self, ActionNode, NONE};
 
 /// POMCPOW's parameters (defaults follow POMCPOW.jl where it has them).
 #[derive(Debug, Clone, PartialEq)]
@@ -138,18 +138,6 @@ impl<S, O> BeliefNode<S, O> {
     }
 }
 
-#[derive(Debug, Clone)]
-struct ActionNode<A> {
-    action: A,
-    visits: u32,
-    value: f64,
-    next: u32,
-    first_child: u32,
-    n_children: u32,
-    /// `Σ M(hao)` over the children.
-    child_count: u32,
-}
-
 /// The POMCPOW planner on model `M`, with action proposal `P` and rollout policy `R`.
 pub struct Pomcpow<'m, M: Generative, P, R> {
     model: &'m M,
@@ -196,14 +184,7 @@ where
 
     /// The actions tried at the root with their estimated values and visit counts.
     pub fn root_actions(&self) -> Vec<(&M::Action, f64, u64)> {
-        let mut out = Vec::new();
-        let mut a = self.beliefs[0].first_action;
-        while a != NONE {
-            let n = &self.actions[a as usize];
-            out.push((&n.action, n.value, n.visits as u64));
-            a = n.next;
-        }
-        out
+        tree::summary(&self.actions, self.beliefs[0].first_action)
     }
 
     /// Runs one search from `belief` (the caller's current belief) and returns the action of
@@ -235,23 +216,7 @@ where
             self.simulate(s, 0, 0);
             done += 1;
         }
-        let mut best: Option<u32> = None;
-        let mut a = self.beliefs[0].first_action;
-        while a != NONE {
-            let n = &self.actions[a as usize];
-            let better = match best {
-                None => n.visits > 0,
-                Some(b) => {
-                    let m = &self.actions[b as usize];
-                    n.visits > 0
-                        && (n.value > m.value || (n.value == m.value && n.visits > m.visits))
-                }
-            };
-            if better {
-                best = Some(a);
-            }
-            a = n.next;
-        }
+        let best = tree::best(&self.actions, self.beliefs[0].first_action, false);
         let node = match best {
             Some(b) => &self.actions[b as usize],
             None => {
@@ -284,46 +249,20 @@ where
                 weights: &node.weights,
                 tried: node.n_actions as usize,
             };
+            let tried = node.n_actions;
             let action = self.proposal.propose(view, depth, &mut self.rng);
-            let mut a = node.first_action;
-            let mut found = false;
-            while a != NONE {
-                if self.actions[a as usize].action == action {
-                    found = true;
-                    break;
-                }
-                a = self.actions[a as usize].next;
-            }
-            if !found {
+            if tree::find(&self.actions, node.first_action, &action) == NONE {
                 let idx = self.actions.len() as u32;
                 let node = &mut self.beliefs[h as usize];
-                self.actions.push(ActionNode {
-                    action,
-                    visits: 0,
-                    value: 0.0,
-                    next: node.first_action,
-                    first_child: NONE,
-                    n_children: 0,
-                    child_count: 0,
-                });
+                self.actions
+                    .push(ActionNode::new(action, node.first_action, tried));
                 node.first_action = idx;
                 node.n_actions += 1;
             }
         }
         let node = &self.beliefs[h as usize];
         let c_sqrt_ln = self.config.exploration * self.ucb.ln(node.visits).sqrt();
-        let (mut best, mut best_score) = (node.first_action, f64::NEG_INFINITY);
-        let mut a = node.first_action;
-        while a != NONE {
-            let n = &self.actions[a as usize];
-            let score = self.ucb.score(n.value, n.visits, c_sqrt_ln);
-            if score > best_score {
-                best_score = score;
-                best = a;
-            }
-            a = n.next;
-        }
-        best
+        tree::ucb_pick(&self.actions, node.first_action, &self.ucb, c_sqrt_ln)
     }
 
     /// The rollout estimate of a new node at `depth` (its state came from a step that was not
@@ -407,9 +346,7 @@ where
             r + gamma * self.simulate(s2, child, depth + 1)
         };
         self.beliefs[h as usize].visits += 1;
-        let an = &mut self.actions[a as usize];
-        an.visits += 1;
-        an.value += (total - an.value) / an.visits as f64;
+        self.actions[a as usize].record(total);
         total
     }
 
@@ -419,10 +356,7 @@ where
     pub fn update(&mut self, action: &M::Action, observation: &M::Observation) {
         self.steps += 1;
         self.rng = rng_for(self.config.seed, 1 + (self.steps << 20));
-        let mut a = self.beliefs[0].first_action;
-        while a != NONE && self.actions[a as usize].action != *action {
-            a = self.actions[a as usize].next;
-        }
+        let a = tree::find(&self.actions, self.beliefs[0].first_action, action);
         let mut child = NONE;
         if a != NONE {
             let mut c = self.actions[a as usize].first_child;
@@ -462,13 +396,7 @@ where
             while a != NONE {
                 let an = &self.actions[a as usize];
                 let idx = actions.len() as u32;
-                actions.push(ActionNode {
-                    action: an.action.clone(),
-                    next: beliefs[new as usize].first_action,
-                    first_child: NONE,
-                    n_children: 0,
-                    ..*an
-                });
+                actions.push(an.detached(beliefs[new as usize].first_action));
                 beliefs[new as usize].first_action = idx;
                 beliefs[new as usize].n_actions += 1;
                 let mut c = an.first_child;
