@@ -110,6 +110,41 @@ pub(crate) fn validate_search(
     Ok(())
 }
 
+/// Checks the parameters of a search with double progressive widening: [`validate_search`]'s,
+/// and the two widening exponents in `[0, 1]`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn validate_widening(
+    budget: &Budget,
+    max_depth: usize,
+    exploration: f64,
+    k_action: f64,
+    alpha_action: f64,
+    k_observation: f64,
+    alpha_observation: f64,
+) -> crate::Result<()> {
+    validate_search(
+        budget,
+        max_depth,
+        &[
+            ("exploration constant", exploration),
+            ("k_action", k_action),
+            ("k_observation", k_observation),
+        ],
+    )?;
+    for (what, v) in [
+        ("alpha_action", alpha_action),
+        ("alpha_observation", alpha_observation),
+    ] {
+        if !(0.0..=1.0).contains(&v) {
+            return Err(crate::SolverError::invalid(
+                what,
+                format!("{v} is not in [0, 1]"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// What a search did, returned beside each action.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SearchInfo {

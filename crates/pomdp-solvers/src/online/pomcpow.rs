@@ -67,24 +67,15 @@ impl Default for PomcpowConfig {
 
 impl PomcpowConfig {
     fn validate(&self) -> Result<()> {
-        super::validate_search(
+        super::validate_widening(
             &self.budget,
             self.max_depth,
-            &[
-                ("exploration constant", self.exploration),
-                ("k_action", self.k_action),
-                ("k_observation", self.k_observation),
-            ],
-        )?;
-        for (what, v) in [
-            ("alpha_action", self.alpha_action),
-            ("alpha_observation", self.alpha_observation),
-        ] {
-            if !(0.0..=1.0).contains(&v) {
-                return Err(SolverError::invalid(what, format!("{v} is not in [0, 1]")));
-            }
-        }
-        Ok(())
+            self.exploration,
+            self.k_action,
+            self.alpha_action,
+            self.k_observation,
+            self.alpha_observation,
+        )
     }
 }
 
