@@ -164,6 +164,32 @@ pub struct SearchInfo {
     pub wall_s: f64,
 }
 
+/// Proposes a finite list of actions in order, one new action each time a node widens; once all
+/// are tried, widening adds nothing. For models with a few discrete actions: an
+/// [`pomcpow::ActionProposal`] for POMCPOW and a [`pft::BeliefProposal`] for PFT.
+#[derive(Debug, Clone)]
+pub struct ActionsInOrder<A> {
+    actions: Vec<A>,
+}
+
+impl<A: Clone> ActionsInOrder<A> {
+    /// The list (which must not be empty).
+    pub fn new(actions: Vec<A>) -> crate::Result<Self> {
+        if actions.is_empty() {
+            return Err(crate::SolverError::invalid(
+                "proposal actions",
+                "the list is empty",
+            ));
+        }
+        Ok(ActionsInOrder { actions })
+    }
+
+    /// The action proposed after `tried` others (the last one once all are tried).
+    pub(crate) fn nth(&self, tried: usize) -> A {
+        self.actions[tried.min(self.actions.len() - 1)].clone()
+    }
+}
+
 /// A policy for the rollouts that estimate the value of a new node.
 pub trait RolloutPolicy<S, A> {
     /// The action to take in `state` (the rollout sees the sampled state, not a belief).

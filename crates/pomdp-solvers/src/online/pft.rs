@@ -37,7 +37,8 @@ use barkeep_pomdp::rng::{rng_for, SimRng};
 use barkeep_pomdp::{Generative, ObsWeight, TabularPomdp};
 use rand::Rng;
 
-use super::tree::{self, ActionNode, NONE};
+use super::tree::{self, pick, ActionNode, NONE};
+pub use super::ActionsInOrder;
 use super::{Budget, PlannerRng, SearchInfo, UcbTables};
 use crate::{Result, SolverError};
 
@@ -240,29 +241,9 @@ where
     }
 }
 
-/// Proposes a finite list of actions in order, one new action each time a node widens; once all
-/// are tried, widening adds nothing. For models with a few discrete actions.
-#[derive(Debug, Clone)]
-pub struct ActionsInOrder<A> {
-    actions: Vec<A>,
-}
-
-impl<A: Clone> ActionsInOrder<A> {
-    /// The list (which must not be empty).
-    pub fn new(actions: Vec<A>) -> Result<Self> {
-        if actions.is_empty() {
-            return Err(SolverError::invalid(
-                "proposal actions",
-                "the list is empty",
-            ));
-        }
-        Ok(ActionsInOrder { actions })
-    }
-}
-
 impl<B, A: Clone> BeliefProposal<B, A> for ActionsInOrder<A> {
     fn propose(&mut self, _belief: &B, tried: usize, _depth: usize, _rng: &mut PlannerRng) -> A {
-        self.actions[tried.min(self.actions.len() - 1)].clone()
+        self.nth(tried)
     }
 }
 
@@ -297,18 +278,6 @@ where
         let total: f64 = belief.weights.iter().sum();
         belief.particles[pick(&belief.weights, total, rng.random::<f64>())].clone()
     }
-}
-
-/// The index drawn by `u ∈ [0, 1)` from unnormalised `weights` summing to `total`.
-fn pick(weights: &[f64], total: f64, u: f64) -> usize {
-    let mut t = u * total;
-    for (i, &w) in weights.iter().enumerate() {
-        if t < w {
-            return i;
-        }
-        t -= w;
-    }
-    weights.len().saturating_sub(1)
 }
 
 /// The belief a node holds (every node does, outside compaction).

@@ -27,7 +27,8 @@ use rand::Rng;
 use super::{Budget, PlannerRng, RolloutPolicy, SearchInfo, UcbTables};
 use crate::{Result, SolverError};
 
-use super::tree::{self, ActionNode, NONE};
+use super::tree::{self, pick, ActionNode, NONE};
+pub use super::ActionsInOrder;
 
 /// POMCPOW's parameters (defaults follow POMCPOW.jl where it has them).
 #[derive(Debug, Clone, PartialEq)]
@@ -411,41 +412,9 @@ where
     }
 }
 
-/// Index drawn by weight (`total` = the weights' sum, `u` uniform in [0, 1)).
-fn pick(weights: &[f64], total: f64, u: f64) -> usize {
-    let mut t = u * total;
-    for (i, &w) in weights.iter().enumerate() {
-        if t < w {
-            return i;
-        }
-        t -= w;
-    }
-    weights.len() - 1
-}
-
-/// Proposes a finite list of actions in order, one new action each time a node widens; once all
-/// are tried, widening adds nothing. For models with a few discrete actions.
-#[derive(Debug, Clone)]
-pub struct ActionsInOrder<A> {
-    actions: Vec<A>,
-}
-
-impl<A: Clone> ActionsInOrder<A> {
-    /// The list (which must not be empty).
-    pub fn new(actions: Vec<A>) -> Result<Self> {
-        if actions.is_empty() {
-            return Err(SolverError::invalid(
-                "proposal actions",
-                "the list is empty",
-            ));
-        }
-        Ok(ActionsInOrder { actions })
-    }
-}
-
 impl<S, A: Clone> ActionProposal<S, A> for ActionsInOrder<A> {
     fn propose(&mut self, belief: NodeBelief<'_, S>, _depth: usize, _rng: &mut PlannerRng) -> A {
-        self.actions[belief.tried.min(self.actions.len() - 1)].clone()
+        self.nth(belief.tried)
     }
 }
 

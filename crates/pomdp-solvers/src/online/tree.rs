@@ -1,5 +1,5 @@
-//! The action nodes POMCPOW and PFT share: their arena, the linked list of a belief node's
-//! actions, UCB1 over it and the root's choices.
+//! What POMCPOW and PFT share: the action nodes of their arenas, the linked list of a belief
+//! node's actions, UCB1 over it, the root's choices, and drawing an index by weight.
 
 use super::UcbTables;
 
@@ -139,4 +139,17 @@ pub(crate) fn summary<A>(actions: &[ActionNode<A>], first: u32) -> Vec<(&A, f64,
             (&n.action, n.value, n.visits as u64)
         })
         .collect()
+}
+
+/// The index drawn by `u ∈ [0, 1)` from unnormalised `weights` summing to `total` (the last one
+/// when rounding leaves `u` past the end; 0 for no weights).
+pub(crate) fn pick(weights: &[f64], total: f64, u: f64) -> usize {
+    let mut t = u * total;
+    for (i, &w) in weights.iter().enumerate() {
+        if t < w {
+            return i;
+        }
+        t -= w;
+    }
+    weights.len().saturating_sub(1)
 }
