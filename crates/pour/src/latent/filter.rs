@@ -272,6 +272,19 @@ impl Updater for PourFilter<'_> {
     }
 }
 
+/// The index that `u ∈ [0, 1)` picks from normalised `weights` (the last one when rounding leaves
+/// `u` past their sum).
+pub(crate) fn index_at(weights: &[f64], u: f64) -> usize {
+    let mut acc = 0.0;
+    for (k, w) in weights.iter().enumerate() {
+        acc += w;
+        if u < acc {
+            return k;
+        }
+    }
+    weights.len().saturating_sub(1)
+}
+
 /// The grid filter draws a state for a planner: a grid value of V0 by weight, the current
 /// receiver's bias from its posterior given that V0. A pour's expected reward is its cost; moving
 /// on is worth the receiver's score averaged over the grid (the bias does not enter it).
@@ -279,16 +292,7 @@ impl BeliefSampler for PourFilter<'_> {
     type State = PourState;
 
     fn sample_state(&self, belief: &PourBelief, rng: &mut SimRng) -> PourState {
-        let u: f64 = rng.random();
-        let mut acc = 0.0;
-        let mut i = belief.particles.len().saturating_sub(1);
-        for (k, w) in belief.weights.iter().enumerate() {
-            acc += w;
-            if u < acc {
-                i = k;
-                break;
-            }
-        }
+        let i = index_at(&belief.weights, rng.random());
         let (_, v_b) = self.bias_posterior(0.0, belief.readings);
         let xi: f64 = StandardNormal.sample(rng);
         let s = belief.particles[i];

@@ -21,6 +21,7 @@ use rand::Rng;
 use super::greedy::GreedyAgent;
 use super::PlannerConfig;
 use crate::error::{PourError, Result};
+use crate::latent::filter::index_at;
 use crate::latent::{LatentPour, PourAction, PourObs};
 
 /// The offsets (degrees) of the tilt candidates around the greedy rule's angle.
@@ -94,17 +95,7 @@ impl<'m> RolloutAgent<'m> {
         let mut rng = rng_for(seed, 0);
         let filter = self.base.filter();
         let root = self.base.belief().sampled(filter, &mut rng);
-        let u: f64 = rng.random();
-        let mut acc = 0.0;
-        let mut i = root.particles.len() - 1;
-        for (k, w) in root.weights.iter().enumerate() {
-            acc += w;
-            if u < acc {
-                i = k;
-                break;
-            }
-        }
-        let mut s = root.particles[i];
+        let mut s = root.particles[index_at(&root.weights, rng.random())];
         let mut b = self.base.belief().clone();
         let mut a = first;
         let mut total = 0.0;
