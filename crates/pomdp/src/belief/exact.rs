@@ -61,8 +61,15 @@ pub fn update_belief(
         });
     }
     let inv = 1.0 / total;
-    for (s2, _) in model.observation_t(a).row_iter(o) {
-        out[s2] *= inv;
+    if inv.is_finite() {
+        for (s2, _) in model.observation_t(a).row_iter(o) {
+            out[s2] *= inv;
+        }
+    } else {
+        // a subnormal total: its inverse overflows, the quotients do not
+        for (s2, _) in model.observation_t(a).row_iter(o) {
+            out[s2] /= total;
+        }
     }
     Ok(total)
 }
@@ -140,6 +147,18 @@ mod tests {
         let b = out.clone();
         update_belief(&m, &b, 0, 0, &mut out).unwrap();
         assert!((out[0] - 0.7225 / (0.7225 + 0.0225)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_subnormal_observation_probability_still_gives_a_belief() {
+        // o1 is seen only in s1, held with a subnormal probability: 1/P(o1) overflows
+        let text = "discount: 0.95\nvalues: reward\nstates: 2\nactions: 1\nobservations: 2\n\
+                    T: 0 identity\nO: 0 : 0 : 0 1.0\nO: 0 : 1 : 1 1.0\nR: 0 : * : * : * 1.0\n";
+        let m = crate::format::read_pomdp(text.as_bytes(), "tiny.pomdp").unwrap();
+        let mut out = Vec::new();
+        let p = update_belief(&m, &[1.0, 1e-310], 0, 1, &mut out).unwrap();
+        assert!(p > 0.0 && p < 1e-300);
+        assert_eq!(out, vec![0.0, 1.0]);
     }
 
     #[test]
