@@ -37,8 +37,8 @@ pub fn seed_role(first: u64, last: u64) -> &'static str {
     }
 }
 
-/// Whether a planner's episodes are expensive: a search per step (POMCP, POMCPOW, rollout, PFT) or a dynamic
-/// programme per episode (the references).
+/// Whether a planner's episodes are expensive: a search per step (POMCP, POMCPOW, rollout, PFT)
+/// or a dynamic programme per episode (the references).
 pub fn is_expensive(kind: PlannerKind) -> bool {
     matches!(
         kind,
@@ -245,16 +245,8 @@ pub fn run_sweep(
             }
             // away from 2 mm: the references see exactly, so their rows would repeat the 2 mm
             // ones; the searching planners are left to the 2 mm table, for time
-            if sc.sensor.sigma() != 2.0
-                && (kind.is_reference()
-                    || matches!(
-                        kind,
-                        PlannerKind::Pomcp
-                            | PlannerKind::Pomcpow
-                            | PlannerKind::Rollout
-                            | PlannerKind::Pft
-                    ))
-            {
+            // (the expensive planners are exactly the references and the searching ones)
+            if sc.sensor.sigma() != 2.0 && is_expensive(kind) {
                 continue;
             }
             let episodes = if is_expensive(kind) {
