@@ -77,6 +77,14 @@ impl SparseBelief {
             .map(|&(s, p)| (s, (p * 1e9).round() as i64))
             .collect()
     }
+
+    /// A hashable key of the belief itself: the support and the probabilities' bits.
+    pub fn exact_key(&self) -> Vec<(u32, u64)> {
+        self.entries
+            .iter()
+            .map(|&(s, p)| (s, p.to_bits()))
+            .collect()
+    }
 }
 
 /// Scratch space for successor computations over a model with `n` states.
@@ -92,6 +100,16 @@ pub struct Workspace {
 /// normalised in floating point (`1 / P(o)` overflows below about 5.6e-309), and what they could
 /// add to a backup is below any bound's precision.
 pub const NEGLIGIBLE_OBSERVATION: f64 = 1e-300;
+
+/// Posterior entries below this share of their observation's mass are dropped (the rest
+/// renormalised). Re-readings that thin a belief's tail by a factor each time (a null tilt read
+/// again, a listen repeated) otherwise make every belief of the chain a new one with ever
+/// smaller tail entries, and the sawtooth upper bound, whose ratio `min b(s)/b_i(s)` runs over
+/// those entries, can then use none of its points for the next belief: SARSOP descends the chain
+/// without closing any gap on it. Dropped, the chain's beliefs repeat once the tail is gone and
+/// its backups converge. What a belief loses is at most `|support| · 1e-12` in L1, so a value
+/// moves by at most that times the model's value range: far below any bound's precision.
+pub const NEGLIGIBLE_BELIEF: f64 = 1e-12;
 
 /// The successors of `(b, a)`: for each observation with a probability of at least
 /// [`NEGLIGIBLE_OBSERVATION`], its probability and the posterior belief.
@@ -182,11 +200,13 @@ impl Workspace {
                 self.obs_mass[o as usize] = 0.0;
                 continue;
             }
-            let inv = 1.0 / mass;
-            let entries: Vec<(u32, f64)> = self.post[o as usize]
-                .drain(..)
-                .map(|(s, w)| (s, w * inv))
-                .collect();
+            // entries below NEGLIGIBLE_BELIEF of the posterior are dropped and the rest
+            // renormalised (see the constant)
+            let floor = mass * NEGLIGIBLE_BELIEF;
+            let post = &mut self.post[o as usize];
+            post.retain(|&(_, w)| w >= floor);
+            let inv = 1.0 / post.iter().map(|&(_, w)| w).sum::<f64>();
+            let entries: Vec<(u32, f64)> = post.drain(..).map(|(s, w)| (s, w * inv)).collect();
             items.push((o as usize, mass, SparseBelief { entries }));
             self.obs_mass[o as usize] = 0.0;
         }
@@ -276,6 +296,32 @@ mod tests {
             entries: vec![(0, 1.0 - 1e-200), (1, 1e-200)],
         };
         assert_eq!(ws.successors(&m, &b, 0).items.len(), 2);
+    }
+
+    #[test]
+    fn a_negligible_tail_is_dropped_from_the_posterior() {
+        // one observation, seen in every state alike: the posterior is the belief itself, less
+        // the entries under 1e-12 of it, renormalised; a chain of such updates then repeats
+        let text = "discount: 0.95\nvalues: reward\nstates: 3\nactions: 1\nobservations: 1\n\
+                    T: 0 identity\nO: 0 : * : * 1.0\nR: 0 : * : * : * 1.0\n";
+        let m = barkeep_pomdp::format::read_pomdp(text.as_bytes(), "tiny.pomdp").unwrap();
+        let mut ws = Workspace::new(&m);
+        let b = SparseBelief {
+            entries: vec![(0, 0.6), (1, 0.4 - 1e-13), (2, 1e-13)],
+        };
+        let s = ws.successors(&m, &b, 0);
+        assert_eq!(s.items.len(), 1);
+        let post = &s.items[0].2;
+        assert_eq!(post.entries.len(), 2, "{:?}", post.entries);
+        assert!((post.entries.iter().map(|e| e.1).sum::<f64>() - 1.0).abs() < 1e-15);
+        assert!((post.entries[0].1 - 0.6).abs() < 1e-12);
+        let again = &ws.successors(&m, post, 0).items[0].2;
+        assert_eq!(again.exact_key(), post.exact_key());
+        // an entry just above the floor stays
+        let b = SparseBelief {
+            entries: vec![(0, 0.6), (1, 0.4 - 1e-11), (2, 1e-11)],
+        };
+        assert_eq!(ws.successors(&m, &b, 0).items[0].2.entries.len(), 3);
     }
 
     #[test]

@@ -23,7 +23,7 @@ pub struct UpperBound {
     /// For each point, its support with inverse probabilities `(s, 1 / b(s))`, most likely
     /// states first.
     inverse: Vec<Vec<(u32, f64)>>,
-    index: HashMap<Vec<(u32, i64)>, usize>,
+    index: HashMap<Vec<(u32, u64)>, usize>,
     scratch: Vec<f64>,
     work: u64,
 }
@@ -250,7 +250,7 @@ impl UpperBound {
             return current;
         }
         let corner = b.dot(&self.corners);
-        let key = b.key();
+        let key = b.exact_key();
         let signature = support_signature(b);
         let i = match self.index.get(&key) {
             Some(&i) => {
@@ -357,6 +357,28 @@ mod tests {
         assert!((u.value(&b(&[0.5, 0.5])) - 5.0).abs() < 1e-12);
         // a higher value never replaces a lower one
         assert!((u.update(&b(&[0.5, 0.5]), 7.0) - 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_point_holds_its_own_value_even_beside_a_belief_equal_to_1e9() {
+        // two beliefs whose probabilities agree to 1e-9 but whose third entries are 1e-10 and
+        // 1e-14: the sawtooth's ratio between them is 1e-4, so neither point serves the other.
+        // Keyed by rounded probabilities they once shared one slot, the first belief kept the
+        // second's value, and the second's own bound never fell (SARSOP's stall on the tabular
+        // pouring model, whose re-readings thin the tail of the belief by orders of magnitude).
+        let mut u = UpperBound::from_corners(vec![10.0, 10.0, -10.0]);
+        let shallow = b(&[0.5 - 5e-11, 0.5 - 5e-11, 1e-10]);
+        let deep = b(&[0.5 - 5e-15, 0.5 - 5e-15, 1e-14]);
+        assert_eq!(shallow.key(), deep.key());
+        u.update(&shallow, 5.0);
+        assert!(
+            u.value(&deep) > 9.9,
+            "the shallow point does not serve the deep belief"
+        );
+        u.update(&deep, 1.0);
+        assert!(u.value(&deep) <= 1.0 + 1e-12, "{}", u.value(&deep));
+        assert!(u.value(&shallow) <= 5.0 + 1e-12, "{}", u.value(&shallow));
+        assert_eq!(u.len(), 2);
     }
 
     #[test]

@@ -654,6 +654,35 @@ mod tests {
     }
 
     #[test]
+    fn sarsop_closes_the_gap_on_a_model_with_re_readings() {
+        // The null tilt re-reads the fill: each reading thins the belief's tail by orders of
+        // magnitude and the chain of such beliefs is a self-loop. SARSOP's bounds once stood at
+        // 124.0398 / 124.0699 on this model forever (15 CPU-s, `barkeep gen pour --glasses 2
+        // --tabular-cells 4,6,5 --tabular-angle-step 15`); it now reaches 1e-3 in a few hundred
+        // trials. The fixes are in the solver (`NEGLIGIBLE_BELIEF`, exact keys of the upper
+        // bound's points), whose own tests check each.
+        let model = LatentPour::new(Scenario {
+            glasses: 2,
+            ..Default::default()
+        })
+        .unwrap();
+        let d = DiscretePour::new(
+            &model,
+            Discretisation {
+                target_cells: 4,
+                volume_cells: 6,
+                content_cells: 5,
+                angle_step_deg: 15.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(d.pomdp.n_states(), 241);
+        let (_, lower, upper) = crate::latent::agents::solve_offline(&d, 2_000).unwrap();
+        assert!(upper - lower <= 1e-3, "[{lower}, {upper}]");
+    }
+
+    #[test]
     fn the_pour_count_is_in_the_state_and_a_capped_tilt_moves_on() {
         let plain = small(TaskKind::EqualSplit, 0, Shaping::ErrorDecrease);
         let d = small(TaskKind::EqualSplit, 2, Shaping::ErrorDecrease);
