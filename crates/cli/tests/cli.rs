@@ -279,6 +279,43 @@ fn eval_plans_online_with_pomcp() {
         (&serde_json::json!("pomcpow"), &serde_json::json!(40))
     );
     assert_eq!(figures(&p1), figures(&p2));
+    // PFT with exact beliefs and QMDP-on-the-belief leaves: the same at one thread or two
+    let w = [
+        "eval",
+        "tiger",
+        "--planner",
+        "pft",
+        "--simulations",
+        "300",
+        "--sim-num",
+        "4",
+        "--sim-len",
+        "10",
+        "--seed",
+        "2",
+        "--json",
+    ];
+    let f1 = json(&String::from_utf8(with_threads("1", &w).stdout).unwrap());
+    let f2 = json(&String::from_utf8(with_threads("2", &w).stdout).unwrap());
+    assert_eq!(
+        (&f1["planner"], &f1["steps"]),
+        (&serde_json::json!("pft"), &serde_json::json!(40))
+    );
+    assert_eq!(figures(&f1), figures(&f2));
+    let t = json(&ok(&[
+        "eval",
+        "tiger",
+        "--planner",
+        "pft",
+        "--time-per-step",
+        "0.002",
+        "--sim-num",
+        "2",
+        "--sim-len",
+        "5",
+        "--json",
+    ]));
+    assert_eq!(t["time_per_step_s"], 0.002, "{t}");
     // a policy or a planner, never both or neither; planner settings are checked
     fails(&["eval", "tiger"], 2);
     fails(
@@ -719,7 +756,7 @@ fn pour_reports_the_figure_of_merit_as_json() {
         assert!(v["time_per_step_s"].is_null(), "{v}");
     }
     // the search planners also take a budget of CPU seconds per decision
-    for planner in ["pomcp", "pomcpow"] {
+    for planner in ["pomcp", "pomcpow", "pft", "rollout"] {
         let v = json(&ok(&[
             "pour",
             "--glasses",

@@ -1,4 +1,4 @@
-//! `barkeep eval MODEL (--policy FILE.policy | --planner pomcp|pomcpow) [--sim-num N]
+//! `barkeep eval MODEL (--policy FILE.policy | --planner pomcp|pomcpow|pft) [--sim-num N]
 //! [--sim-len L] [--seed S] [--json]`, with the planners' `--simulations`, `--rollout`,
 //! `--exploration`, `--depth` and `--particles`.
 
@@ -11,6 +11,9 @@ use barkeep_pomdp::policy::read_policy_file_named;
 use barkeep_pomdp::rng::{mix64, SimRng};
 use barkeep_pomdp::sim::{evaluate, evaluate_agents, Agent, EvalConfig, EvalResult};
 use barkeep_pomdp::{DiscreteActions, TabularPomdp};
+use barkeep_pomdp_solvers::online::pft::{
+    BeliefPolicy, BeliefPolicyRollout, Pft, PftAgent, PftConfig,
+};
 use barkeep_pomdp_solvers::online::pomcp::{Pomcp, PomcpConfig};
 use barkeep_pomdp_solvers::online::pomcpow::{
     ActionsInOrder, Pomcpow, PomcpowAgent, PomcpowConfig,
@@ -35,6 +38,12 @@ pub enum Planner {
     /// and observations, weighted particle beliefs in its nodes, a particle filter of --particles
     /// at the root; widening as POMCPOW.jl's defaults (k = 10, α = 0.5).
     Pomcpow,
+    /// PFT-DPW (Sunberg & Kochenderfer 2018): progressive widening over actions (in order) and
+    /// observations, the exact belief in every node (equal observations merge, so small models
+    /// get the exact belief tree), and leaves valued by running the --rollout policy on the
+    /// belief (`mdp`: QMDP's action at the belief, not at a sampled state). --particles is not
+    /// used: the belief is exact.
+    Pft,
 }
 
 impl Planner {
@@ -42,6 +51,7 @@ impl Planner {
         match self {
             Planner::Pomcp => "pomcp",
             Planner::Pomcpow => "pomcpow",
+            Planner::Pft => "pft",
         }
     }
 }
@@ -183,6 +193,23 @@ impl<R: RolloutPolicy<usize, usize>> Searching
     }
 }
 
+type TabularPft<'m, P> = PftAgent<
+    'm,
+    TabularPomdp,
+    ExactUpdater<'m>,
+    ActionsInOrder<usize>,
+    BeliefPolicyRollout<'m, TabularPomdp, ExactUpdater<'m>, P>,
+>;
+
+impl<P: BeliefPolicy<Vec<f64>, usize>> Searching for TabularPft<'_, P> {
+    fn search_step(&mut self, rng: &mut SimRng) -> Result<(usize, SearchInfo), SolverError> {
+        self.search(rng)
+    }
+    fn observe_step(&mut self, a: &usize, o: &usize, rng: &mut SimRng) -> Result<(), SolverError> {
+        Agent::observe(self, a, o, rng)
+    }
+}
+
 /// A planner counting the simulations and the time its searches took.
 struct Counted<'c, S> {
     planner: S,
@@ -255,7 +282,60 @@ where
 }
 
 /// Runs `planner` with the rollout `rollout` over the episodes.
-fn run_online<R: RolloutPolicy<usize, usize> + Clone + Sync>(
+fn run_online(
+    m: &TabularPomdp,
+    planner: Planner,
+    o: &Online,
+    rollout: Rollout,
+    cfg: &EvalConfig,
+    progress: &Progress,
+) -> Result<(EvalResult, f64, f64), Fail> {
+    let uniform = || UniformRollout::new(m.actions()).map_err(Fail::solver);
+    let mdp_failed = |e: String| Fail::input(format!("--rollout mdp: {e} (try --rollout uniform)"));
+    match (planner, rollout) {
+        (Planner::Pft, Rollout::Uniform) => run_pft(m, o, uniform()?, cfg, progress),
+        (Planner::Pft, Rollout::Mdp) => {
+            let q = barkeep_pomdp::bounds::qmdp_upper_bound(m, &Default::default())
+                .map_err(|e| mdp_failed(e.to_string()))?;
+            run_pft(m, o, q.policy, cfg, progress)
+        }
+        (_, Rollout::Uniform) => run_state_rollout(m, planner, o, uniform()?, cfg, progress),
+        (_, Rollout::Mdp) => {
+            let rollout = MdpRollout::for_model(m).map_err(|e| mdp_failed(e.to_string()))?;
+            run_state_rollout(m, planner, o, rollout, cfg, progress)
+        }
+    }
+}
+
+/// Runs PFT-DPW over the episodes, its leaves valued by `policy` run on the exact belief.
+fn run_pft<P: BeliefPolicy<Vec<f64>, usize> + Clone + Sync>(
+    m: &TabularPomdp,
+    o: &Online,
+    policy: P,
+    cfg: &EvalConfig,
+    progress: &Progress,
+) -> Result<(EvalResult, f64, f64), Fail> {
+    let config = PftConfig {
+        max_depth: o.depth,
+        exploration: o.exploration,
+        budget: o.budget,
+        ..Default::default()
+    };
+    let make = |seed| -> Result<TabularPft<'_, P>, SolverError> {
+        let config = PftConfig {
+            seed,
+            ..config.clone()
+        };
+        let leaf = BeliefPolicyRollout::new(m, ExactUpdater::new(m), policy.clone());
+        let proposal = ActionsInOrder::new(m.actions())?;
+        let planner = Pft::new(m, ExactUpdater::new(m), config, proposal, leaf)?;
+        Ok(PftAgent::new(planner))
+    };
+    run_planner(m, o.seed, make, cfg, progress)
+}
+
+/// Runs POMCP or POMCPOW, whose rollouts act on the sampled state, over the episodes.
+fn run_state_rollout<R: RolloutPolicy<usize, usize> + Clone + Sync>(
     m: &TabularPomdp,
     planner: Planner,
     o: &Online,
@@ -263,45 +343,42 @@ fn run_online<R: RolloutPolicy<usize, usize> + Clone + Sync>(
     cfg: &EvalConfig,
     progress: &Progress,
 ) -> Result<(EvalResult, f64, f64), Fail> {
-    match planner {
-        Planner::Pomcp => {
+    if planner == Planner::Pomcp {
+        let config = PomcpConfig {
+            max_depth: o.depth,
+            exploration: o.exploration,
+            budget: o.budget,
+            initial_particles: o.particles,
+            ..Default::default()
+        };
+        let make = |seed| {
             let config = PomcpConfig {
-                max_depth: o.depth,
-                exploration: o.exploration,
-                budget: o.budget,
-                initial_particles: o.particles,
-                ..Default::default()
+                seed,
+                ..config.clone()
             };
-            let make = |seed| {
-                let config = PomcpConfig {
-                    seed,
-                    ..config.clone()
-                };
-                Pomcp::new(m, config, rollout.clone())
-            };
-            run_planner(m, o.seed, make, cfg, progress)
-        }
-        Planner::Pomcpow => {
+            Pomcp::new(m, config, rollout.clone())
+        };
+        run_planner(m, o.seed, make, cfg, progress)
+    } else {
+        let config = PomcpowConfig {
+            max_depth: o.depth,
+            exploration: o.exploration,
+            budget: o.budget,
+            ..Default::default()
+        };
+        let make = |seed| {
             let config = PomcpowConfig {
-                max_depth: o.depth,
-                exploration: o.exploration,
-                budget: o.budget,
-                ..Default::default()
+                seed,
+                ..config.clone()
             };
-            let make = |seed| {
-                let config = PomcpowConfig {
-                    seed,
-                    ..config.clone()
-                };
-                let proposal = ActionsInOrder::new(m.actions())?;
-                let planner = Pomcpow::new(m, config, proposal, rollout.clone())?;
-                Ok(PomcpowAgent::new(
-                    planner,
-                    ParticleFilter::new(m, o.particles)?,
-                ))
-            };
-            run_planner(m, o.seed, make, cfg, progress)
-        }
+            let proposal = ActionsInOrder::new(m.actions())?;
+            let planner = Pomcpow::new(m, config, proposal, rollout.clone())?;
+            Ok(PomcpowAgent::new(
+                planner,
+                ParticleFilter::new(m, o.particles)?,
+            ))
+        };
+        run_planner(m, o.seed, make, cfg, progress)
     }
 }
 
@@ -384,18 +461,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 particles: a.particles as usize,
                 seed: a.seed,
             };
-            let (r, rate, wall) = match a.rollout {
-                Rollout::Uniform => {
-                    let rollout = UniformRollout::new(m.actions()).map_err(Fail::solver)?;
-                    run_online(&m, planner, &online, rollout, &cfg, &progress)?
-                }
-                Rollout::Mdp => {
-                    let rollout = MdpRollout::for_model(&m).map_err(|e| {
-                        Fail::input(format!("--rollout mdp: {e} (try --rollout uniform)"))
-                    })?;
-                    run_online(&m, planner, &online, rollout, &cfg, &progress)?
-                }
-            };
+            let (r, rate, wall) = run_online(&m, planner, &online, a.rollout, &cfg, &progress)?;
             (r, Some((planner, online, rate, wall)))
         }
         (None, None) => return Err(Fail::input("give --policy FILE or --planner NAME")),
@@ -425,9 +491,13 @@ pub fn run(a: Args) -> Result<(), Fail> {
                     Some(t) => format!("{t} CPU s per step"),
                     None => format!("{} simulations per step", o.simulations),
                 };
+                let belief = match planner {
+                    Planner::Pft => "exact beliefs".to_string(),
+                    _ => format!("{} particles", o.particles),
+                };
                 crate::out::println(format_args!(
-                    "{}: {budget}, {} rollouts, exploration {}, depth {}, {} particles; {:.0} simulations/s per search thread, {:.1} s",
-                    planner.name(), a.rollout.name(), o.exploration, o.depth, o.particles, rate, wall
+                    "{}: {budget}, {} rollouts, exploration {}, depth {}, {belief}; {:.0} simulations/s per search thread, {:.1} s",
+                    planner.name(), a.rollout.name(), o.exploration, o.depth, rate, wall
                 ))?;
             }
         }

@@ -65,7 +65,8 @@ pub struct Args {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
-    /// POMCP/POMCPOW simulations per step, 1 to 10^8.
+    /// POMCP, POMCPOW and PFT: simulations per step, 1 to 10^8 (the rollout planner's count is
+    /// --rollouts).
     #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
     pub simulations: u64,
     /// Particles of the belief, 1 to 10^6.
@@ -77,8 +78,10 @@ pub struct Args {
     /// The step of POMCP's angle grid in degrees, 0.1 to 10.
     #[arg(long, value_name = "DEG", default_value_t = PlannerConfig::default().pomcp_angle_step_deg)]
     pub pomcp_angle_step: f64,
-    /// POMCP/POMCPOW: CPU seconds of search per decision, in (0, 600], instead of
-    /// --simulations (the results then depend on the machine and are not reproducible).
+    /// The online planners (POMCP, POMCPOW, PFT, rollout): CPU seconds of search per decision,
+    /// in (0, 600], instead of --simulations (the rollout planner: rounds of one simulation per
+    /// candidate, at least two, instead of --rollouts). The results then depend on the machine
+    /// and are not reproducible.
     #[arg(long, value_name = "S")]
     pub time_per_step: Option<f64>,
     /// The greedy rule's cautious quantile, in [0.5, 1) (see `PlannerConfig`).

@@ -167,6 +167,22 @@ pub trait BeliefPolicy<B, A> {
     fn action(&mut self, belief: &B, rng: &mut PlannerRng) -> A;
 }
 
+/// An α-vector policy (QMDP's vectors, or a solved policy) acts on the exact belief: the action
+/// of its best vector there.
+impl BeliefPolicy<Vec<f64>, usize> for barkeep_pomdp::policy::AlphaVectorPolicy {
+    fn action(&mut self, belief: &Vec<f64>, _rng: &mut PlannerRng) -> usize {
+        barkeep_pomdp::policy::AlphaVectorPolicy::action(self, belief)
+    }
+}
+
+/// Uniformly random actions, whatever the belief.
+impl<B, A: Clone> BeliefPolicy<B, A> for super::UniformRollout<A> {
+    fn action(&mut self, belief: &B, rng: &mut PlannerRng) -> A {
+        let _ = belief;
+        <Self as super::RolloutPolicy<(), A>>::action(self, &(), rng)
+    }
+}
+
 /// The leaf value of a base policy run on the belief: a state drawn from the leaf's belief is
 /// the truth of one simulated episode; the policy acts on the belief, which the updater moves on
 /// by each simulated observation, until a terminal step or `steps` steps. The return is what the

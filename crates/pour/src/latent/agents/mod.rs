@@ -145,9 +145,9 @@ pub struct PlannerConfig {
     /// The step of POMCP's angle grid in degrees (default 2; 0.1 to 10).
     #[serde(default = "default_pomcp_step")]
     pub pomcp_angle_step_deg: f64,
-    /// POMCP's and POMCPOW's budget per decision in CPU seconds of the searching thread,
-    /// instead of `simulations` (none: the simulation count, deterministic for a seed; a time
-    /// budget is not).
+    /// The online planners' budget per decision in CPU seconds of the searching thread, instead
+    /// of `simulations` (POMCP, POMCPOW, PFT) or `rollouts` (the rollout planner); none: the
+    /// counts, deterministic for a seed; a time budget is not.
     pub time_per_step_s: Option<f64>,
 }
 

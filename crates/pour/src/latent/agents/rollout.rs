@@ -51,18 +51,29 @@ pub struct RolloutAgent<'m> {
     /// The base policy, whose belief is the planner's.
     base: GreedyAgent<'m>,
     rollouts: usize,
+    /// CPU seconds of simulation per decision instead of `rollouts` rounds.
+    time_per_step: Option<std::time::Duration>,
     rng: SimRng,
 }
 
+/// The most rounds of simulations one decision runs under a time budget.
+const MAX_ROUNDS: usize = 1_000_000;
+
 impl<'m> RolloutAgent<'m> {
     /// The agent, its belief on `config.particles` grid points, `config.rollouts` simulations
-    /// per candidate.
+    /// per candidate, or as many rounds of one simulation per candidate as
+    /// `config.time_per_step_s` CPU seconds of the thread allow (at least two, for the paired
+    /// test).
     pub fn new(model: &'m LatentPour, config: PlannerConfig, seed: u64) -> Result<Self> {
         let rollouts = config.rollouts;
+        let time_per_step = config
+            .time_per_step_s
+            .map(std::time::Duration::from_secs_f64);
         Ok(RolloutAgent {
             model,
             base: GreedyAgent::new(model, config)?,
             rollouts,
+            time_per_step,
             rng: rng_for(seed, 17),
         })
     }
@@ -126,19 +137,27 @@ impl Agent<PourAction, PourObs> for RolloutAgent<'_> {
         if candidates.len() == 1 {
             return Ok(candidates[0]);
         }
-        let seeds: Vec<u64> = (0..self.rollouts).map(|_| self.rng.random()).collect();
-        let base: Vec<f64> = seeds
-            .iter()
-            .map(|&seed| self.simulate(candidates[0], seed))
-            .collect::<Result<_>>()?;
+        // rounds of one simulation per candidate, all on the round's seed (common random
+        // numbers); the seeds are drawn in the same order under either budget
+        let clock = self.time_per_step.map(|d| (cpu_time::ThreadTime::now(), d));
+        let mut diffs = vec![Vec::new(); candidates.len() - 1];
+        for round in 0..MAX_ROUNDS {
+            let done = match &clock {
+                None => round >= self.rollouts,
+                Some((start, d)) => round >= 2 && start.elapsed() >= *d,
+            };
+            if done {
+                break;
+            }
+            let seed: u64 = self.rng.random();
+            let base = self.simulate(candidates[0], seed)?;
+            for (d, &c) in diffs.iter_mut().zip(&candidates[1..]) {
+                d.push(self.simulate(c, seed)? - base);
+            }
+        }
         let mut best = (0.0, candidates[0]);
-        for &c in &candidates[1..] {
-            let diffs: Vec<f64> = seeds
-                .iter()
-                .zip(&base)
-                .map(|(&seed, b)| Ok(self.simulate(c, seed)? - b))
-                .collect::<Result<_>>()?;
-            if let Some(gain) = paired_gain(&diffs) {
+        for (diffs, &c) in diffs.iter().zip(&candidates[1..]) {
+            if let Some(gain) = paired_gain(diffs) {
                 if gain > best.0 {
                     best = (gain, c);
                 }
