@@ -3,7 +3,9 @@
 
 use std::path::PathBuf;
 
-use barkeep_pomdp::format::{read_pomdp_with, write_pomdp, Limits, ReadOptions};
+use barkeep_pomdp::format::{
+    read_pomdp, read_pomdp_with, read_pomdpx_with, write_pomdp, Limits, ReadOptions,
+};
 use barkeep_pomdp::policy::{read_policy, write_policy};
 
 fn corpus(name: &str) -> Vec<(PathBuf, Vec<u8>)> {
@@ -19,6 +21,43 @@ fn corpus(name: &str) -> Vec<(PathBuf, Vec<u8>)> {
         .into_iter()
         .map(|p| (p.clone(), std::fs::read(&p).unwrap()))
         .collect()
+}
+
+#[test]
+fn pomdpx_reader_corpus() {
+    let opts = ReadOptions {
+        limits: Limits {
+            max_states: 4096,
+            max_actions: 256,
+            max_observations: 4096,
+            max_rows: 1 << 16,
+            max_entries: 1 << 18,
+            max_bytes: 256 << 20,
+        },
+        ..ReadOptions::default()
+    };
+    let files = corpus("pomdpx_reader");
+    let mut accepted = 0;
+    for (path, data) in &files {
+        match read_pomdpx_with(data, "fuzz.pomdpx", &opts) {
+            Ok(m) => {
+                accepted += 1;
+                let again = read_pomdp(write_pomdp(&m).as_bytes(), "again.pomdp")
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                assert_eq!(m.difference(&again, 0.0), None, "{}", path.display());
+            }
+            Err(e) => assert!(
+                e.to_string().starts_with("fuzz.pomdpx:"),
+                "{}: {e}",
+                path.display()
+            ),
+        }
+    }
+    assert!(
+        accepted >= 2 && accepted < files.len(),
+        "{accepted} of {}",
+        files.len()
+    );
 }
 
 #[test]

@@ -70,6 +70,27 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(128))]
 
     #[test]
+    fn the_pomdpx_reader_never_panics_on_a_damaged_file(cuts in proptest::collection::vec((0usize..4000, 0usize..8, 0u8..128), 1..6)) {
+        // the corpus's Tiger, with bytes deleted, replaced or inserted at random places
+        let mut text = include_bytes!("../../../fuzz/corpus/pomdpx_reader/tiger.pomdpx").to_vec();
+        for (at, len, byte) in cuts {
+            let at = at % (text.len() + 1);
+            match len % 3 {
+                0 => { text.drain(at..(at + len).min(text.len())); }
+                1 => if at < text.len() { text[at] = byte },
+                _ => text.insert(at, byte),
+            }
+        }
+        match barkeep_pomdp::format::read_pomdpx(&text, "damaged.pomdpx") {
+            Ok(m) => prop_assert!(m.n_states() >= 1),
+            Err(e) => {
+                let msg = e.to_string();
+                prop_assert!(msg.starts_with("damaged.pomdpx:"), "{}", msg);
+            }
+        }
+    }
+
+    #[test]
     fn written_models_read_back_equal(m in model_strategy()) {
         let text = write_pomdp(&m);
         let again = read_pomdp(text.as_bytes(), "random.pomdp").unwrap();

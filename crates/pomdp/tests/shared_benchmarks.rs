@@ -158,3 +158,69 @@ fn tiger_file_bounds() {
     assert!(fib_upper_bound(&m, &o).unwrap().policy.value(b0) >= 19.3721);
     assert!(blind_lower_bound(&m, &o).unwrap().policy.value(b0) <= 19.3711);
 }
+
+#[test]
+fn every_pomdpx_loads_and_agrees_with_its_flat_twin() {
+    use barkeep_pomdp::bounds::{fib_upper_bound, qmdp_upper_bound, BoundOptions};
+    let Some(dir) = common::shared_benchmarks("every_pomdpx_loads_and_agrees_with_its_flat_twin")
+    else {
+        return;
+    };
+    let opts = BoundOptions {
+        tolerance: 1e-10,
+        ..BoundOptions::default()
+    };
+    let at_b0 = |m: &TabularPomdp| {
+        let b0 = m.initial_belief();
+        let v = |r: barkeep_pomdp::bounds::BoundResult| {
+            r.policy
+                .vectors()
+                .iter()
+                .map(|a| a.values.iter().zip(b0).map(|(x, p)| x * p).sum::<f64>())
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        (
+            v(qmdp_upper_bound(m, &opts).unwrap()),
+            v(fib_upper_bound(m, &opts).unwrap()),
+        )
+    };
+    // (file, its flat twin, the factored sizes)
+    let cases = [
+        ("Tiger", Some("Tiger.pomdp"), (2, 3, 2)),
+        ("Hallway", Some("Hallway.pomdp"), (60, 5, 21)),
+        ("Hallway2", Some("Hallway2.pomdp"), (92, 5, 17)),
+        // the factored RockSample has one exit cell per rock configuration where the flat file
+        // merges them into one terminal state: the same values
+        (
+            "RockSample_7_8",
+            Some("RockSample_7_8.pomdp"),
+            (12_800, 13, 2),
+        ),
+        // APPL's two Tag files are not the same model: the flat one moves the target with
+        // probabilities 1/6, 1/4 and 1/2 at seven transitions, the POMDPX one (whose tables hold
+        // only multiples of 0.2) never; its QMDP bound at b0 is 0.8193 against 0.8264
+        ("TagAvoid", None, (870, 5, 30)),
+        ("RockSample_11_11", None, (249_856, 16, 2)),
+    ];
+    for (name, twin, sizes) in cases {
+        let path = dir.join(format!("{name}.pomdpx"));
+        let text = std::fs::read(&path).unwrap();
+        let m = barkeep_pomdp::format::read_pomdpx(&text, &path.display().to_string())
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            (m.n_states(), m.n_actions(), m.n_observations()),
+            sizes,
+            "{name}"
+        );
+        let total: f64 = m.initial_belief().iter().sum();
+        assert!((total - 1.0).abs() < 1e-9, "{name}: {total}");
+        if let Some(twin) = twin {
+            let flat = read_pomdp_file(dir.join(twin)).unwrap();
+            let (q, f) = (at_b0(&m), at_b0(&flat));
+            assert!(
+                (q.0 - f.0).abs() < 1e-6 && (q.1 - f.1).abs() < 1e-6,
+                "{name}: QMDP/FIB {q:?} against the flat file's {f:?}"
+            );
+        }
+    }
+}

@@ -78,7 +78,7 @@ impl Rollout {
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("agent").required(true).args(["policy", "planner"])))]
 pub struct Args {
-    /// A .pomdp file, or a built-in model's name (tiger, tag, rocksample_N_K).
+    /// A .pomdp or POMDPX file, or a built-in model's name (tiger, tag, rocksample_N_K).
     pub model: String,
     /// The policy: APPL .policy XML (dense or sparse vectors).
     #[arg(long, value_name = "FILE.policy")]

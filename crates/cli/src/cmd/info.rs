@@ -8,7 +8,7 @@ use crate::fail::Fail;
 /// Arguments of `info`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A .pomdp file, or a built-in model's name (tiger, tag, rocksample_N_K).
+    /// A .pomdp or POMDPX file, or a built-in model's name (tiger, tag, rocksample_N_K).
     pub model: String,
     /// Print JSON: states, actions, observations, discount, values ("reward"|"cost").
     #[arg(long)]

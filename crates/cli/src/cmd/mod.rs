@@ -47,7 +47,11 @@ pub fn load_model_within(model: &str, budget_mb: f64) -> Result<TabularPomdp, Fa
         .input()?;
         let mut opts = ReadOptions::default();
         opts.limits.max_bytes = cap.saturating_sub(bytes.len() as u64);
-        return read_pomdp_with(&bytes, &path.display().to_string(), &opts).input();
+        let name = path.display().to_string();
+        if barkeep_pomdp::format::looks_like_xml(&bytes) {
+            return barkeep_pomdp::format::read_pomdpx_with(&bytes, &name, &opts).input();
+        }
+        return read_pomdp_with(&bytes, &name, &opts).input();
     }
     match Builtin::from_name(model) {
         Some(b) => b.build().input(),

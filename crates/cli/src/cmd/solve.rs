@@ -46,7 +46,7 @@ pub enum ProgressFormat {
 /// Arguments of `solve`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A .pomdp file, or a built-in model's name (tiger, tag, rocksample_N_K).
+    /// A .pomdp or POMDPX file, or a built-in model's name (tiger, tag, rocksample_N_K).
     pub model: String,
     /// The algorithm.
     #[arg(long, value_enum)]

@@ -1,4 +1,4 @@
-//! The Cassandra `.pomdp` file format: reader and writer.
+//! The Cassandra `.pomdp` file format (reader and writer) and APPL's POMDPX (reader).
 //!
 //! ```
 //! use barkeep_pomdp::format::{read_pomdp, write_pomdp};
@@ -11,8 +11,10 @@
 //! ```
 
 mod lexer;
+mod pomdpx;
 mod reader;
 mod writer;
 
+pub use pomdpx::{looks_like_xml, read_pomdpx, read_pomdpx_with};
 pub use reader::{read_pomdp, read_pomdp_file, read_pomdp_with, Limits, ReadOptions};
 pub use writer::{write_pomdp, write_pomdp_file};

@@ -1,0 +1,1123 @@
+//! The POMDPX reader (APPL's factored XML format), flattened into a [`TabularPomdp`].
+//!
+//! What is read: `<Discount>`; `<Variable>` with `<StateVar vnamePrev vnameCurr fullyObs>`,
+//! `<ObsVar vname>`, one `<ActionVar vname>` and `<RewardVar vname>`, their values as
+//! `<ValueEnum>` names or `<NumValues>` (named `s0…`, `o0…`, `a0…` as APPL names them);
+//! `<InitialStateBelief>`, `<StateTransitionFunction>` and `<ObsFunction>` as `<CondProb>`s and
+//! `<RewardFunction>` as `<Func>`s, each with a `TBL` `<Parameter>` of `<Entry>`s: an `<Instance>`
+//! of one token per parent (and, in a `<CondProb>`, one for the variable itself) — a value, `*`
+//! (every value, one number for all) or `-` (every value, one number each, in row-major order
+//! over the `-` positions) — and a `<ProbTable>` / `<ValueTable>` of numbers or the keywords
+//! `identity` (two `-` positions of one size) and `uniform`. Later entries override earlier ones.
+//!
+//! The state is the product of the state variables (the first the most significant digit), the
+//! observation the product of the observation variables; transitions multiply each variable's
+//! `CondProb` (parents: the action and previous-step variables), observations likewise (parents:
+//! the action and current-step variables), rewards sum the `Func`s (parents: the action and
+//! previous-step variables). Not read, with a clear error: the decision-diagram (`DD`) parameter
+//! form, parents outside those, and more than one action variable. `fullyObs` is accepted and
+//! not used yet: the flat model does not exploit mixed observability.
+//!
+//! The file is read in one pass of XML events into its (small) element tree; every table's size
+//! and the flat model's are checked against [`Limits`] before they are allocated, and every
+//! problem is reported with its line and column.
+
+use std::collections::HashMap;
+
+use quick_xml::events::Event;
+use quick_xml::Reader;
+
+use super::reader::{Limits, ReadOptions};
+use crate::error::{Diagnostic, ParseError, PomdpError, Result};
+use crate::model::ValueKind;
+use crate::sparse::SparseMatrix;
+use crate::tabular::{TabularParts, TabularPomdp};
+
+/// Reads a POMDPX model from text. `file` names the source in messages.
+pub fn read_pomdpx(text: &[u8], file: &str) -> Result<TabularPomdp> {
+    read_pomdpx_with(text, file, &ReadOptions::default())
+}
+
+/// Reads a POMDPX model with explicit options (the row tolerance and the size limits).
+pub fn read_pomdpx_with(text: &[u8], file: &str, opts: &ReadOptions) -> Result<TabularPomdp> {
+    let text = match std::str::from_utf8(text) {
+        Ok(t) => t,
+        Err(e) => {
+            let valid = std::str::from_utf8(&text[..e.valid_up_to()]).unwrap_or("");
+            let ctx = Ctx { file, text: valid };
+            return Err(ctx.err(
+                valid.len() as u64,
+                "the file is not UTF-8 text (POMDPX files are XML)",
+            ));
+        }
+    };
+    let ctx = Ctx { file, text };
+    let root = parse_tree(&ctx)?;
+    let model = Model::read(&ctx, &root, &opts.limits)?;
+    model.flatten(&ctx, opts)
+}
+
+/// True when `text` looks like XML (its first non-blank byte is `<`): how a caller tells a
+/// POMDPX file from a `.pomdp` one, whose first token never starts with `<`.
+pub fn looks_like_xml(text: &[u8]) -> bool {
+    let start = text.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(text);
+    start
+        .iter()
+        .find(|b| !b.is_ascii_whitespace())
+        .is_some_and(|&b| b == b'<')
+}
+
+/// The deepest element nesting accepted (POMDPX needs 6).
+const MAX_DEPTH: usize = 64;
+
+fn line_col(text: &str, pos: usize) -> (u32, u32) {
+    let pos = pos.min(text.len());
+    let before = &text.as_bytes()[..pos];
+    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+    let start = before
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map_or(0, |i| i + 1);
+    let column = text[start..pos].chars().count() + 1;
+    (line as u32, column as u32)
+}
+
+struct Ctx<'t> {
+    file: &'t str,
+    text: &'t str,
+}
+
+impl Ctx<'_> {
+    fn err(&self, pos: u64, message: impl Into<String>) -> PomdpError {
+        let (line, column) = line_col(self.text, usize::try_from(pos).unwrap_or(usize::MAX));
+        PomdpError::Parse(ParseError {
+            file: self.file.to_string(),
+            diagnostics: vec![Diagnostic {
+                line,
+                column,
+                message: message.into(),
+            }],
+        })
+    }
+}
+
+/// One element: its name, attributes, text and children, and where it starts.
+#[derive(Debug, Default)]
+struct El {
+    name: String,
+    attrs: Vec<(String, String)>,
+    text: String,
+    children: Vec<El>,
+    pos: u64,
+}
+
+impl El {
+    fn attr(&self, name: &str) -> Option<&str> {
+        self.attrs
+            .iter()
+            .find(|(k, _)| k == name)
+            .map(|(_, v)| v.as_str())
+    }
+
+    fn child(&self, name: &str) -> Option<&El> {
+        self.children.iter().find(|c| c.name == name)
+    }
+
+    fn need(&self, ctx: &Ctx<'_>, name: &str) -> Result<&El> {
+        self.child(name).ok_or_else(|| {
+            ctx.err(
+                self.pos,
+                format!("<{}> needs a <{name}> element", self.name),
+            )
+        })
+    }
+}
+
+/// The element tree of the document, from one pass of XML events.
+fn parse_tree(ctx: &Ctx<'_>) -> Result<El> {
+    let text = ctx.text;
+    let mut reader = Reader::from_str(text);
+    reader.config_mut().trim_text(true);
+    let mut stack: Vec<El> = vec![El::default()];
+    loop {
+        let pos = {
+            let mut p = usize::try_from(reader.buffer_position())
+                .unwrap_or(text.len())
+                .min(text.len());
+            while !text.is_char_boundary(p) {
+                p += 1;
+            }
+            (p + text[p..].len() - text[p..].trim_start().len()) as u64
+        };
+        let ev = reader
+            .read_event()
+            .map_err(|e| ctx.err(reader.error_position(), format!("not well-formed XML: {e}")))?;
+        match ev {
+            Event::Eof => break,
+            Event::Start(ref e) | Event::Empty(ref e) => {
+                if stack.len() > MAX_DEPTH {
+                    return Err(ctx.err(pos, format!("elements nested deeper than {MAX_DEPTH}")));
+                }
+                let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+                let mut attrs = Vec::new();
+                for a in e.attributes() {
+                    let a =
+                        a.map_err(|err| ctx.err(pos, format!("bad attribute in <{name}>: {err}")))?;
+                    let key = String::from_utf8_lossy(a.key.as_ref()).into_owned();
+                    let value = a
+                        .unescape_value()
+                        .map_err(|err| {
+                            ctx.err(pos, format!("bad attribute `{key}` in <{name}>: {err}"))
+                        })?
+                        .into_owned();
+                    attrs.push((key, value));
+                }
+                let el = El {
+                    name,
+                    attrs,
+                    pos,
+                    ..El::default()
+                };
+                if matches!(ev, Event::Empty(_)) {
+                    stack.last_mut().expect("the document").children.push(el);
+                } else {
+                    stack.push(el);
+                }
+            }
+            Event::End(_) => {
+                // quick-xml checks that end tags match their start tags
+                let el = stack.pop().expect("an open element");
+                stack
+                    .last_mut()
+                    .ok_or_else(|| ctx.err(pos, "an end tag without its start tag"))?
+                    .children
+                    .push(el);
+            }
+            Event::Text(t) => {
+                let s = t
+                    .unescape()
+                    .map_err(|e| ctx.err(pos, format!("bad text: {e}")))?;
+                let top = stack.last_mut().expect("the document");
+                if !top.text.is_empty() {
+                    top.text.push(' ');
+                }
+                top.text.push_str(&s);
+            }
+            Event::CData(t) => {
+                let top = stack.last_mut().expect("the document");
+                top.text.push(' ');
+                top.text.push_str(&String::from_utf8_lossy(&t));
+            }
+            _ => {}
+        }
+    }
+    if stack.len() != 1 {
+        let open = &stack[stack.len() - 1];
+        return Err(ctx.err(open.pos, format!("<{}> is not closed", open.name)));
+    }
+    let doc = stack.pop().expect("the document");
+    let mut roots = doc.children.into_iter().filter(|c| c.name == "pomdpx");
+    let root = roots
+        .next()
+        .ok_or_else(|| ctx.err(0, "no <pomdpx> element: this is not a POMDPX file"))?;
+    Ok(root)
+}
+
+/// Where a variable name points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Slot {
+    Action,
+    Prev(usize),
+    Curr(usize),
+    Obs(usize),
+}
+
+/// A variable's values.
+#[derive(Debug)]
+struct Domain {
+    values: Vec<String>,
+    index: HashMap<String, usize>,
+}
+
+impl Domain {
+    fn read(ctx: &Ctx<'_>, el: &El, prefix: &str, limits: &Limits) -> Result<Domain> {
+        let values: Vec<String> = if let Some(e) = el.child("ValueEnum") {
+            e.text
+                .split_ascii_whitespace()
+                .map(str::to_string)
+                .collect()
+        } else if let Some(n) = el.child("NumValues") {
+            let k: usize = n.text.trim().parse().map_err(|_| {
+                ctx.err(
+                    n.pos,
+                    format!(
+                        "<NumValues> must be a positive integer, found {:?}",
+                        n.text.trim()
+                    ),
+                )
+            })?;
+            if k > limits.max_states {
+                return Err(ctx.err(
+                    n.pos,
+                    format!(
+                        "<NumValues> {k} is more than the limit of {}",
+                        limits.max_states
+                    ),
+                ));
+            }
+            (0..k).map(|i| format!("{prefix}{i}")).collect()
+        } else {
+            return Err(ctx.err(
+                el.pos,
+                format!("<{}> needs <ValueEnum> or <NumValues>", el.name),
+            ));
+        };
+        if values.is_empty() {
+            return Err(ctx.err(el.pos, format!("<{}> has no values", el.name)));
+        }
+        let mut index = HashMap::with_capacity(values.len());
+        for (i, v) in values.iter().enumerate() {
+            if index.insert(v.clone(), i).is_some() {
+                return Err(ctx.err(el.pos, format!("the value `{v}` is listed twice")));
+            }
+        }
+        Ok(Domain { values, index })
+    }
+
+    fn len(&self) -> usize {
+        self.values.len()
+    }
+}
+
+struct StateVar {
+    prev: String,
+    curr: String,
+    domain: Domain,
+}
+
+/// A dense table over `slots` (row-major, the last slot fastest) and where it was written.
+struct Table {
+    slots: Vec<Slot>,
+    sizes: Vec<usize>,
+    data: Vec<f64>,
+    pos: u64,
+}
+
+impl Table {
+    /// The offset of the row whose leading slots take `values` (all but the last slot).
+    fn row(&self, values: impl Iterator<Item = usize>) -> usize {
+        let mut at = 0;
+        for (v, &n) in values.zip(&self.sizes) {
+            at = at * n + v;
+        }
+        at * self.sizes.last().copied().unwrap_or(1)
+    }
+
+    /// The value at the full assignment `values` (one per slot).
+    fn at(&self, values: impl Iterator<Item = usize>) -> f64 {
+        let mut at = 0;
+        for (v, &n) in values.zip(&self.sizes) {
+            at = at * n + v;
+        }
+        self.data[at]
+    }
+}
+
+/// The parsed factored model.
+struct Model {
+    discount: f64,
+    states: Vec<StateVar>,
+    observations: Vec<(String, Domain)>,
+    action: (String, Domain),
+    names: HashMap<String, Slot>,
+    initial: Vec<Table>,
+    transitions: Vec<Table>,
+    obs_functions: Vec<Table>,
+    rewards: Vec<Table>,
+}
+
+impl Model {
+    fn domain(&self, s: Slot) -> &Domain {
+        match s {
+            Slot::Action => &self.action.1,
+            Slot::Prev(i) | Slot::Curr(i) => &self.states[i].domain,
+            Slot::Obs(i) => &self.observations[i].1,
+        }
+    }
+
+    fn read(ctx: &Ctx<'_>, root: &El, limits: &Limits) -> Result<Model> {
+        let d = root.need(ctx, "Discount")?;
+        let discount: f64 = d
+            .text
+            .trim()
+            .parse()
+            .ok()
+            .filter(|g: &f64| (0.0..=1.0).contains(g))
+            .ok_or_else(|| {
+                ctx.err(
+                    d.pos,
+                    format!(
+                        "<Discount> must be a number in [0, 1], found {:?}",
+                        d.text.trim()
+                    ),
+                )
+            })?;
+        let vars = root.need(ctx, "Variable")?;
+        let mut states = Vec::new();
+        let mut observations = Vec::new();
+        let mut actions = Vec::new();
+        let mut names: HashMap<String, Slot> = HashMap::new();
+        let mut name = |ctx: &Ctx<'_>, el: &El, n: &str, slot: Slot| -> Result<()> {
+            if names.insert(n.to_string(), slot).is_some() {
+                return Err(ctx.err(el.pos, format!("the variable name `{n}` is used twice")));
+            }
+            Ok(())
+        };
+        for v in &vars.children {
+            let attr = |a: &str| {
+                v.attr(a)
+                    .map(str::trim)
+                    .filter(|s| !s.is_empty())
+                    .ok_or_else(|| ctx.err(v.pos, format!("<{}> needs a `{a}` attribute", v.name)))
+            };
+            match v.name.as_str() {
+                "StateVar" => {
+                    let (prev, curr) = (attr("vnamePrev")?, attr("vnameCurr")?);
+                    let i = states.len();
+                    name(ctx, v, prev, Slot::Prev(i))?;
+                    name(ctx, v, curr, Slot::Curr(i))?;
+                    states.push(StateVar {
+                        prev: prev.to_string(),
+                        curr: curr.to_string(),
+                        domain: Domain::read(ctx, v, "s", limits)?,
+                    });
+                }
+                "ObsVar" => {
+                    let n = attr("vname")?;
+                    name(ctx, v, n, Slot::Obs(observations.len()))?;
+                    observations.push((n.to_string(), Domain::read(ctx, v, "o", limits)?));
+                }
+                "ActionVar" => {
+                    let n = attr("vname")?;
+                    name(ctx, v, n, Slot::Action)?;
+                    actions.push((n.to_string(), Domain::read(ctx, v, "a", limits)?, v.pos));
+                }
+                "RewardVar" => {
+                    attr("vname")?;
+                }
+                other => {
+                    return Err(ctx.err(v.pos, format!("unexpected <{other}> in <Variable>; expected <StateVar>, <ObsVar>, <ActionVar> or <RewardVar>")))
+                }
+            }
+        }
+        if states.is_empty() || observations.is_empty() {
+            return Err(ctx.err(
+                vars.pos,
+                "<Variable> needs at least one <StateVar> and one <ObsVar>",
+            ));
+        }
+        let action = match actions.len() {
+            1 => {
+                let (n, d, _) = actions.pop().expect("one");
+                (n, d)
+            }
+            0 => return Err(ctx.err(vars.pos, "<Variable> needs an <ActionVar>")),
+            _ => {
+                return Err(ctx.err(
+                    actions[1].2,
+                    "more than one <ActionVar>: multi-agent POMDPX models are not supported",
+                ))
+            }
+        };
+        let mut m = Model {
+            discount,
+            states,
+            observations,
+            action,
+            names,
+            initial: Vec::new(),
+            transitions: Vec::new(),
+            obs_functions: Vec::new(),
+            rewards: Vec::new(),
+        };
+        m.initial = m.read_section(ctx, root, "InitialStateBelief", "CondProb", limits)?;
+        m.transitions = m.read_section(ctx, root, "StateTransitionFunction", "CondProb", limits)?;
+        m.obs_functions = m.read_section(ctx, root, "ObsFunction", "CondProb", limits)?;
+        m.rewards = match root.child("RewardFunction") {
+            Some(_) => m.read_section(ctx, root, "RewardFunction", "Func", limits)?,
+            None => Vec::new(),
+        };
+        Ok(m)
+    }
+
+    fn read_section(
+        &self,
+        ctx: &Ctx<'_>,
+        root: &El,
+        section: &str,
+        item: &str,
+        limits: &Limits,
+    ) -> Result<Vec<Table>> {
+        let sec = root.need(ctx, section)?;
+        let mut out = Vec::new();
+        for c in &sec.children {
+            if c.name != item {
+                return Err(ctx.err(
+                    c.pos,
+                    format!("unexpected <{}> in <{section}>; expected <{item}>", c.name),
+                ));
+            }
+            out.push(self.read_table(ctx, c, item == "CondProb", limits)?);
+        }
+        Ok(out)
+    }
+
+    fn slot(&self, ctx: &Ctx<'_>, el: &El, name: &str) -> Result<Slot> {
+        self.names
+            .get(name)
+            .copied()
+            .ok_or_else(|| ctx.err(el.pos, format!("`{name}` is not a declared variable")))
+    }
+
+    /// A `<CondProb>` (its parents, then its variable) or a `<Func>` (its parents only).
+    fn read_table(&self, ctx: &Ctx<'_>, el: &El, cond: bool, limits: &Limits) -> Result<Table> {
+        let var = el.need(ctx, "Var")?;
+        let var_name = var.text.trim();
+        let parent = el.need(ctx, "Parent")?;
+        let mut slots = Vec::new();
+        for p in parent.text.split_ascii_whitespace() {
+            if p != "null" {
+                slots.push(self.slot(ctx, parent, p)?);
+            }
+        }
+        if cond {
+            slots.push(self.slot(ctx, var, var_name)?);
+        } else if self.names.contains_key(var_name) {
+            return Err(ctx.err(
+                var.pos,
+                format!("the <Func> of `{var_name}`: expected the <RewardVar>'s name"),
+            ));
+        }
+        let sizes: Vec<usize> = slots.iter().map(|&s| self.domain(s).len()).collect();
+        let cells = sizes
+            .iter()
+            .try_fold(1usize, |a, &n| a.checked_mul(n))
+            .filter(|&n| n <= limits.max_entries && (n as u64).saturating_mul(8) <= limits.max_bytes)
+            .ok_or_else(|| {
+                ctx.err(
+                    el.pos,
+                    format!(
+                        "this table has {} cells (the product of its variables' sizes {sizes:?}), more than the limits allow",
+                        sizes.iter().map(|&n| n as f64).product::<f64>()
+                    ),
+                )
+            })?;
+        let param = el.need(ctx, "Parameter")?;
+        if let Some(t) = param.attr("type") {
+            if t.trim() != "TBL" {
+                return Err(ctx.err(
+                    param.pos,
+                    format!("<Parameter type=\"{}\">: only the table form TBL is supported (not decision diagrams)", t.trim()),
+                ));
+            }
+        }
+        let mut data = vec![0.0; cells];
+        for entry in &param.children {
+            if entry.name != "Entry" {
+                return Err(ctx.err(
+                    entry.pos,
+                    format!(
+                        "unexpected <{}> in <Parameter>; expected <Entry>",
+                        entry.name
+                    ),
+                ));
+            }
+            self.fill(ctx, entry, &slots, &sizes, cond, &mut data)?;
+        }
+        Ok(Table {
+            slots,
+            sizes,
+            data,
+            pos: el.pos,
+        })
+    }
+
+    /// Writes one `<Entry>` into `data`.
+    fn fill(
+        &self,
+        ctx: &Ctx<'_>,
+        entry: &El,
+        slots: &[Slot],
+        sizes: &[usize],
+        cond: bool,
+        data: &mut [f64],
+    ) -> Result<()> {
+        #[derive(Clone, Copy, PartialEq)]
+        enum Tok {
+            At(usize),
+            Star,
+            Dash,
+        }
+        let inst = entry.need(ctx, "Instance")?;
+        let tokens: Vec<&str> = inst.text.split_ascii_whitespace().collect();
+        if tokens.len() != slots.len() {
+            return Err(ctx.err(
+                inst.pos,
+                format!(
+                    "<Instance> has {} tokens; expected {} (one per {})",
+                    tokens.len(),
+                    slots.len(),
+                    if cond {
+                        "parent and one for the variable"
+                    } else {
+                        "parent"
+                    }
+                ),
+            ));
+        }
+        let mut toks = Vec::with_capacity(tokens.len());
+        for (k, t) in tokens.iter().enumerate() {
+            toks.push(match *t {
+                "*" => Tok::Star,
+                "-" => Tok::Dash,
+                v => Tok::At(self.domain(slots[k]).index.get(v).copied().ok_or_else(|| {
+                    ctx.err(
+                        inst.pos,
+                        format!("`{v}` is not a value of the variable in position {}", k + 1),
+                    )
+                })?),
+            });
+        }
+        let table_name = if cond { "ProbTable" } else { "ValueTable" };
+        let table = entry.need(ctx, table_name)?;
+        let words: Vec<&str> = table.text.split_ascii_whitespace().collect();
+        let dashes: Vec<usize> = (0..toks.len()).filter(|&k| toks[k] == Tok::Dash).collect();
+        let needed: usize = dashes.iter().map(|&k| sizes[k]).product();
+        enum Values {
+            Numbers(Vec<f64>),
+            Identity,
+            Uniform(f64),
+        }
+        let values = match words[..] {
+            ["identity"] if cond => {
+                if dashes.len() != 2 || sizes[dashes[0]] != sizes[dashes[1]] {
+                    return Err(ctx.err(table.pos, "`identity` needs exactly two `-` positions of the same size in the <Instance>"));
+                }
+                Values::Identity
+            }
+            ["uniform"] if cond => {
+                let last = toks.len() - 1;
+                if matches!(toks[last], Tok::At(_)) {
+                    return Err(ctx.err(table.pos, "`uniform` needs `*` or `-` for the variable itself (the last <Instance> token)"));
+                }
+                Values::Uniform(1.0 / sizes[last] as f64)
+            }
+            _ => {
+                let mut v = Vec::with_capacity(words.len().min(needed));
+                for w in &words {
+                    v.push(
+                        w.parse::<f64>()
+                            .ok()
+                            .filter(|x| x.is_finite())
+                            .ok_or_else(|| {
+                                ctx.err(
+                                    table.pos,
+                                    format!(
+                                        "<{table_name}>: `{w}` is not a finite number{}",
+                                        if cond {
+                                            " (nor identity / uniform)"
+                                        } else {
+                                            ""
+                                        }
+                                    ),
+                                )
+                            })?,
+                    );
+                }
+                if v.len() != needed {
+                    return Err(ctx.err(
+                        table.pos,
+                        format!("<{table_name}> has {} numbers; the `-` positions of the <Instance> need {needed}", v.len()),
+                    ));
+                }
+                Values::Numbers(v)
+            }
+        };
+        // every assignment of the `*` and `-` positions, the last position fastest
+        let free: Vec<usize> = (0..toks.len())
+            .filter(|&k| !matches!(toks[k], Tok::At(_)))
+            .collect();
+        let mut digits: Vec<usize> = toks
+            .iter()
+            .map(|t| match t {
+                Tok::At(i) => *i,
+                _ => 0,
+            })
+            .collect();
+        loop {
+            let mut at = 0;
+            for (k, &d) in digits.iter().enumerate() {
+                at = at * sizes[k] + d;
+            }
+            data[at] = match &values {
+                Values::Numbers(v) => {
+                    let mut i = 0;
+                    for &k in &dashes {
+                        i = i * sizes[k] + digits[k];
+                    }
+                    v[i]
+                }
+                Values::Identity => f64::from(u8::from(digits[dashes[0]] == digits[dashes[1]])),
+                Values::Uniform(p) => *p,
+            };
+            // the next assignment
+            let mut carry = true;
+            for &k in free.iter().rev() {
+                digits[k] += 1;
+                if digits[k] < sizes[k] {
+                    carry = false;
+                    break;
+                }
+                digits[k] = 0;
+            }
+            if carry {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// The one `<CondProb>` of `var` in `tables`, its leading slots all allowed by `parents_ok`.
+    fn cond_for<'a>(
+        &self,
+        ctx: &Ctx<'_>,
+        tables: &'a [Table],
+        var: Slot,
+        section: &str,
+        parents_ok: impl Fn(Slot) -> bool,
+        opts: &ReadOptions,
+    ) -> Result<&'a Table> {
+        let mut found = tables.iter().filter(|t| t.slots.last() == Some(&var));
+        let name = self.slot_name(var);
+        let t = found
+            .next()
+            .ok_or_else(|| ctx.err(0, format!("<{section}> has no <CondProb> for `{name}`")))?;
+        if let Some(again) = found.next() {
+            return Err(ctx.err(
+                again.pos,
+                format!("a second <CondProb> for `{name}` in <{section}>"),
+            ));
+        }
+        let parents = &t.slots[..t.slots.len() - 1];
+        if let Some(&bad) = parents.iter().find(|&&p| !parents_ok(p)) {
+            return Err(ctx.err(
+                t.pos,
+                format!(
+                    "`{}` as a parent of `{name}` in <{section}> is not supported",
+                    self.slot_name(bad)
+                ),
+            ));
+        }
+        // every row is a distribution
+        let n = *t.sizes.last().expect("the variable");
+        for (r, row) in t.data.chunks(n).enumerate() {
+            let sum: f64 = row.iter().sum();
+            if row.iter().any(|&p| p < 0.0) || (sum - 1.0).abs() > opts.row_tolerance {
+                let mut rest = r;
+                let mut values = Vec::new();
+                for (k, &size) in t.sizes[..t.sizes.len() - 1].iter().enumerate().rev() {
+                    values.push(format!(
+                        "{}={}",
+                        self.slot_name(parents[k]),
+                        self.domain(parents[k]).values[rest % size]
+                    ));
+                    rest /= size;
+                }
+                values.reverse();
+                return Err(ctx.err(
+                    t.pos,
+                    format!("the distribution of `{name}` given ({}) sums to {sum} or has a negative entry; expected probabilities summing to 1", values.join(", ")),
+                ));
+            }
+        }
+        Ok(t)
+    }
+
+    fn slot_name(&self, s: Slot) -> &str {
+        match s {
+            Slot::Action => &self.action.0,
+            Slot::Prev(i) => &self.states[i].prev,
+            Slot::Curr(i) => &self.states[i].curr,
+            Slot::Obs(i) => &self.observations[i].0,
+        }
+    }
+
+    /// The flat model.
+    fn flatten(&self, ctx: &Ctx<'_>, opts: &ReadOptions) -> Result<TabularPomdp> {
+        let limits = &opts.limits;
+        let state_sizes: Vec<usize> = self.states.iter().map(|v| v.domain.len()).collect();
+        let obs_sizes: Vec<usize> = self.observations.iter().map(|v| v.1.len()).collect();
+        let product = |sizes: &[usize], max: usize, what: &str| -> Result<usize> {
+            sizes
+                .iter()
+                .try_fold(1usize, |a, &n| a.checked_mul(n))
+                .filter(|&n| n <= max)
+                .ok_or_else(|| {
+                    ctx.err(0, format!("the product of the {what} variables' sizes {sizes:?} is more than the limit of {max} {what}s"))
+                })
+        };
+        let n_s = product(&state_sizes, limits.max_states, "state")?;
+        let n_o = product(&obs_sizes, limits.max_observations, "observation")?;
+        let n_a = self.action.1.len();
+        if n_a > limits.max_actions || n_s.saturating_mul(n_a) > limits.max_rows {
+            return Err(ctx.err(
+                0,
+                format!(
+                    "{n_s} states × {n_a} actions is more than the limit of {} rows",
+                    limits.max_rows
+                ),
+            ));
+        }
+        let estimate = Limits::estimate_bytes(n_s, n_a, 2 * n_s * n_a);
+        if estimate > limits.max_bytes as u128 {
+            return Err(ctx.err(0, format!("the flat model of {n_s} states and {n_a} actions needs about {:.0} MB, more than the {:.0} MB allowed", estimate as f64 / 1e6, limits.max_bytes as f64 / 1e6)));
+        }
+        let is_prev = |s: Slot| matches!(s, Slot::Prev(_));
+        let trans: Vec<&Table> = (0..self.states.len())
+            .map(|i| {
+                self.cond_for(
+                    ctx,
+                    &self.transitions,
+                    Slot::Curr(i),
+                    "StateTransitionFunction",
+                    |p| p == Slot::Action || is_prev(p),
+                    opts,
+                )
+            })
+            .collect::<Result<_>>()?;
+        let obs: Vec<&Table> = (0..self.observations.len())
+            .map(|j| {
+                self.cond_for(
+                    ctx,
+                    &self.obs_functions,
+                    Slot::Obs(j),
+                    "ObsFunction",
+                    |p| p == Slot::Action || matches!(p, Slot::Curr(_)),
+                    opts,
+                )
+            })
+            .collect::<Result<_>>()?;
+        let init: Vec<&Table> = (0..self.states.len())
+            .map(|i| {
+                self.cond_for(
+                    ctx,
+                    &self.initial,
+                    Slot::Prev(i),
+                    "InitialStateBelief",
+                    |_| false,
+                    opts,
+                )
+            })
+            .collect::<Result<_>>()?;
+        for r in &self.rewards {
+            if let Some(&bad) = r
+                .slots
+                .iter()
+                .find(|&&p| !(p == Slot::Action || is_prev(p)))
+            {
+                return Err(ctx.err(r.pos, format!("`{}` as a parent of a reward <Func> is not supported (the action and previous-step state variables are)", self.slot_name(bad))));
+            }
+        }
+        // the value of a slot in (action a, state digits)
+        let value = |s: Slot, a: usize, digits: &[usize]| match s {
+            Slot::Action => a,
+            Slot::Prev(i) | Slot::Curr(i) => digits[i],
+            Slot::Obs(_) => 0,
+        };
+        let decode = |mut s: usize, digits: &mut [usize]| {
+            for (k, &n) in state_sizes.iter().enumerate().rev() {
+                digits[k] = s % n;
+                s /= n;
+            }
+        };
+        let mut digits = vec![0usize; self.states.len()];
+        // the product of one distribution per variable, as (flat index, probability)
+        let product_rows = |tables: &[&Table],
+                            sizes: &[usize],
+                            a: usize,
+                            digits: &[usize],
+                            out: &mut Vec<(usize, f64)>| {
+            out.clear();
+            out.push((0, 1.0));
+            for (t, &n) in tables.iter().zip(sizes) {
+                let parents = &t.slots[..t.slots.len() - 1];
+                let base = t.row(parents.iter().map(|&p| value(p, a, digits)));
+                let row = &t.data[base..base + n];
+                let len = out.len();
+                for k in 0..len {
+                    let (idx, p) = out[k];
+                    let mut first = true;
+                    for (v, &q) in row.iter().enumerate() {
+                        if q == 0.0 {
+                            continue;
+                        }
+                        if first {
+                            out[k] = (idx * n + v, p * q);
+                            first = false;
+                        } else {
+                            out.push((idx * n + v, p * q));
+                        }
+                    }
+                    if first {
+                        out[k] = (usize::MAX, 0.0);
+                    }
+                }
+                out.retain(|e| e.0 != usize::MAX);
+                // keep the row-major order of the indices
+                if out.len() > len {
+                    out.sort_unstable_by_key(|e| e.0);
+                }
+            }
+        };
+        let mut entries = 0usize;
+        let mut row = Vec::new();
+        let mut transitions = Vec::with_capacity(n_a);
+        let mut observations = Vec::with_capacity(n_a);
+        let mut reward_sa = vec![0.0; n_s * n_a];
+        for a in 0..n_a {
+            let mut rows = Vec::with_capacity(n_s);
+            let mut orows = Vec::with_capacity(n_s);
+            for s in 0..n_s {
+                decode(s, &mut digits);
+                product_rows(&trans, &state_sizes, a, &digits, &mut row);
+                entries += row.len();
+                rows.push(row.clone());
+                product_rows(&obs, &obs_sizes, a, &digits, &mut row);
+                entries += row.len();
+                orows.push(row.clone());
+                reward_sa[a * n_s + s] = self
+                    .rewards
+                    .iter()
+                    .map(|r| r.at(r.slots.iter().map(|&p| value(p, a, &digits))))
+                    .sum();
+                if entries > limits.max_entries {
+                    return Err(ctx.err(
+                        0,
+                        format!(
+                            "the flat model has more than {} non-zero entries",
+                            limits.max_entries
+                        ),
+                    ));
+                }
+            }
+            transitions.push(SparseMatrix::from_rows(n_s, rows));
+            observations.push(SparseMatrix::from_rows(n_o, orows));
+        }
+        let mut initial = Vec::with_capacity(n_s);
+        for s in 0..n_s {
+            decode(s, &mut digits);
+            initial.push(
+                init.iter()
+                    .enumerate()
+                    .map(|(i, t)| t.data[digits[i]])
+                    .product(),
+            );
+        }
+        let joined = |domains: Vec<&Domain>, n: usize| -> Option<Vec<String>> {
+            let mut names = Vec::with_capacity(n);
+            let sizes: Vec<usize> = domains.iter().map(|d| d.len()).collect();
+            let mut d = vec![0usize; domains.len()];
+            for mut i in 0..n {
+                for (k, &size) in sizes.iter().enumerate().rev() {
+                    d[k] = i % size;
+                    i /= size;
+                }
+                names.push(
+                    domains
+                        .iter()
+                        .zip(&d)
+                        .map(|(dom, &v)| dom.values[v].as_str())
+                        .collect::<Vec<_>>()
+                        .join("_"),
+                );
+            }
+            let unique: std::collections::HashSet<&String> = names.iter().collect();
+            (unique.len() == names.len()).then_some(names)
+        };
+        let parts = TabularParts {
+            discount: self.discount,
+            value_kind: ValueKind::Reward,
+            transitions,
+            observations,
+            reward_sa,
+            outcome_rewards: None,
+            initial,
+            state_names: joined(self.states.iter().map(|v| &v.domain).collect(), n_s),
+            action_names: Some(self.action.1.values.clone()),
+            observation_names: joined(self.observations.iter().map(|v| &v.1).collect(), n_o),
+        };
+        TabularPomdp::new(parts).map_err(|e| ctx.err(0, e.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TIGER: &str = r#"<?xml version='1.0' encoding='ISO-8859-1'?>
+<pomdpx version='0.1' id='tiger'>
+<Discount>0.95</Discount>
+<Variable>
+<StateVar vnamePrev="state_0" vnameCurr="state_1" fullyObs="false"><ValueEnum>tiger-left tiger-right</ValueEnum></StateVar>
+<ObsVar vname="obs_sensor"><ValueEnum>obs-left obs-right</ValueEnum></ObsVar>
+<ActionVar vname="action_agent"><ValueEnum>listen open-left open-right</ValueEnum></ActionVar>
+<RewardVar vname="reward_agent"/>
+</Variable>
+<InitialStateBelief><CondProb><Var>state_0</Var><Parent>null</Parent>
+<Parameter type="TBL"><Entry><Instance>-</Instance><ProbTable>0.5 0.5</ProbTable></Entry></Parameter></CondProb></InitialStateBelief>
+<StateTransitionFunction><CondProb><Var>state_1</Var><Parent>action_agent state_0</Parent>
+<Parameter type="TBL">
+<Entry><Instance>listen - -</Instance><ProbTable>identity</ProbTable></Entry>
+<Entry><Instance>open-left * *</Instance><ProbTable>0.5</ProbTable></Entry>
+<Entry><Instance>open-right * -</Instance><ProbTable>uniform</ProbTable></Entry>
+</Parameter></CondProb></StateTransitionFunction>
+<ObsFunction><CondProb><Var>obs_sensor</Var><Parent>action_agent state_1</Parent>
+<Parameter type="TBL">
+<Entry><Instance>listen - -</Instance><ProbTable>0.85 0.15 0.15 0.85</ProbTable></Entry>
+<Entry><Instance>open-left * *</Instance><ProbTable>0.5</ProbTable></Entry>
+<Entry><Instance>open-right * *</Instance><ProbTable>0.5</ProbTable></Entry>
+</Parameter></CondProb></ObsFunction>
+<RewardFunction><Func><Var>reward_agent</Var><Parent>action_agent state_0</Parent>
+<Parameter type="TBL">
+<Entry><Instance>listen *</Instance><ValueTable>-1</ValueTable></Entry>
+<Entry><Instance>open-left -</Instance><ValueTable>-100 10</ValueTable></Entry>
+<Entry><Instance>open-right tiger-left</Instance><ValueTable>10</ValueTable></Entry>
+<Entry><Instance>open-right tiger-right</Instance><ValueTable>-100</ValueTable></Entry>
+</Parameter></Func></RewardFunction>
+</pomdpx>"#;
+
+    #[test]
+    fn tiger_reads_as_the_builtin_tiger() {
+        let m = read_pomdpx(TIGER.as_bytes(), "tiger.pomdpx").unwrap();
+        let b = crate::gen::Builtin::Tiger.build().unwrap();
+        assert_eq!((m.n_states(), m.n_actions(), m.n_observations()), (2, 3, 2));
+        assert_eq!(m.discount(), 0.95);
+        for a in 0..3 {
+            for s in 0..2 {
+                assert_eq!(m.reward(s, a), b.reward(s, a), "R({s}, {a})");
+                for s2 in 0..2 {
+                    let (x, y) = (m.transition(a).get(s, s2), b.transition(a).get(s, s2));
+                    assert!((x - y).abs() < 1e-12, "T({s}, {a}, {s2}) {x} {y}");
+                    let (x, y) = (m.observation(a).get(s, s2), b.observation(a).get(s, s2));
+                    assert!((x - y).abs() < 1e-12, "O({a}, {s}, {s2}) {x} {y}");
+                }
+            }
+        }
+        assert_eq!(m.initial_belief(), &[0.5, 0.5]);
+    }
+
+    #[test]
+    fn factored_states_multiply() {
+        // two independent coins, each flipped by the action `flip`, one noisy sensor of coin 0
+        let text = r#"<pomdpx><Discount>0.9</Discount><Variable>
+<StateVar vnamePrev="a0" vnameCurr="a1"><NumValues>2</NumValues></StateVar>
+<StateVar vnamePrev="b0" vnameCurr="b1"><NumValues>3</NumValues></StateVar>
+<ObsVar vname="o"><NumValues>2</NumValues></ObsVar>
+<ActionVar vname="act"><ValueEnum>stay flip</ValueEnum></ActionVar>
+<RewardVar vname="r"/></Variable>
+<InitialStateBelief>
+<CondProb><Var>a0</Var><Parent>null</Parent><Parameter><Entry><Instance>-</Instance><ProbTable>0.25 0.75</ProbTable></Entry></Parameter></CondProb>
+<CondProb><Var>b0</Var><Parent>null</Parent><Parameter><Entry><Instance>-</Instance><ProbTable>uniform</ProbTable></Entry></Parameter></CondProb>
+</InitialStateBelief>
+<StateTransitionFunction>
+<CondProb><Var>a1</Var><Parent>act a0</Parent><Parameter>
+<Entry><Instance>stay - -</Instance><ProbTable>identity</ProbTable></Entry>
+<Entry><Instance>flip - -</Instance><ProbTable>0 1 1 0</ProbTable></Entry></Parameter></CondProb>
+<CondProb><Var>b1</Var><Parent>b0</Parent><Parameter>
+<Entry><Instance>- -</Instance><ProbTable>identity</ProbTable></Entry></Parameter></CondProb>
+</StateTransitionFunction>
+<ObsFunction><CondProb><Var>o</Var><Parent>a1</Parent><Parameter>
+<Entry><Instance>- -</Instance><ProbTable>0.9 0.1 0.2 0.8</ProbTable></Entry></Parameter></CondProb></ObsFunction>
+<RewardFunction>
+<Func><Var>r</Var><Parent>a0</Parent><Parameter><Entry><Instance>s1</Instance><ValueTable>1</ValueTable></Entry></Parameter></Func>
+<Func><Var>r</Var><Parent>act b0</Parent><Parameter><Entry><Instance>flip -</Instance><ValueTable>-1 -2 -3</ValueTable></Entry></Parameter></Func>
+</RewardFunction></pomdpx>"#;
+        let m = read_pomdpx(text.as_bytes(), "coins.pomdpx").unwrap();
+        assert_eq!((m.n_states(), m.n_actions(), m.n_observations()), (6, 2, 2));
+        // state = a·3 + b
+        let b0 = m.initial_belief();
+        assert!((b0[0] - 0.25 / 3.0).abs() < 1e-12 && (b0[5] - 0.75 / 3.0).abs() < 1e-12);
+        // flip moves a and keeps b: (a=0, b=2) = 2 → (a=1, b=2) = 5
+        assert_eq!(m.transition(1).get(2, 5), 1.0);
+        assert_eq!(m.transition(0).get(2, 2), 1.0);
+        assert!((m.observation(0).get(4, 1) - 0.8).abs() < 1e-12);
+        assert_eq!(m.reward(4, 1), 1.0 - 2.0);
+        assert_eq!(m.reward(4, 0), 1.0);
+        assert_eq!(m.state_names().unwrap()[4], "s1_s1");
+    }
+
+    fn error_of(text: &str) -> String {
+        read_pomdpx(text.as_bytes(), "bad.pomdpx")
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn errors_say_where_and_what() {
+        let e = error_of(&TIGER.replace("0.85 0.15 0.15 0.85", "0.85 0.15 0.15"));
+        assert!(
+            e.contains("bad.pomdpx:") && e.contains("has 3 numbers") && e.contains("need 4"),
+            "{e}"
+        );
+        let e = error_of(&TIGER.replace(
+            "listen - -</Instance><ProbTable>0.85",
+            "listen - - -</Instance><ProbTable>0.85",
+        ));
+        assert!(e.contains("<Instance> has 4 tokens; expected 3"), "{e}");
+        let e = error_of(&TIGER.replace("open-right tiger-left", "open-right tiger-middle"));
+        assert!(e.contains("`tiger-middle` is not a value"), "{e}");
+        let e = error_of(&TIGER.replace("0.85 0.15 0.15 0.85", "0.85 0.25 0.15 0.85"));
+        assert!(
+            e.contains("sums to") && e.contains("action_agent=listen"),
+            "{e}"
+        );
+        let e = error_of(&TIGER.replace("<Discount>0.95", "<Discount>1.5"));
+        assert!(e.contains("<Discount> must be a number in [0, 1]"), "{e}");
+        let e = error_of(&TIGER.replace("</ObsFunction>", ""));
+        assert!(e.contains("not well-formed XML"), "{e}");
+        let e = error_of(&TIGER.replace(
+            "<Parameter type=\"TBL\">\n<Entry><Instance>listen - -</Instance><ProbTable>identity",
+            "<Parameter type=\"DD\">\n<Entry><Instance>listen - -</Instance><ProbTable>identity",
+        ));
+        assert!(e.contains("only the table form TBL"), "{e}");
+        // the line of the ObsFunction's faulty table
+        let line = TIGER.lines().position(|l| l.contains("0.85 0.15")).unwrap() + 1;
+        let e = error_of(&TIGER.replace("0.85 0.15 0.15 0.85", "0.85 x 0.15 0.85"));
+        assert!(
+            e.contains(&format!(":{line}:")) && e.contains("`x` is not a finite number"),
+            "{e}"
+        );
+        assert!(error_of("<notpomdpx/>").contains("no <pomdpx> element"));
+        assert!(error_of("discount: 0.95").contains("no <pomdpx>"));
+        // a table too large for the limits is refused before it is allocated
+        let opts = ReadOptions {
+            limits: Limits {
+                max_entries: 5,
+                ..Limits::default()
+            },
+            ..ReadOptions::default()
+        };
+        let e = read_pomdpx_with(TIGER.as_bytes(), "big.pomdpx", &opts)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("more than the limits allow"), "{e}");
+    }
+
+    #[test]
+    fn xml_is_told_from_pomdp_text() {
+        assert!(looks_like_xml(b"  \n<?xml version='1.0'?>"));
+        assert!(looks_like_xml(b"\xEF\xBB\xBF<pomdpx>"));
+        assert!(!looks_like_xml(b"discount: 0.95"));
+        assert!(!looks_like_xml(b""));
+    }
+}
