@@ -8,14 +8,7 @@ use libfuzzer_sys::fuzz_target;
 fuzz_target!(|data: &[u8]| {
     // small limits keep each run fast; the limit checks themselves are under test too
     let opts = ReadOptions {
-        limits: Limits {
-            max_states: 4096,
-            max_actions: 256,
-            max_observations: 4096,
-            max_rows: 1 << 16,
-            max_entries: 1 << 18,
-            max_bytes: 256 << 20,
-        },
+        limits: Limits::small(),
         ..ReadOptions::default()
     };
     match read_pomdp_with(data, "fuzz.pomdp", &opts) {

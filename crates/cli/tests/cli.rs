@@ -256,52 +256,32 @@ fn eval_plans_online_with_pomcp() {
         "--sim-len",
         "3",
     ]);
-    // POMCPOW with its particle filter: the same keys, the same figures at one thread or two
-    let w = [
-        "eval",
-        "tiger",
-        "--planner",
-        "pomcpow",
-        "--simulations",
-        "300",
-        "--sim-num",
-        "4",
-        "--sim-len",
-        "10",
-        "--seed",
-        "2",
-        "--json",
-    ];
-    let p1 = json(&String::from_utf8(with_threads("1", &w).stdout).unwrap());
-    let p2 = json(&String::from_utf8(with_threads("2", &w).stdout).unwrap());
-    assert_eq!(
-        (&p1["planner"], &p1["steps"]),
-        (&serde_json::json!("pomcpow"), &serde_json::json!(40))
-    );
-    assert_eq!(figures(&p1), figures(&p2));
-    // PFT with exact beliefs and QMDP-on-the-belief leaves: the same at one thread or two
-    let w = [
-        "eval",
-        "tiger",
-        "--planner",
-        "pft",
-        "--simulations",
-        "300",
-        "--sim-num",
-        "4",
-        "--sim-len",
-        "10",
-        "--seed",
-        "2",
-        "--json",
-    ];
-    let f1 = json(&String::from_utf8(with_threads("1", &w).stdout).unwrap());
-    let f2 = json(&String::from_utf8(with_threads("2", &w).stdout).unwrap());
-    assert_eq!(
-        (&f1["planner"], &f1["steps"]),
-        (&serde_json::json!("pft"), &serde_json::json!(40))
-    );
-    assert_eq!(figures(&f1), figures(&f2));
+    // POMCPOW with its particle filter, PFT with exact beliefs and QMDP-on-the-belief leaves:
+    // the same keys, the same figures at one thread or two
+    for planner in ["pomcpow", "pft"] {
+        let w = [
+            "eval",
+            "tiger",
+            "--planner",
+            planner,
+            "--simulations",
+            "300",
+            "--sim-num",
+            "4",
+            "--sim-len",
+            "10",
+            "--seed",
+            "2",
+            "--json",
+        ];
+        let p1 = json(&String::from_utf8(with_threads("1", &w).stdout).unwrap());
+        let p2 = json(&String::from_utf8(with_threads("2", &w).stdout).unwrap());
+        assert_eq!(
+            (&p1["planner"], &p1["steps"]),
+            (&serde_json::json!(planner), &serde_json::json!(40))
+        );
+        assert_eq!(figures(&p1), figures(&p2), "{planner}");
+    }
     let t = json(&ok(&[
         "eval",
         "tiger",

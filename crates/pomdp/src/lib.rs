@@ -32,6 +32,7 @@ pub mod rng;
 pub mod sim;
 pub mod sparse;
 pub mod tabular;
+mod xml;
 
 pub use error::{Diagnostic, ParseError, PomdpError, Result};
 pub use model::{

@@ -26,14 +26,7 @@ fn corpus(name: &str) -> Vec<(PathBuf, Vec<u8>)> {
 #[test]
 fn pomdpx_reader_corpus() {
     let opts = ReadOptions {
-        limits: Limits {
-            max_states: 4096,
-            max_actions: 256,
-            max_observations: 4096,
-            max_rows: 1 << 16,
-            max_entries: 1 << 18,
-            max_bytes: 256 << 20,
-        },
+        limits: Limits::small(),
         ..ReadOptions::default()
     };
     let files = corpus("pomdpx_reader");
@@ -63,14 +56,7 @@ fn pomdpx_reader_corpus() {
 #[test]
 fn pomdp_reader_corpus() {
     let opts = ReadOptions {
-        limits: Limits {
-            max_states: 4096,
-            max_actions: 256,
-            max_observations: 4096,
-            max_rows: 1 << 16,
-            max_entries: 1 << 18,
-            max_bytes: 256 << 20,
-        },
+        limits: Limits::small(),
         ..ReadOptions::default()
     };
     let files = corpus("pomdp_reader");

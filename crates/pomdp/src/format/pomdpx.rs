@@ -28,10 +28,11 @@ use quick_xml::events::Event;
 use quick_xml::Reader;
 
 use super::reader::{Limits, ReadOptions};
-use crate::error::{Diagnostic, ParseError, PomdpError, Result};
+use crate::error::Result;
 use crate::model::ValueKind;
 use crate::sparse::SparseMatrix;
 use crate::tabular::{TabularParts, TabularPomdp};
+use crate::xml::{read_located, XmlCtx};
 
 /// Reads a POMDPX model from text. `file` names the source in messages.
 pub fn read_pomdpx(text: &[u8], file: &str) -> Result<TabularPomdp> {
@@ -70,36 +71,7 @@ pub fn looks_like_xml(text: &[u8]) -> bool {
 /// The deepest element nesting accepted (POMDPX needs 6).
 const MAX_DEPTH: usize = 64;
 
-fn line_col(text: &str, pos: usize) -> (u32, u32) {
-    let pos = pos.min(text.len());
-    let before = &text.as_bytes()[..pos];
-    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
-    let start = before
-        .iter()
-        .rposition(|&b| b == b'\n')
-        .map_or(0, |i| i + 1);
-    let column = text[start..pos].chars().count() + 1;
-    (line as u32, column as u32)
-}
-
-struct Ctx<'t> {
-    file: &'t str,
-    text: &'t str,
-}
-
-impl Ctx<'_> {
-    fn err(&self, pos: u64, message: impl Into<String>) -> PomdpError {
-        let (line, column) = line_col(self.text, usize::try_from(pos).unwrap_or(usize::MAX));
-        PomdpError::Parse(ParseError {
-            file: self.file.to_string(),
-            diagnostics: vec![Diagnostic {
-                line,
-                column,
-                message: message.into(),
-            }],
-        })
-    }
-}
+type Ctx<'t> = XmlCtx<'t>;
 
 /// One element: its name, attributes, text and children, and where it starts.
 #[derive(Debug, Default)]
@@ -140,18 +112,7 @@ fn parse_tree(ctx: &Ctx<'_>) -> Result<El> {
     reader.config_mut().trim_text(true);
     let mut stack: Vec<El> = vec![El::default()];
     loop {
-        let pos = {
-            let mut p = usize::try_from(reader.buffer_position())
-                .unwrap_or(text.len())
-                .min(text.len());
-            while !text.is_char_boundary(p) {
-                p += 1;
-            }
-            (p + text[p..].len() - text[p..].trim_start().len()) as u64
-        };
-        let ev = reader
-            .read_event()
-            .map_err(|e| ctx.err(reader.error_position(), format!("not well-formed XML: {e}")))?;
+        let (pos, ev) = read_located(&mut reader, ctx)?;
         match ev {
             Event::Eof => break,
             Event::Start(ref e) | Event::Empty(ref e) => {

@@ -51,6 +51,22 @@ impl Limits {
     }
 }
 
+impl Limits {
+    /// Small limits for fuzzing and tests, where every run must be quick: 4096 states and
+    /// observations, 256 actions, 2^16 rows, 2^18 entries, 256 MiB (the limit checks are then
+    /// exercised too).
+    pub const fn small() -> Self {
+        Limits {
+            max_states: 4096,
+            max_actions: 256,
+            max_observations: 4096,
+            max_rows: 1 << 16,
+            max_entries: 1 << 18,
+            max_bytes: 256 << 20,
+        }
+    }
+}
+
 impl Default for Limits {
     /// 2^24 states and observations, 2^20 actions, 2^25 rows, 2^27 entries, and 4 GiB by the
     /// byte estimate (a caller with a memory budget sets `max_bytes` from it).

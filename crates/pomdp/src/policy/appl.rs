@@ -7,8 +7,10 @@ use std::fmt::Write as _;
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
 
+use crate::xml::{read_located, XmlCtx};
+
 use super::{AlphaVector, AlphaVectorPolicy};
-use crate::error::{Diagnostic, ParseError, PomdpError, Result};
+use crate::error::Result;
 
 /// Writes `policy` as APPL policy XML. `model` is the model's file name, recorded as pomdpsol
 /// records it.
@@ -101,35 +103,7 @@ pub fn write_policy_file(
     crate::io::write_with(path.as_ref(), |w| write_policy_to(w, policy, model))
 }
 
-fn line_col(text: &str, pos: usize) -> (u32, u32) {
-    let pos = pos.min(text.len());
-    let before = &text.as_bytes()[..pos];
-    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
-    let start = before
-        .iter()
-        .rposition(|&b| b == b'\n')
-        .map_or(0, |i| i + 1);
-    (line as u32, (pos - start + 1) as u32)
-}
-
-struct Ctx<'t> {
-    file: &'t str,
-    text: &'t str,
-}
-
-impl Ctx<'_> {
-    fn err(&self, pos: u64, message: impl Into<String>) -> PomdpError {
-        let (line, column) = line_col(self.text, usize::try_from(pos).unwrap_or(usize::MAX));
-        PomdpError::Parse(ParseError {
-            file: self.file.to_string(),
-            diagnostics: vec![Diagnostic {
-                line,
-                column,
-                message: message.into(),
-            }],
-        })
-    }
-}
+type Ctx<'t> = XmlCtx<'t>;
 
 fn attr_usize(ctx: &Ctx<'_>, pos: u64, e: &BytesStart<'_>, name: &str) -> Result<Option<usize>> {
     let tag = String::from_utf8_lossy(e.name().as_ref()).into_owned();
@@ -197,20 +171,7 @@ pub fn read_policy_named(
     let mut open: Option<Open> = None;
     let mut in_entry: Option<u64> = None;
     loop {
-        // where the next event starts: past the white space that trimming drops
-        let pos = {
-            let mut p = usize::try_from(reader.buffer_position())
-                .unwrap_or(text.len())
-                .min(text.len());
-            // the reader's offset may fall inside a multi-byte character (after a byte-order mark)
-            while !text.is_char_boundary(p) {
-                p += 1;
-            }
-            (p + text[p..].len() - text[p..].trim_start().len()) as u64
-        };
-        let ev = reader
-            .read_event()
-            .map_err(|e| ctx.err(reader.error_position(), format!("not well-formed XML: {e}")))?;
+        let (pos, ev) = read_located(&mut reader, &ctx)?;
         match ev {
             Event::Eof => break,
             Event::Start(_) | Event::Empty(_) => {

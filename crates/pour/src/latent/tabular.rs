@@ -585,6 +585,27 @@ mod tests {
     use super::*;
     use crate::latent::Scenario;
 
+    /// `task` with `glasses` receivers on 4 × 6 × 5 cells and a 15° grid.
+    fn coarse(task: TaskKind, glasses: usize) -> DiscretePour {
+        let model = LatentPour::new(Scenario {
+            task,
+            glasses,
+            ..Default::default()
+        })
+        .unwrap();
+        DiscretePour::new(
+            &model,
+            Discretisation {
+                target_cells: 4,
+                volume_cells: 6,
+                content_cells: 5,
+                angle_step_deg: 15.0,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    }
+
     #[test]
     fn the_discretised_model_is_a_valid_pomdp_and_round_trips() {
         for task in [
@@ -592,23 +613,7 @@ mod tests {
             TaskKind::MatchFirst,
             TaskKind::FixedServing,
         ] {
-            let model = LatentPour::new(Scenario {
-                task,
-                glasses: 3,
-                ..Default::default()
-            })
-            .unwrap();
-            let d = DiscretePour::new(
-                &model,
-                Discretisation {
-                    target_cells: 4,
-                    volume_cells: 6,
-                    content_cells: 5,
-                    angle_step_deg: 15.0,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
+            let d = coarse(task, 3);
             let m = &d.pomdp;
             assert_eq!(m.n_actions(), 8);
             assert_eq!(m.n_observations(), 6);
@@ -661,22 +666,7 @@ mod tests {
         // --tabular-cells 4,6,5 --tabular-angle-step 15`); it now reaches 1e-3 in a few hundred
         // trials. The fixes are in the solver (`NEGLIGIBLE_BELIEF`, exact keys of the upper
         // bound's points), whose own tests check each.
-        let model = LatentPour::new(Scenario {
-            glasses: 2,
-            ..Default::default()
-        })
-        .unwrap();
-        let d = DiscretePour::new(
-            &model,
-            Discretisation {
-                target_cells: 4,
-                volume_cells: 6,
-                content_cells: 5,
-                angle_step_deg: 15.0,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let d = coarse(TaskKind::EqualSplit, 2);
         assert_eq!(d.pomdp.n_states(), 241);
         let (_, lower, upper) = crate::latent::agents::solve_offline(&d, 2_000).unwrap();
         assert!(upper - lower <= 1e-3, "[{lower}, {upper}]");
