@@ -753,6 +753,22 @@ fn pour_reports_the_figure_of_merit_as_json() {
         ]));
         assert_eq!(v["time_per_step_s"], 0.005, "{v}");
         assert!(v["mean_error_pct"].as_f64().unwrap().is_finite(), "{v}");
+        // and a count of simulations per decision (the rollout planner's in all)
+        let v = json(&ok(&[
+            "pour",
+            "--glasses",
+            "2",
+            "--episodes",
+            "2",
+            "--planner",
+            planner,
+            "--simulations",
+            "24",
+            "--particles",
+            "300",
+            "--json",
+        ]));
+        assert!(v["mean_error_pct"].as_f64().unwrap().is_finite(), "{v}");
     }
     // the same seed, the same numbers, at one and two threads
     let args = [

@@ -65,10 +65,11 @@ pub struct Args {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
-    /// POMCP, POMCPOW and PFT: simulations per step, 1 to 10^8 (the rollout planner's count is
-    /// --rollouts).
-    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
-    pub simulations: u64,
+    /// Simulations per decision, 1 to 10^8: POMCP's, POMCPOW's and PFT's (default 2000), and the
+    /// rollout planner's in all, spread over its candidates in rounds of one each (by default it
+    /// runs --rollouts rounds instead).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
+    pub simulations: Option<u64>,
     /// Particles of the belief, 1 to 10^6.
     #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub particles: u64,
@@ -240,7 +241,10 @@ fn scenario(a: &Args) -> Result<(Scenario, Option<Calibration>), Fail> {
 fn config(a: &Args) -> Result<PlannerConfig, Fail> {
     let c = PlannerConfig {
         particles: a.particles as usize,
-        simulations: a.simulations,
+        simulations: a
+            .simulations
+            .unwrap_or(PlannerConfig::default().simulations),
+        rollout_simulations: a.simulations,
         cautious_quantile: a.cautious_quantile,
         stop_tolerance_pct: a.stop_tolerance,
         rollouts: a.rollouts as usize,

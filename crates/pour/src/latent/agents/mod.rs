@@ -142,6 +142,11 @@ pub struct PlannerConfig {
     pub cautious_quantile: f64,
     /// The rollout planner's simulations per candidate action (default 16).
     pub rollouts: usize,
+    /// The rollout planner's simulations per decision in all, instead of `rollouts` per
+    /// candidate: rounds of one simulation per candidate until that many are spent, at least two
+    /// rounds (default none).
+    #[serde(default)]
+    pub rollout_simulations: Option<u64>,
     /// The step of POMCP's angle grid in degrees (default 2; 0.1 to 10).
     #[serde(default = "default_pomcp_step")]
     pub pomcp_angle_step_deg: f64,
@@ -221,6 +226,7 @@ impl Default for PlannerConfig {
             stop_tolerance_pct: 2.0,
             cautious_quantile: 0.98,
             rollouts: 16,
+            rollout_simulations: None,
             pomcp_angle_step_deg: default_pomcp_step(),
             time_per_step_s: None,
         }

@@ -51,6 +51,8 @@ pub struct RolloutAgent<'m> {
     /// The base policy, whose belief is the planner's.
     base: GreedyAgent<'m>,
     rollouts: usize,
+    /// Simulations per decision in all, instead of `rollouts` rounds.
+    simulations: Option<u64>,
     /// CPU seconds of simulation per decision instead of `rollouts` rounds.
     time_per_step: Option<std::time::Duration>,
     rng: SimRng,
@@ -61,11 +63,12 @@ const MAX_ROUNDS: usize = 1_000_000;
 
 impl<'m> RolloutAgent<'m> {
     /// The agent, its belief on `config.particles` grid points, `config.rollouts` simulations
-    /// per candidate, or as many rounds of one simulation per candidate as
-    /// `config.time_per_step_s` CPU seconds of the thread allow (at least two, for the paired
-    /// test).
+    /// per candidate; or rounds of one simulation per candidate until
+    /// `config.rollout_simulations` are spent, or for as long as `config.time_per_step_s` CPU
+    /// seconds of the thread allow (at least two rounds either way, for the paired test).
     pub fn new(model: &'m LatentPour, config: PlannerConfig, seed: u64) -> Result<Self> {
         let rollouts = config.rollouts;
+        let simulations = config.rollout_simulations;
         let time_per_step = config
             .time_per_step_s
             .map(std::time::Duration::from_secs_f64);
@@ -73,6 +76,7 @@ impl<'m> RolloutAgent<'m> {
             model,
             base: GreedyAgent::new(model, config)?,
             rollouts,
+            simulations,
             time_per_step,
             rng: rng_for(seed, 17),
         })
@@ -142,9 +146,10 @@ impl Agent<PourAction, PourObs> for RolloutAgent<'_> {
         let clock = self.time_per_step.map(|d| (cpu_time::ThreadTime::now(), d));
         let mut diffs = vec![Vec::new(); candidates.len() - 1];
         for round in 0..MAX_ROUNDS {
-            let done = match &clock {
-                None => round >= self.rollouts,
-                Some((start, d)) => round >= 2 && start.elapsed() >= *d,
+            let done = match (&clock, self.simulations) {
+                (Some((start, d)), _) => round >= 2 && start.elapsed() >= *d,
+                (None, Some(n)) => round >= 2 && (round * candidates.len()) as u64 >= n,
+                (None, None) => round >= self.rollouts,
             };
             if done {
                 break;
