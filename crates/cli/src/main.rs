@@ -2,15 +2,9 @@
 //!
 //! Exit codes: 0 on success, 2 on bad input (with one clear message on stderr), 1 otherwise.
 
-mod cmd;
-mod fail;
-mod out;
-mod progress;
-mod stop;
-
+use barkeep_cli::fail::Fail;
+use barkeep_cli::{cmd, out};
 use clap::{Parser, Subcommand};
-
-use crate::fail::Fail;
 
 /// barkeep — deciding under a hidden variable.
 #[derive(Parser, Debug)]

@@ -1002,3 +1002,64 @@ fn calibrate_writes_a_loadable_calibration() {
     );
     assert!(err.contains("calibration.md:1:"), "{err}");
 }
+
+#[test]
+fn pomdpsol_takes_appls_flags_and_writes_a_policy() {
+    let pomdpsol = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_barkeep-pomdpsol"))
+            .args(args)
+            .current_dir(tmp("pomdpsol-cwd").parent().unwrap())
+            .output()
+            .unwrap()
+    };
+    let policy = tmp("pomdpsol-tiger.policy");
+    // the model after the flags, as pomdp_py passes it, and a harmless flag APPL has
+    let o = pomdpsol(&[
+        "--timeout",
+        "10",
+        "--memory",
+        "2048",
+        "--precision",
+        "0.001",
+        "--fast",
+        "--output",
+        policy.to_str().unwrap(),
+        "tiger",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8(o.stdout).unwrap();
+    assert!(
+        stdout.contains("trials") && stdout.contains("lower"),
+        "{stdout}"
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--fast is accepted and ignored"));
+    // the policy is APPL XML worth Tiger's optimum (19.37)
+    let v = json(&ok(&[
+        "eval",
+        "tiger",
+        "--policy",
+        policy.to_str().unwrap(),
+        "--sim-num",
+        "2000",
+        "--json",
+    ]));
+    let (lo, hi) = (
+        v["ci95"][0].as_f64().unwrap(),
+        v["ci95"][1].as_f64().unwrap(),
+    );
+    assert!(lo <= 19.37 && hi >= 19.37, "{v}");
+    // the model first, short flags; no --output writes out.policy in the working directory
+    let o = pomdpsol(&["tiger", "-p", "0.01", "--timeout=5"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(tmp("pomdpsol-cwd")
+        .parent()
+        .unwrap()
+        .join("out.policy")
+        .is_file());
+    // what it does not implement is refused with exit 2 and the usage
+    for bad in [&["--lookahead", "no", "tiger"][..], &["tiger", "tag"], &[]] {
+        let o = pomdpsol(bad);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("usage: barkeep-pomdpsol"));
+    }
+}
