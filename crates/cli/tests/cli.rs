@@ -735,40 +735,29 @@ fn pour_reports_the_figure_of_merit_as_json() {
         assert_eq!(v["seed_role"], "reporting");
         assert!(v["time_per_step_s"].is_null(), "{v}");
     }
-    // the search planners also take a budget of CPU seconds per decision
+    // the search planners take a budget of CPU seconds per decision, or a count of simulations
+    // per decision (the rollout planner's in all)
     for planner in ["pomcp", "pomcpow", "pft", "rollout"] {
-        let v = json(&ok(&[
-            "pour",
-            "--glasses",
-            "2",
-            "--episodes",
-            "2",
-            "--planner",
-            planner,
-            "--time-per-step",
-            "0.005",
-            "--particles",
-            "300",
-            "--json",
-        ]));
-        assert_eq!(v["time_per_step_s"], 0.005, "{v}");
-        assert!(v["mean_error_pct"].as_f64().unwrap().is_finite(), "{v}");
-        // and a count of simulations per decision (the rollout planner's in all)
-        let v = json(&ok(&[
-            "pour",
-            "--glasses",
-            "2",
-            "--episodes",
-            "2",
-            "--planner",
-            planner,
-            "--simulations",
-            "24",
-            "--particles",
-            "300",
-            "--json",
-        ]));
-        assert!(v["mean_error_pct"].as_f64().unwrap().is_finite(), "{v}");
+        for (flag, value) in [("--time-per-step", "0.005"), ("--simulations", "24")] {
+            let v = json(&ok(&[
+                "pour",
+                "--glasses",
+                "2",
+                "--episodes",
+                "2",
+                "--planner",
+                planner,
+                flag,
+                value,
+                "--particles",
+                "300",
+                "--json",
+            ]));
+            if flag == "--time-per-step" {
+                assert_eq!(v["time_per_step_s"], 0.005, "{v}");
+            }
+            assert!(v["mean_error_pct"].as_f64().unwrap().is_finite(), "{v}");
+        }
     }
     // the same seed, the same numbers, at one and two threads
     let args = [
