@@ -29,6 +29,7 @@ impl Fail {
         Fail::kind(e.is_bad_input(), e)
     }
     /// A particle-scene error, by its kind.
+    #[cfg(feature = "sim")]
     pub fn sim(e: barkeep_pour_sim::SimError) -> Self {
         Fail::kind(e.is_bad_input(), e)
     }

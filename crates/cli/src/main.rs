@@ -28,8 +28,10 @@ enum Command {
     /// Pour into K glasses with a hidden fill: run seeded episodes of one planner (or --sweep).
     Pour(cmd::pour::Args),
     /// One pour in the rapier3d particle scene (or the paper's Figure 3): counts, frames, GIF.
+    #[cfg(feature = "sim")]
     PourSim(cmd::sim::PourSimArgs),
     /// Sweep fill × angle in the particle scene and fit the pouring models to it.
+    #[cfg(feature = "sim")]
     Calibrate(cmd::sim::CalibrateArgs),
     /// Reproduce the seed paper: its experiment, Table 1, the accuracy figure and Figures 1–2.
     Reproduce(cmd::reproduce::Args),
@@ -43,7 +45,9 @@ fn run(cli: Cli) -> Result<(), Fail> {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Reproduce(a) => cmd::reproduce::run_cmd(a),
         Command::Pour(a) => cmd::pour::run(a),
+        #[cfg(feature = "sim")]
         Command::PourSim(a) => cmd::sim::pour_sim(a),
+        #[cfg(feature = "sim")]
         Command::Calibrate(a) => cmd::sim::calibrate(a),
     }
 }

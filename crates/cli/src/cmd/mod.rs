@@ -5,6 +5,7 @@ pub mod gen;
 pub mod info;
 pub mod pour;
 pub mod reproduce;
+#[cfg(feature = "sim")]
 pub mod sim;
 pub mod solve;
 

@@ -256,6 +256,7 @@ fn config(a: &Args) -> Result<PlannerConfig, Fail> {
 }
 
 /// The balls of a `--sim` scene: the calibration's count.
+#[cfg(feature = "sim")]
 fn sim_balls(a: &Args, cal: Option<&Calibration>) -> usize {
     match cal {
         Some(c) => c.particles,
@@ -296,6 +297,25 @@ fn evaluate_one(
     let bar = crate::progress::Progress::new(spec.episodes as u64, "episodes", a.json);
     let tick = || bar.tick();
     let out = if a.sim {
+        sim_episodes(a, cal, sc, kind, &spec, &tick)
+    } else {
+        run_planner(sc, kind, &spec, None, &tick).map_err(Fail::pour)
+    };
+    bar.finish();
+    out
+}
+
+/// The episodes in the particle scene (`--sim`).
+#[cfg(feature = "sim")]
+fn sim_episodes(
+    a: &Args,
+    cal: Option<&Calibration>,
+    sc: &Scenario,
+    kind: PlannerKind,
+    spec: &RunSpec,
+    tick: &(dyn Fn() + Sync),
+) -> Result<(Summary, RunInfo), Fail> {
+    {
         if sc.model.overshoot == barkeep_pour::geometry::Overshoot::NONE {
             return Err(Fail::input(
                 "--sim: the planners need a pouring model calibrated from the particle scene; run `barkeep calibrate` and pass --calibration calibrate-out/calibration.json",
@@ -315,12 +335,23 @@ fn evaluate_one(
             };
             barkeep_pour_sim::world::SimWorld::boxed(cfg, v0)
         };
-        run_planner(sc, kind, &spec, Some(&world), &tick)
-    } else {
-        run_planner(sc, kind, &spec, None, &tick)
-    };
-    bar.finish();
-    out.map_err(Fail::pour)
+        run_planner(sc, kind, spec, Some(&world), tick).map_err(Fail::pour)
+    }
+}
+
+/// Without the `sim` feature there is no particle scene to pour in.
+#[cfg(not(feature = "sim"))]
+fn sim_episodes(
+    _: &Args,
+    _: Option<&Calibration>,
+    _: &Scenario,
+    _: PlannerKind,
+    _: &RunSpec,
+    _: &(dyn Fn() + Sync),
+) -> Result<(Summary, RunInfo), Fail> {
+    Err(Fail::input(
+        "--sim: this barkeep was built without the `sim` feature (rapier3d); rebuild it with the default features",
+    ))
 }
 
 /// Runs `pour`.
