@@ -68,6 +68,12 @@ pub fn looks_like_xml(text: &[u8]) -> bool {
         .is_some_and(|&b| b == b'<')
 }
 
+/// The entries of one table may write at most this many times its cells in all (at least
+/// [`MIN_WRITES`]): APPL's files write each cell about once.
+const WRITES_PER_CELL: usize = 64;
+/// The fewest writes a table's entries are allowed in all.
+const MIN_WRITES: usize = 1 << 24;
+
 /// The deepest element nesting accepted (POMDPX needs 6).
 const MAX_DEPTH: usize = 64;
 
@@ -483,6 +489,9 @@ impl Model {
             }
         }
         let mut data = vec![0.0; cells];
+        // what the entries may write in all: a file of many entries that each cover the whole
+        // table would otherwise cost (entries × cells) without using more memory
+        let mut budget = cells.saturating_mul(WRITES_PER_CELL).max(MIN_WRITES);
         for entry in &param.children {
             if entry.name != "Entry" {
                 return Err(ctx.err(
@@ -493,7 +502,13 @@ impl Model {
                     ),
                 ));
             }
-            self.fill(ctx, entry, &slots, &sizes, cond, &mut data)?;
+            let written = self.fill(ctx, entry, &slots, &sizes, cond, &mut data)?;
+            budget = budget.checked_sub(written).ok_or_else(|| {
+                ctx.err(
+                    entry.pos,
+                    format!("the entries of this table write more than {WRITES_PER_CELL} times its {cells} cells; expected entries that each cover a part of it"),
+                )
+            })?;
         }
         Ok(Table {
             slots,
@@ -503,7 +518,7 @@ impl Model {
         })
     }
 
-    /// Writes one `<Entry>` into `data`.
+    /// Writes one `<Entry>` into `data`; returns how many cells it wrote.
     fn fill(
         &self,
         ctx: &Ctx<'_>,
@@ -512,7 +527,7 @@ impl Model {
         sizes: &[usize],
         cond: bool,
         data: &mut [f64],
-    ) -> Result<()> {
+    ) -> Result<usize> {
         #[derive(Clone, Copy, PartialEq)]
         enum Tok {
             At(usize),
@@ -608,6 +623,7 @@ impl Model {
         let free: Vec<usize> = (0..toks.len())
             .filter(|&k| !matches!(toks[k], Tok::At(_)))
             .collect();
+        let writes: usize = free.iter().map(|&k| sizes[k]).product();
         let mut digits: Vec<usize> = toks
             .iter()
             .map(|t| match t {
@@ -645,7 +661,7 @@ impl Model {
                 break;
             }
         }
-        Ok(())
+        Ok(writes)
     }
 
     /// The one `<CondProb>` of `var` in `tables`, its leading slots all allowed by `parents_ok`.
@@ -1072,6 +1088,28 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("more than the limits allow"), "{e}");
+        // entries that each rewrite a whole table are refused once they have written it 64 times
+        // over: 65 entries of `* *` on a 600 × 600 table
+        let entry = "<Entry><Instance>* *</Instance><ProbTable>uniform</ProbTable></Entry>";
+        let text = format!(
+            r#"<pomdpx><Discount>0.9</Discount><Variable>
+<StateVar vnamePrev="s0" vnameCurr="s1"><NumValues>600</NumValues></StateVar>
+<ObsVar vname="o"><NumValues>2</NumValues></ObsVar>
+<ActionVar vname="a"><NumValues>1</NumValues></ActionVar></Variable>
+<InitialStateBelief><CondProb><Var>s0</Var><Parent>null</Parent><Parameter>
+<Entry><Instance>-</Instance><ProbTable>uniform</ProbTable></Entry></Parameter></CondProb></InitialStateBelief>
+<StateTransitionFunction><CondProb><Var>s1</Var><Parent>s0</Parent><Parameter>
+{}</Parameter></CondProb></StateTransitionFunction></pomdpx>"#,
+            entry.repeat(65)
+        );
+        let e = error_of(&text);
+        assert!(
+            e.contains("write more than 64 times its 360000 cells"),
+            "{e}"
+        );
+        // 64 of them are read
+        let e = error_of(&text.replacen(entry, "", 1));
+        assert!(!e.contains("write more than"), "{e}");
     }
 
     #[test]
