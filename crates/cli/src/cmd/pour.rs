@@ -315,28 +315,26 @@ fn sim_episodes(
     spec: &RunSpec,
     tick: &(dyn Fn() + Sync),
 ) -> Result<(Summary, RunInfo), Fail> {
-    {
-        if sc.model.overshoot == barkeep_pour::geometry::Overshoot::NONE {
-            return Err(Fail::input(
-                "--sim: the planners need a pouring model calibrated from the particle scene; run `barkeep calibrate` and pass --calibration calibrate-out/calibration.json",
-            ));
-        }
-        let scene = barkeep_pour_sim::scene::SceneConfig {
-            source: sc.source,
-            receiver: sc.receiver,
-            receivers: sc.glasses,
-            particles: sim_balls(a, cal),
-            ..Default::default()
-        };
-        let world = move |v0: f64, seed: u64| {
-            let cfg = barkeep_pour_sim::scene::SceneConfig {
-                seed: barkeep_pomdp::rng::mix64(seed ^ 0x5CE4E),
-                ..scene.clone()
-            };
-            barkeep_pour_sim::world::SimWorld::boxed(cfg, v0)
-        };
-        run_planner(sc, kind, spec, Some(&world), tick).map_err(Fail::pour)
+    if sc.model.overshoot == barkeep_pour::geometry::Overshoot::NONE {
+        return Err(Fail::input(
+            "--sim: the planners need a pouring model calibrated from the particle scene; run `barkeep calibrate` and pass --calibration calibrate-out/calibration.json",
+        ));
     }
+    let scene = barkeep_pour_sim::scene::SceneConfig {
+        source: sc.source,
+        receiver: sc.receiver,
+        receivers: sc.glasses,
+        particles: sim_balls(a, cal),
+        ..Default::default()
+    };
+    let world = move |v0: f64, seed: u64| {
+        let cfg = barkeep_pour_sim::scene::SceneConfig {
+            seed: barkeep_pomdp::rng::mix64(seed ^ 0x5CE4E),
+            ..scene.clone()
+        };
+        barkeep_pour_sim::world::SimWorld::boxed(cfg, v0)
+    };
+    run_planner(sc, kind, spec, Some(&world), tick).map_err(Fail::pour)
 }
 
 /// Without the `sim` feature there is no particle scene to pour in.
