@@ -270,23 +270,32 @@ struct Table {
     pos: u64,
 }
 
+/// The row-major index of `values` over `sizes` (the last fastest; `values` may be shorter,
+/// then it is the index over the leading sizes).
+fn encode(values: impl IntoIterator<Item = usize>, sizes: &[usize]) -> usize {
+    values
+        .into_iter()
+        .zip(sizes)
+        .fold(0, |at, (v, &n)| at * n + v)
+}
+
+/// The digits of row-major index `i` over `sizes` into `digits` (the inverse of [`encode`]).
+fn decode(mut i: usize, sizes: &[usize], digits: &mut [usize]) {
+    for (d, &n) in digits.iter_mut().zip(sizes).rev() {
+        *d = i % n;
+        i /= n;
+    }
+}
+
 impl Table {
     /// The offset of the row whose leading slots take `values` (all but the last slot).
     fn row(&self, values: impl Iterator<Item = usize>) -> usize {
-        let mut at = 0;
-        for (v, &n) in values.zip(&self.sizes) {
-            at = at * n + v;
-        }
-        at * self.sizes.last().copied().unwrap_or(1)
+        encode(values, &self.sizes) * self.sizes.last().copied().unwrap_or(1)
     }
 
     /// The value at the full assignment `values` (one per slot).
     fn at(&self, values: impl Iterator<Item = usize>) -> f64 {
-        let mut at = 0;
-        for (v, &n) in values.zip(&self.sizes) {
-            at = at * n + v;
-        }
-        self.data[at]
+        self.data[encode(values, &self.sizes)]
     }
 }
 
@@ -568,7 +577,8 @@ impl Model {
         let table = entry.need(ctx, table_name)?;
         let words: Vec<&str> = table.text.split_ascii_whitespace().collect();
         let dashes: Vec<usize> = (0..toks.len()).filter(|&k| toks[k] == Tok::Dash).collect();
-        let needed: usize = dashes.iter().map(|&k| sizes[k]).product();
+        let dash_sizes: Vec<usize> = dashes.iter().map(|&k| sizes[k]).collect();
+        let needed: usize = dash_sizes.iter().product();
         enum Values {
             Numbers(Vec<f64>),
             Identity,
@@ -632,18 +642,8 @@ impl Model {
             })
             .collect();
         loop {
-            let mut at = 0;
-            for (k, &d) in digits.iter().enumerate() {
-                at = at * sizes[k] + d;
-            }
-            data[at] = match &values {
-                Values::Numbers(v) => {
-                    let mut i = 0;
-                    for &k in &dashes {
-                        i = i * sizes[k] + digits[k];
-                    }
-                    v[i]
-                }
+            data[encode(digits.iter().copied(), sizes)] = match &values {
+                Values::Numbers(v) => v[encode(dashes.iter().map(|&k| digits[k]), &dash_sizes)],
                 Values::Identity => f64::from(u8::from(digits[dashes[0]] == digits[dashes[1]])),
                 Values::Uniform(p) => *p,
             };
@@ -811,12 +811,6 @@ impl Model {
             Slot::Prev(i) | Slot::Curr(i) => digits[i],
             Slot::Obs(_) => 0,
         };
-        let decode = |mut s: usize, digits: &mut [usize]| {
-            for (k, &n) in state_sizes.iter().enumerate().rev() {
-                digits[k] = s % n;
-                s /= n;
-            }
-        };
         let mut digits = vec![0usize; self.states.len()];
         // the product of one distribution per variable, as (flat index, probability)
         let product_rows = |tables: &[&Table],
@@ -865,7 +859,7 @@ impl Model {
             let mut rows = Vec::with_capacity(n_s);
             let mut orows = Vec::with_capacity(n_s);
             for s in 0..n_s {
-                decode(s, &mut digits);
+                decode(s, &state_sizes, &mut digits);
                 product_rows(&trans, &state_sizes, a, &digits, &mut row);
                 entries += row.len();
                 rows.push(row.clone());
@@ -892,7 +886,7 @@ impl Model {
         }
         let mut initial = Vec::with_capacity(n_s);
         for s in 0..n_s {
-            decode(s, &mut digits);
+            decode(s, &state_sizes, &mut digits);
             initial.push(
                 init.iter()
                     .enumerate()
@@ -904,11 +898,8 @@ impl Model {
             let mut names = Vec::with_capacity(n);
             let sizes: Vec<usize> = domains.iter().map(|d| d.len()).collect();
             let mut d = vec![0usize; domains.len()];
-            for mut i in 0..n {
-                for (k, &size) in sizes.iter().enumerate().rev() {
-                    d[k] = i % size;
-                    i /= size;
-                }
+            for i in 0..n {
+                decode(i, &sizes, &mut d);
                 names.push(
                     domains
                         .iter()
