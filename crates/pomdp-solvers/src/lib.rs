@@ -5,6 +5,8 @@
 //! [`perseus`] (Spaan & Vlassis 2005) and a SARSOP-class solver, [`sarsop`] (Kurniawati, Hsu &
 //! Lee 2008). Shared machinery: sparse beliefs and successors ([`belief`]), the alpha-vector lower
 //! bound with point-based backups and pruning ([`lower`]), the sawtooth upper bound ([`upper`]).
+//! [`solve()`] runs any of them, or one of the kernel's bounds, in one call:
+//! `solve(&config, &model) -> (policy, report)` ([`solve`](mod@solve)).
 //!
 //! ```
 //! use barkeep_pomdp::gen::Builtin;
@@ -28,8 +30,10 @@ pub mod online;
 pub mod pbvi;
 pub mod perseus;
 pub mod sarsop;
+pub mod solve;
 pub mod solver;
 pub mod upper;
 
 pub use error::{Result, SolverError};
+pub use solve::{solve, Algorithm, SolveConfig};
 pub use solver::{Solver, Stats};

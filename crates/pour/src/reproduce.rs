@@ -11,6 +11,7 @@ use serde::Serialize;
 use rayon::prelude::*;
 
 use crate::error::Result;
+#[cfg(feature = "plots")]
 use crate::figures::{figure1, figure2, histograms, Histogram, Panel};
 use crate::fit::{fit_exponential, ExpFit};
 use crate::latent::eval::{mean_ci95, percentile};
@@ -896,9 +897,9 @@ pub fn table1_markdown(r: &Reproduction) -> String {
     s
 }
 
-/// Writes `table1.json`, `table1.md`, `summary.json`, `fig1.png`, `fig2.png` (the
-/// representative seed) and `distribution.png` (accuracy and worst pour error over seeds) into
-/// `out` (created if needed), each atomically. Returns the files written.
+/// Writes `table1.json`, `table1.md`, `summary.json` and, with the feature `plots`, `fig1.png`,
+/// `fig2.png` (the representative seed) and `distribution.png` (accuracy and worst pour error
+/// over seeds) into `out` (created if needed), each atomically. Returns the files written.
 pub fn write_outputs(r: &Reproduction, out: &Path) -> Result<Vec<PathBuf>> {
     barkeep_pomdp::io::ensure_output_dir(out)?;
     let write = |name: &str, bytes: &[u8]| -> Result<PathBuf> {
@@ -934,6 +935,19 @@ pub fn write_outputs(r: &Reproduction, out: &Path) -> Result<Vec<PathBuf>> {
     )?);
     files.push(write("table1.md", table1_markdown(r).as_bytes())?);
     files.push(write("summary.json", json(&r.summary).as_bytes())?);
+    #[cfg(feature = "plots")]
+    write_figures(r, rep, out, &mut files)?;
+    Ok(files)
+}
+
+/// Draws `fig1.png`, `fig2.png` and `distribution.png` into `out` (feature `plots`).
+#[cfg(feature = "plots")]
+fn write_figures(
+    r: &Reproduction,
+    rep: &[CategoryResult],
+    out: &Path,
+    files: &mut Vec<PathBuf>,
+) -> Result<()> {
     // figures are drawn to a temporary name, then renamed, like every other output
     let fig = |name: &str, draw: &dyn Fn(&Path) -> Result<()>| -> Result<PathBuf> {
         let tmp = out.join(format!(".{name}.tmp-{}.png", std::process::id()));
@@ -1005,7 +1019,7 @@ pub fn write_outputs(r: &Reproduction, out: &Path) -> Result<Vec<PathBuf>> {
             ],
         )
     })?);
-    Ok(files)
+    Ok(())
 }
 
 /// Pretty JSON with a final newline (these types always serialise).

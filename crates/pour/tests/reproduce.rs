@@ -81,9 +81,14 @@ fn reproduction_writes_its_files_and_reports_a_distribution() {
     assert!(md.contains("| 0.1233 |") && md.contains("27.84"), "{md}");
     assert!(md.contains("0.0123"), "{md}");
     for png in ["fig1.png", "fig2.png", "distribution.png"] {
-        let bytes = std::fs::read(dir.join(png)).unwrap();
-        assert_eq!(&bytes[1..4], b"PNG");
-        assert!(bytes.len() > 10_000, "{png} is {} bytes", bytes.len());
+        // the figures are drawn with the feature `plots` (on whenever the CLI is built with it)
+        if cfg!(feature = "plots") {
+            let bytes = std::fs::read(dir.join(png)).unwrap();
+            assert_eq!(&bytes[1..4], b"PNG");
+            assert!(bytes.len() > 10_000, "{png} is {} bytes", bytes.len());
+        } else {
+            assert!(!dir.join(png).exists(), "{png} drawn without `plots`");
+        }
     }
     // no temporary files are left behind
     assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e

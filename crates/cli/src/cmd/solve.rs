@@ -2,20 +2,18 @@
 //! [--memory MB] [--output FILE.policy] [--report FILE.json] [--seed N] [--quiet] [--progress table|jsonl]`.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
-use barkeep_pomdp::bounds::{blind_lower_bound, fib_upper_bound, qmdp_upper_bound, BoundOptions};
 use barkeep_pomdp::policy::AlphaVectorPolicy;
 use barkeep_pomdp::TabularPomdp;
-use barkeep_pomdp_solvers::executor::{run, Observer, Progress, StopConditions, Termination};
-use barkeep_pomdp_solvers::pbvi::{Pbvi, PbviConfig};
-use barkeep_pomdp_solvers::perseus::{Perseus, PerseusConfig};
-use barkeep_pomdp_solvers::sarsop::{Sarsop, SarsopConfig};
+use barkeep_pomdp_solvers::executor::{Observer, Progress};
+use barkeep_pomdp_solvers::solve::{
+    bound_policy, point_based, run_point_based, Algorithm, Report as LibReport, SolveConfig,
+};
 use barkeep_pomdp_solvers::Solver;
 use serde::Serialize;
 
 use super::{json, write_output};
-use crate::fail::{Fail, InputContext};
+use crate::fail::Fail;
 
 /// The algorithms.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -93,19 +91,11 @@ pub struct Args {
 #[derive(Serialize)]
 struct Report {
     model: String,
-    algo: &'static str,
-    lower_bound: Option<f64>,
-    upper_bound: Option<f64>,
-    gap: Option<f64>,
-    cpu_s: f64,
-    wall_s: f64,
-    alphas: usize,
+    /// The bounds and the work, as the library reports them.
+    #[serde(flatten)]
+    solve: LibReport,
     /// Vectors in the written policy: the bound's, and those their plans continue with.
     policy_alphas: usize,
-    beliefs: usize,
-    backups: u64,
-    iterations: u64,
-    termination: Termination,
     /// Bounds are in the maximisation convention: for `values: cost` models they are negated costs.
     value_convention: &'static str,
     /// Policy snapshots (and the final policy) that could not be written, with why.
@@ -196,54 +186,29 @@ impl Observer for Show {
     }
 }
 
-fn bound_solve(m: &TabularPomdp, a: &Args) -> Result<(AlphaVectorPolicy, Report), Fail> {
-    let opts = BoundOptions {
-        tolerance: a.precision,
-        max_iterations: a.iterations.map_or(100_000, |n| n as usize),
-        cancel: crate::stop::cancel(),
-    };
-    let (wall, cpu) = (Instant::now(), cpu_time::ProcessTime::now());
-    let (result, name) = match a.algo {
-        Algo::Qmdp => (qmdp_upper_bound(m, &opts), "qmdp"),
-        Algo::Fib => (fib_upper_bound(m, &opts), "fib"),
-        _ => (blind_lower_bound(m, &opts), "blind"),
-    };
-    let result = result.input()?;
-    let v = result.policy.value(m.initial_belief());
-    let (lower, upper) = if a.algo == Algo::Blind {
-        (Some(v), None)
-    } else {
-        (None, Some(v))
-    };
-    let termination = if result.converged {
-        Termination::Precision
-    } else if result.cancelled && crate::stop::interrupted() {
-        Termination::Interrupt
-    } else if result.cancelled {
-        Termination::Timeout
-    } else {
-        Termination::Iterations
-    };
-    let report = Report {
-        model: a.model.clone(),
-        algo: name,
-        lower_bound: lower,
-        upper_bound: upper,
-        gap: None,
-        cpu_s: cpu.elapsed().as_secs_f64(),
-        wall_s: wall.elapsed().as_secs_f64(),
-        alphas: result.policy.vectors().len(),
+/// The library's algorithm for a flag.
+fn algorithm(a: Algo) -> Algorithm {
+    match a {
+        Algo::Sarsop => Algorithm::Sarsop,
+        Algo::Perseus => Algorithm::Perseus,
+        Algo::Pbvi => Algorithm::Pbvi,
+        Algo::Qmdp => Algorithm::Qmdp,
+        Algo::Fib => Algorithm::Fib,
+        Algo::Blind => Algorithm::Blind,
+    }
+}
+
+/// The CLI's report: the library's, and what the command adds.
+fn report(model: &str, r: LibReport) -> Report {
+    Report {
+        model: model.to_string(),
+        solve: r,
         policy_alphas: 0,
-        beliefs: 0,
-        backups: 0,
-        iterations: result.iterations as u64,
-        termination,
         value_convention: "",
         snapshot_errors: Vec::new(),
         peak_rss_mb: None,
         memory_budget_mb: None,
-    };
-    Ok((result.policy, report))
+    }
 }
 
 /// The most a flag's seconds or megabytes may be (about 31 years, 1 PB): past that a number is
@@ -319,58 +284,27 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
         super::check_footprint(&m, budget, a.memory.is_some())?;
     }
     // the solve's result, and a failure to print its progress (reported once it is saved)
+    let config = SolveConfig {
+        algorithm: algorithm(a.algo),
+        precision: a.precision,
+        timeout_cpu_s: timeout,
+        max_iterations: a.iterations,
+        memory_mb: Some(budget),
+        trial_improvement: a.trial_improvement_factor,
+        seed: a.seed,
+        interrupt: Some(interrupt),
+        cancel: crate::stop::cancel(),
+        cpu_from_process_start: true,
+    };
     let (written, report, stdout_error) = match a.algo {
         Algo::Qmdp | Algo::Fib | Algo::Blind => {
-            let (p, r) = bound_solve(&m, &a)?;
-            (Written::Policy(p), r, None)
+            let (p, r) = bound_policy(&config, &m).map_err(Fail::solver)?;
+            (Written::Policy(p), report(&a.model, r), None)
         }
         _ => {
-            let cancel = crate::stop::cancel();
-            let mut solver: Box<dyn Solver> = match a.algo {
-                Algo::Sarsop => Box::new(
-                    Sarsop::new(
-                        &m,
-                        SarsopConfig {
-                            precision: a.precision,
-                            trial_improvement: a.trial_improvement_factor,
-                            seed: a.seed,
-                            cancel,
-                            ..SarsopConfig::default()
-                        },
-                    )
-                    .map_err(Fail::solver)?,
-                ),
-                Algo::Perseus => Box::new(
-                    Perseus::new(
-                        &m,
-                        PerseusConfig {
-                            seed: a.seed,
-                            cancel,
-                            ..PerseusConfig::default()
-                        },
-                    )
-                    .map_err(Fail::solver)?,
-                ),
-                _ => Box::new(
-                    Pbvi::new(
-                        &m,
-                        PbviConfig {
-                            seed: a.seed,
-                            cancel,
-                            ..PbviConfig::default()
-                        },
-                    )
-                    .map_err(Fail::solver)?,
-                ),
-            };
-            let stop = StopConditions {
-                precision: a.precision,
-                timeout_cpu_s: timeout,
-                memory_mb: Some(budget),
-                max_iterations: a.iterations,
-                interrupt: Some(interrupt),
-                cpu_from_process_start: true,
-            };
+            let mut solver = point_based(&config, &m)
+                .map_err(Fail::solver)?
+                .ok_or_else(|| Fail::input("not a point-based algorithm"))?;
             let mut show = Show {
                 format: (!a.quiet).then_some(a.progress),
                 next_row: 0.0,
@@ -382,27 +316,11 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                 snapshot_errors: Vec::new(),
                 stdout_error: None,
             };
-            let out = run(solver.as_mut(), &stop, &mut [&mut show]).map_err(Fail::solver)?;
-            let p = out.progress;
-            let report = Report {
-                model: a.model.clone(),
-                algo: solver.name(),
-                lower_bound: Some(p.stats.lower),
-                upper_bound: Some(p.stats.upper),
-                gap: Some(p.gap),
-                cpu_s: p.cpu_s,
-                wall_s: p.wall_s,
-                alphas: p.stats.alphas,
-                policy_alphas: 0,
-                beliefs: p.stats.beliefs,
-                backups: p.stats.backups,
-                iterations: p.iteration,
-                termination: out.termination,
-                value_convention: "",
-                snapshot_errors: std::mem::take(&mut show.snapshot_errors),
-                peak_rss_mb: None,
-                memory_budget_mb: Some(budget),
-            };
+            let r = run_point_based(solver.as_mut(), &config, &mut [&mut show])
+                .map_err(Fail::solver)?;
+            let mut report = report(&a.model, r);
+            report.snapshot_errors = std::mem::take(&mut show.snapshot_errors);
+            report.memory_budget_mb = Some(budget);
             (Written::Solver(solver), report, show.stdout_error.take())
         }
     };
@@ -465,12 +383,12 @@ fn finish(
         let bound = |b: Option<f64>| b.map_or("-".to_string(), |x| format!("{x:.6}"));
         crate::out::println(format_args!(
             "{}: lower {} upper {} at the initial belief; {} alphas, {:?} after {:.3} s CPU",
-            report.algo,
-            bound(report.lower_bound),
-            bound(report.upper_bound),
-            report.alphas,
-            report.termination,
-            report.cpu_s
+            report.solve.algo,
+            bound(report.solve.lower_bound),
+            bound(report.solve.upper_bound),
+            report.solve.alphas,
+            report.solve.termination,
+            report.solve.cpu_s
         ))?;
     }
     match failure {
