@@ -1,7 +1,7 @@
 //! `barkeep pour`: seeded episodes of the latent-fill pouring task with one planner, or a sweep of
 //! tasks × K × sensor noise × planners with a table and a plot (`--sweep`).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use barkeep_pour::calibration::Calibration;
 use barkeep_pour::latent::agents::{PlannerConfig, PlannerKind};
@@ -85,6 +85,10 @@ pub struct Args {
     /// and are not reproducible.
     #[arg(long, value_name = "S")]
     pub time_per_step: Option<f64>,
+    /// The pour cost (% of the target, in [0, 1000]) that PFT and the rollout planner search
+    /// with, instead of the task's 0.2; the episodes are still scored with the task's.
+    #[arg(long, value_name = "COST")]
+    pub plan_pour_cost: Option<f64>,
     /// The greedy rule's cautious quantile, in [0.5, 1) (see `PlannerConfig`).
     #[arg(long, default_value_t = PlannerConfig::default().cautious_quantile)]
     pub cautious_quantile: f64,
@@ -183,6 +187,9 @@ struct Report<'a> {
     wall_s: f64,
     /// POMCP's and POMCPOW's CPU seconds per decision, when their budget is a time.
     time_per_step_s: Option<f64>,
+    /// The pour cost PFT and the rollout planner searched with, when not the task's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    plan_pour_cost: Option<f64>,
     sarsop_bounds: Option<[f64; 2]>,
 }
 
@@ -250,6 +257,7 @@ fn config(a: &Args) -> Result<PlannerConfig, Fail> {
         rollouts: a.rollouts as usize,
         pomcp_angle_step_deg: a.pomcp_angle_step,
         time_per_step_s: a.time_per_step,
+        plan_pour_cost: a.plan_pour_cost,
     };
     c.validate().map_err(pour_err)?;
     Ok(c)
@@ -399,6 +407,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
         model_error_ml: model_error(&a, cal.as_ref()),
         wall_s: info.wall_s,
         time_per_step_s: a.time_per_step,
+        plan_pour_cost: a.plan_pour_cost,
         sarsop_bounds: info.sarsop_bounds,
     };
     if a.json {
@@ -487,16 +496,25 @@ fn sweep(a: &Args) -> Result<(), Fail> {
         Some(&a.out.join("table.md")),
         summary_table(&rows).as_bytes(),
     )?;
-    draw(&a.out.join("errors.png"), &rows, false)?;
-    draw(&a.out.join("pareto.png"), &rows, true)?;
+    #[cfg(feature = "plots")]
+    {
+        draw(&a.out.join("errors.png"), &rows, false)?;
+        draw(&a.out.join("pareto.png"), &rows, true)?;
+        crate::out::note(format_args!(
+            "wrote results.json, table.md, errors.png and pareto.png to {}",
+            a.out.display()
+        ));
+    }
+    #[cfg(not(feature = "plots"))]
     crate::out::note(format_args!(
-        "wrote results.json, table.md, errors.png and pareto.png to {}",
+        "wrote results.json and table.md to {} (built without the feature `plots`: no PNGs)",
         a.out.display()
     ));
     Ok(())
 }
 
-fn draw(path: &Path, rows: &[Summary], pareto: bool) -> Result<(), Fail> {
+#[cfg(feature = "plots")]
+fn draw(path: &std::path::Path, rows: &[Summary], pareto: bool) -> Result<(), Fail> {
     barkeep_pour::figures::draw_atomic(path, &|p| {
         if pareto {
             barkeep_pour::figures::pour_pareto(p, rows)

@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 
 use super::env::{EpisodeSetup, Sensing};
 use super::tabular::DiscretePour;
-use super::{LatentPour, PourAction, PourObs};
+use super::{LatentPour, PourAction, PourObs, Scenario};
 use crate::error::{PourError, Result};
 
 pub use greedy::{greedy_action, weighted_quantile, GreedyAgent};
@@ -154,6 +154,12 @@ pub struct PlannerConfig {
     /// of `simulations` (POMCP, POMCPOW, PFT) or `rollouts` (the rollout planner); none: the
     /// counts, deterministic for a seed; a time budget is not.
     pub time_per_step_s: Option<f64>,
+    /// The cost of a pour (in % of the target) that the searching planners PFT and rollout plan
+    /// with, instead of the task's [`Scenario::pour_cost`](crate::latent::Scenario::pour_cost);
+    /// 0 to 1000 (default none: the task's). The episodes are still scored with the task's cost:
+    /// this only moves where the search sets the trade between error and pours.
+    #[serde(default)]
+    pub plan_pour_cost: Option<f64>,
 }
 
 impl PlannerConfig {
@@ -189,6 +195,14 @@ impl PlannerConfig {
                 return Err(PourError::invalid(
                     "time per step",
                     format!("{t:?} s: expected a number of CPU seconds in (0, 600]"),
+                ));
+            }
+        }
+        if let Some(c) = self.plan_pour_cost {
+            if !(0.0..=1000.0).contains(&c) {
+                return Err(PourError::invalid(
+                    "planning pour cost",
+                    format!("{c:?}: expected a cost in [0, 1000] % of the target"),
                 ));
             }
         }
@@ -229,6 +243,7 @@ impl Default for PlannerConfig {
             rollout_simulations: None,
             pomcp_angle_step_deg: default_pomcp_step(),
             time_per_step_s: None,
+            plan_pour_cost: None,
         }
     }
 }
@@ -258,6 +273,9 @@ pub struct PlannerFactory<'m> {
     binned: pomcp::BinnedPour<'m>,
     paper: paper::PaperCurves,
     offline: Option<(&'m DiscretePour, &'m AlphaVectorPolicy)>,
+    /// The model the searching planners plan on when [`PlannerConfig::plan_pour_cost`] differs
+    /// from the task's cost.
+    planning: Option<LatentPour>,
 }
 
 impl<'m> PlannerFactory<'m> {
@@ -271,13 +289,28 @@ impl<'m> PlannerFactory<'m> {
     ) -> Result<Self> {
         config.validate()?;
         let step = config.pomcp_angle_step_deg;
+        let planning = match config.plan_pour_cost {
+            Some(c) if c != model.scenario().pour_cost => Some(LatentPour::new(Scenario {
+                pour_cost: c,
+                ..model.scenario().clone()
+            })?),
+            _ => None,
+        };
         Ok(PlannerFactory {
             model,
             config,
             binned: pomcp::BinnedPour::new(model, step),
             paper: paper::PaperCurves::fit(model)?,
             offline,
+            planning,
         })
+    }
+
+    /// The model PFT and the rollout planner search on: the task's, or the task's with
+    /// [`PlannerConfig::plan_pour_cost`] as its pour cost. An agent's model serves only its own
+    /// belief and search; the episode is scored by the environment, with the task's cost.
+    pub fn planning_model(&self) -> &LatentPour {
+        self.planning.as_ref().unwrap_or(self.model)
     }
 
     /// The paper's curves as fitted to the scenario.
@@ -307,8 +340,16 @@ impl<'m> PlannerFactory<'m> {
                 Box::new(pomcpow::PomcpowPourAgent::new(model, c.clone(), seed)?)
             }
             PlannerKind::Pomcp => Box::new(pomcp::PomcpAgent::new(&self.binned, c, seed)?),
-            PlannerKind::Rollout => Box::new(rollout::RolloutAgent::new(model, c.clone(), seed)?),
-            PlannerKind::Pft => Box::new(pft::PftPourAgent::new(model, c.clone(), seed)?),
+            PlannerKind::Rollout => Box::new(rollout::RolloutAgent::new(
+                self.planning_model(),
+                c.clone(),
+                seed,
+            )?),
+            PlannerKind::Pft => Box::new(pft::PftPourAgent::new(
+                self.planning_model(),
+                c.clone(),
+                seed,
+            )?),
             PlannerKind::Sarsop => {
                 let (discrete, policy) = self.offline.ok_or_else(|| {
                     PourError::invalid(
