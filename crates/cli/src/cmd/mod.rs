@@ -11,8 +11,6 @@ pub mod solve;
 
 use std::path::Path;
 
-use barkeep_pomdp::format::{read_pomdp_with, ReadOptions};
-use barkeep_pomdp::gen::Builtin;
 use barkeep_pomdp::TabularPomdp;
 
 use crate::fail::{Fail, InputContext};
@@ -26,40 +24,9 @@ pub fn load_model(model: &str) -> Result<TabularPomdp, Fail> {
 /// [`load_model`] with a memory budget: a file whose declared sizes need more is refused before
 /// anything is allocated.
 pub fn load_model_within(model: &str, budget_mb: f64) -> Result<TabularPomdp, Fail> {
-    let path = Path::new(model);
-    // a name that is there (even a broken link or a loop) is a file: its own error is the one to
-    // tell, not "no such file"
-    if std::fs::symlink_metadata(path).is_ok() {
-        // the text itself is held while it is parsed, and the program needs a few MB of its own
-        let cap = ((budget_mb - BASELINE_MB).max(0.0) * 1e6) as u64;
-        if let Ok(m) = std::fs::metadata(path) {
-            if m.is_file() && m.len() > cap {
-                return Err(Fail::input(format!(
-                    "{}: the file alone is {:.0} MB, more than the memory budget of {budget_mb:.0} MB leaves to read it (--memory, or the memory available)",
-                    path.display(),
-                    m.len() as f64 / 1e6
-                )));
-            }
-        }
-        let bytes = barkeep_pomdp::io::read_bytes_capped(
-            path,
-            cap.min(barkeep_pomdp::io::DEFAULT_READ_CAP),
-        )
-        .input()?;
-        let mut opts = ReadOptions::default();
-        opts.limits.max_bytes = cap.saturating_sub(bytes.len() as u64);
-        let name = path.display().to_string();
-        if barkeep_pomdp::format::looks_like_xml(&bytes) {
-            return barkeep_pomdp::format::read_pomdpx_with(&bytes, &name, &opts).input();
-        }
-        return read_pomdp_with(&bytes, &name, &opts).input();
-    }
-    match Builtin::from_name(model) {
-        Some(b) => b.build().input(),
-        None => Err(Fail::input(format!(
-            "{model}: no such file, and not a built-in model (tiger, tag, rocksample_N_K)"
-        ))),
-    }
+    // the text itself is held while it is parsed, and the program needs a few MB of its own
+    let cap = ((budget_mb - BASELINE_MB).max(0.0) * 1e6) as u64;
+    barkeep_pomdp::format::load_model(model, cap).input()
 }
 
 /// Resident memory of the program before it reads anything, MB (measured: 4–6).

@@ -7,12 +7,11 @@ use barkeep_pour::calibration::Calibration;
 use barkeep_pour::latent::agents::{PlannerConfig, PlannerKind};
 use barkeep_pour::latent::eval::{summary_table, Summary};
 use barkeep_pour::latent::experiments::{
-    run_planner, run_sweep, seed_role, RunInfo, RunSpec, SweepSpec, REPORTING_SEED,
+    run_planner, run_sweep, seed_role, RunInfo, RunReport, RunSpec, SweepSpec, REPORTING_SEED,
 };
 use barkeep_pour::latent::tabular::{Discretisation, Shaping};
 use barkeep_pour::latent::{Scenario, Sensor, TaskKind};
 use barkeep_pour::scenario::load_scenario;
-use serde::Serialize;
 
 use super::{json, write_output};
 use crate::fail::Fail;
@@ -162,35 +161,6 @@ impl TabularArgs {
         }
         Ok(d)
     }
-}
-
-#[derive(Serialize)]
-struct Report<'a> {
-    task: &'static str,
-    glasses: usize,
-    planner: &'static str,
-    episodes: usize,
-    seeds: [u64; 2],
-    seed_role: &'static str,
-    mean_error_pct: f64,
-    ci95: [f64; 2],
-    p95_error_pct: f64,
-    worst_error_pct: f64,
-    per_glass: &'a [f64],
-    mean_pours: f64,
-    objective: f64,
-    objective_ci95: [f64; 2],
-    sensor: Sensor,
-    sensor_bias: f64,
-    angle_noise_deg: f64,
-    model_error_ml: f64,
-    wall_s: f64,
-    /// POMCP's and POMCPOW's CPU seconds per decision, when their budget is a time.
-    time_per_step_s: Option<f64>,
-    /// The pour cost PFT and the rollout planner searched with, when not the task's.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    plan_pour_cost: Option<f64>,
-    sarsop_bounds: Option<[f64; 2]>,
 }
 
 fn pour_err(e: barkeep_pour::PourError) -> Fail {
@@ -386,30 +356,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
     let (sc, cal) = scenario(&a)?;
     let kind = PlannerKind::from_name(&a.planner).map_err(pour_err)?;
     let (s, info) = evaluate_one(&sc, cal.as_ref(), kind, &a)?;
-    let report = Report {
-        task: s.task.name(),
-        glasses: s.glasses,
-        planner: kind.name(),
-        episodes: s.episodes,
-        seeds: s.seeds,
-        seed_role: seed_role(s.seeds[0], s.seeds[1]),
-        mean_error_pct: s.mean_error_pct,
-        ci95: s.ci95,
-        p95_error_pct: s.p95_error_pct,
-        worst_error_pct: s.worst_error_pct,
-        per_glass: &s.per_glass,
-        mean_pours: s.mean_pours,
-        objective: s.objective,
-        objective_ci95: s.objective_ci95,
-        sensor: sc.sensor,
-        sensor_bias: sc.sensor_bias,
-        angle_noise_deg: sc.angle_noise_deg,
-        model_error_ml: model_error(&a, cal.as_ref()),
-        wall_s: info.wall_s,
-        time_per_step_s: a.time_per_step,
-        plan_pour_cost: a.plan_pour_cost,
-        sarsop_bounds: info.sarsop_bounds,
-    };
+    let report = RunReport::new(&sc, kind, &run_spec(&a, cal.as_ref())?, &s, &info);
     if a.json {
         write_output(None, json(&report).as_bytes())
     } else {

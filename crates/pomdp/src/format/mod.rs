@@ -18,3 +18,44 @@ mod writer;
 pub use pomdpx::{looks_like_xml, read_pomdpx, read_pomdpx_with};
 pub use reader::{read_pomdp, read_pomdp_file, read_pomdp_with, Limits, ReadOptions};
 pub use writer::{write_pomdp, write_pomdp_file};
+
+/// Loads a model by name, as the command line and the Python package take one: a `.pomdp` or
+/// POMDPX file (told apart by their first bytes), or else a built-in model's name (`tiger`,
+/// `tag`, `rocksample_N_K`, see [`Builtin::from_name`](crate::gen::Builtin::from_name)). A file is
+/// refused before it is read when it is larger than `cap_bytes`, and its parse may allocate at
+/// most what the text leaves of `cap_bytes`. A name that exists (even a broken link) is a file,
+/// so its own error is the one told.
+pub fn load_model(name: &str, cap_bytes: u64) -> crate::Result<crate::TabularPomdp> {
+    let path = std::path::Path::new(name);
+    if std::fs::symlink_metadata(path).is_ok() {
+        if let Ok(m) = std::fs::metadata(path) {
+            if m.is_file() && m.len() > cap_bytes {
+                return Err(crate::PomdpError::invalid(
+                    "model file",
+                    format!(
+                        "{}: the file alone is {:.0} MB, more than the {:.0} MB the memory budget leaves to read it",
+                        path.display(),
+                        m.len() as f64 / 1e6,
+                        cap_bytes as f64 / 1e6
+                    ),
+                ));
+            }
+        }
+        let bytes = crate::io::read_bytes_capped(path, cap_bytes.min(crate::io::DEFAULT_READ_CAP))?;
+        let mut opts = ReadOptions::default();
+        opts.limits.max_bytes = cap_bytes.saturating_sub(bytes.len() as u64);
+        let file = path.display().to_string();
+        return if looks_like_xml(&bytes) {
+            read_pomdpx_with(&bytes, &file, &opts)
+        } else {
+            read_pomdp_with(&bytes, &file, &opts)
+        };
+    }
+    match crate::gen::Builtin::from_name(name) {
+        Some(b) => b.build(),
+        None => Err(crate::PomdpError::invalid(
+            "model",
+            format!("{name}: no such file, and not a built-in model (tiger, tag, rocksample_N_K)"),
+        )),
+    }
+}

@@ -107,6 +107,93 @@ pub struct RunInfo {
     pub sarsop_bounds: Option<[f64; 2]>,
 }
 
+/// One run's figures, as `barkeep pour --json` prints them and the Python package returns them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunReport {
+    /// The task's name.
+    pub task: &'static str,
+    /// Receivers.
+    pub glasses: usize,
+    /// The planner's name.
+    pub planner: &'static str,
+    /// Episodes run.
+    pub episodes: usize,
+    /// The first and last episode seeds.
+    pub seeds: [u64; 2],
+    /// Whether the seeds are tuning or reporting seeds ([`seed_role`]).
+    pub seed_role: &'static str,
+    /// Mean error per receiver, % of the target.
+    pub mean_error_pct: f64,
+    /// Its 95 % confidence interval (Student t over episodes).
+    pub ci95: [f64; 2],
+    /// The 95th percentile of the error per receiver.
+    pub p95_error_pct: f64,
+    /// The worst error per receiver.
+    pub worst_error_pct: f64,
+    /// Mean error of each receiver.
+    pub per_glass: Vec<f64>,
+    /// Pours per episode.
+    pub mean_pours: f64,
+    /// Mean error plus the pours' cost per receiver.
+    pub objective: f64,
+    /// Its 95 % confidence interval.
+    pub objective_ci95: [f64; 2],
+    /// The receivers' sensor.
+    pub sensor: Sensor,
+    /// The sensor's bias (standard deviation, mm or g).
+    pub sensor_bias: f64,
+    /// The arm's angle noise, degrees.
+    pub angle_noise_deg: f64,
+    /// The calibrated model's error per pour in the particle scene, mL (0 in the geometry).
+    pub model_error_ml: f64,
+    /// Wall-clock seconds.
+    pub wall_s: f64,
+    /// The online planners' CPU seconds per decision, when their budget is a time.
+    pub time_per_step_s: Option<f64>,
+    /// The pour cost PFT and the rollout planner searched with, when not the task's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plan_pour_cost: Option<f64>,
+    /// SARSOP's bounds on the discretised model, when it ran.
+    pub sarsop_bounds: Option<[f64; 2]>,
+}
+
+impl RunReport {
+    /// The report of a run of `kind` on `scenario` with `spec`.
+    pub fn new(
+        scenario: &Scenario,
+        kind: PlannerKind,
+        spec: &RunSpec,
+        summary: &Summary,
+        info: &RunInfo,
+    ) -> Self {
+        let s = summary;
+        RunReport {
+            task: s.task.name(),
+            glasses: s.glasses,
+            planner: kind.name(),
+            episodes: s.episodes,
+            seeds: s.seeds,
+            seed_role: seed_role(s.seeds[0], s.seeds[1]),
+            mean_error_pct: s.mean_error_pct,
+            ci95: s.ci95,
+            p95_error_pct: s.p95_error_pct,
+            worst_error_pct: s.worst_error_pct,
+            per_glass: s.per_glass.clone(),
+            mean_pours: s.mean_pours,
+            objective: s.objective,
+            objective_ci95: s.objective_ci95,
+            sensor: scenario.sensor,
+            sensor_bias: scenario.sensor_bias,
+            angle_noise_deg: scenario.angle_noise_deg,
+            model_error_ml: spec.model_error_ml,
+            wall_s: info.wall_s,
+            time_per_step_s: spec.config.time_per_step_s,
+            plan_pour_cost: spec.config.plan_pour_cost,
+            sarsop_bounds: info.sarsop_bounds,
+        }
+    }
+}
+
 /// Runs `kind` on `scenario` in the world `make_world` builds (the geometry when None).
 pub fn run_planner(
     scenario: &Scenario,
