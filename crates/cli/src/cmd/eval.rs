@@ -3,24 +3,14 @@
 //! `--exploration`, `--depth` and `--particles`.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::Instant;
 
-use barkeep_pomdp::belief::{ExactUpdater, ParticleFilter};
+use barkeep_pomdp::belief::ExactUpdater;
 use barkeep_pomdp::policy::read_policy_file_named;
-use barkeep_pomdp::rng::{mix64, SimRng};
-use barkeep_pomdp::sim::{evaluate, evaluate_agents, Agent, EvalConfig, EvalResult};
-use barkeep_pomdp::{DiscreteActions, TabularPomdp};
-use barkeep_pomdp_solvers::online::pft::{
-    BeliefPolicy, BeliefPolicyRollout, Pft, PftAgent, PftConfig,
+use barkeep_pomdp::sim::{evaluate, EvalConfig, EvalResult};
+use barkeep_pomdp_solvers::online::evaluate::{
+    evaluate_online, LeafName, OnlineConfig, PlannerName,
 };
-use barkeep_pomdp_solvers::online::pomcp::{Pomcp, PomcpConfig};
-use barkeep_pomdp_solvers::online::pomcpow::{
-    ActionsInOrder, Pomcpow, PomcpowAgent, PomcpowConfig,
-};
-use barkeep_pomdp_solvers::online::{
-    Budget, MdpRollout, RolloutPolicy, SearchInfo, UniformRollout,
-};
+use barkeep_pomdp_solvers::online::Budget;
 use barkeep_pomdp_solvers::SolverError;
 use serde::Serialize;
 
@@ -167,218 +157,22 @@ struct PlannerReport<'a> {
     wall_s: f64,
 }
 
-/// One search and one update of an online planner on a tabular model.
-trait Searching {
-    fn search_step(&mut self, rng: &mut SimRng) -> Result<(usize, SearchInfo), SolverError>;
-    fn observe_step(&mut self, a: &usize, o: &usize, rng: &mut SimRng) -> Result<(), SolverError>;
-}
-
-impl<R: RolloutPolicy<usize, usize>> Searching for Pomcp<'_, TabularPomdp, R> {
-    fn search_step(&mut self, _rng: &mut SimRng) -> Result<(usize, SearchInfo), SolverError> {
-        self.search()
-    }
-    fn observe_step(&mut self, a: &usize, o: &usize, _: &mut SimRng) -> Result<(), SolverError> {
-        self.update(a, o)
-    }
-}
-
-impl<R: RolloutPolicy<usize, usize>> Searching
-    for PomcpowAgent<'_, TabularPomdp, ActionsInOrder<usize>, R, ParticleFilter<'_, TabularPomdp>>
-{
-    fn search_step(&mut self, rng: &mut SimRng) -> Result<(usize, SearchInfo), SolverError> {
-        self.search(rng)
-    }
-    fn observe_step(&mut self, a: &usize, o: &usize, rng: &mut SimRng) -> Result<(), SolverError> {
-        self.observe(a, o, rng)
-    }
-}
-
-type TabularPft<'m, P> = PftAgent<
-    'm,
-    TabularPomdp,
-    ExactUpdater<'m>,
-    ActionsInOrder<usize>,
-    BeliefPolicyRollout<'m, TabularPomdp, ExactUpdater<'m>, P>,
->;
-
-impl<P: BeliefPolicy<Vec<f64>, usize>> Searching for TabularPft<'_, P> {
-    fn search_step(&mut self, rng: &mut SimRng) -> Result<(usize, SearchInfo), SolverError> {
-        self.search(rng)
-    }
-    fn observe_step(&mut self, a: &usize, o: &usize, rng: &mut SimRng) -> Result<(), SolverError> {
-        Agent::observe(self, a, o, rng)
-    }
-}
-
-/// A planner counting the simulations and the time its searches took.
-struct Counted<'c, S> {
-    planner: S,
-    simulations: &'c AtomicU64,
-    search_us: &'c AtomicU64,
-}
-
-impl<S: Searching> Agent<usize, usize> for Counted<'_, S> {
-    type Error = SolverError;
-
-    fn act(&mut self, rng: &mut SimRng) -> Result<usize, SolverError> {
-        let (action, info) = self.planner.search_step(rng)?;
-        self.simulations
-            .fetch_add(info.simulations, Ordering::Relaxed);
-        self.search_us
-            .fetch_add((info.wall_s * 1e6) as u64, Ordering::Relaxed);
-        Ok(action)
-    }
-
-    fn observe(&mut self, a: &usize, o: &usize, rng: &mut SimRng) -> Result<(), SolverError> {
-        self.planner.observe_step(a, o, rng)
-    }
-}
-
-/// The online settings `eval` passes to either planner.
-#[derive(Debug, Clone)]
-struct Online {
-    depth: usize,
-    exploration: f64,
-    simulations: u64,
-    budget: Budget,
-    particles: usize,
-    seed: u64,
-}
-
-/// Runs a planner over the episodes, `make(seed)` building episode `i`'s with its own seed:
-/// the returns, the simulations per second of search and the wall time.
-fn run_planner<S, F>(
-    m: &TabularPomdp,
-    seed: u64,
-    make: F,
-    cfg: &EvalConfig,
-    progress: &Progress,
-) -> Result<(EvalResult, f64, f64), Fail>
-where
-    S: Searching,
-    F: Fn(u64) -> Result<S, SolverError> + Sync,
-{
-    // the settings are checked once, before any episode
-    make(seed).map_err(Fail::solver)?;
-    let (simulations, search_us) = (AtomicU64::new(0), AtomicU64::new(0));
-    let start = Instant::now();
-    let r = evaluate_agents(
-        m,
-        |i| {
-            Ok(Counted {
-                planner: make(mix64(seed ^ mix64(i as u64)))?,
-                simulations: &simulations,
-                search_us: &search_us,
-            })
-        },
-        cfg,
-        &|| progress.tick(),
-    )
-    .map_err(Fail::solver)?;
-    let search_s = search_us.load(Ordering::Relaxed) as f64 / 1e6;
-    let sims = simulations.load(Ordering::Relaxed) as f64;
-    let rate = if search_s > 0.0 { sims / search_s } else { 0.0 };
-    Ok((r, rate, start.elapsed().as_secs_f64()))
-}
-
-/// Runs `planner` with the rollout `rollout` over the episodes.
-fn run_online(
-    m: &TabularPomdp,
-    planner: Planner,
-    o: &Online,
-    rollout: Rollout,
-    cfg: &EvalConfig,
-    progress: &Progress,
-) -> Result<(EvalResult, f64, f64), Fail> {
-    let uniform = || UniformRollout::new(m.actions()).map_err(Fail::solver);
-    let mdp_failed = |e: String| Fail::input(format!("--rollout mdp: {e} (try --rollout uniform)"));
-    match (planner, rollout) {
-        (Planner::Pft, Rollout::Uniform) => run_pft(m, o, uniform()?, cfg, progress),
-        (Planner::Pft, Rollout::Mdp) => {
-            let q = barkeep_pomdp::bounds::qmdp_upper_bound(m, &Default::default())
-                .map_err(|e| mdp_failed(e.to_string()))?;
-            run_pft(m, o, q.policy, cfg, progress)
-        }
-        (_, Rollout::Uniform) => run_state_rollout(m, planner, o, uniform()?, cfg, progress),
-        (_, Rollout::Mdp) => {
-            let rollout = MdpRollout::for_model(m).map_err(|e| mdp_failed(e.to_string()))?;
-            run_state_rollout(m, planner, o, rollout, cfg, progress)
+impl Planner {
+    fn library(self) -> PlannerName {
+        match self {
+            Planner::Pomcp => PlannerName::Pomcp,
+            Planner::Pomcpow => PlannerName::Pomcpow,
+            Planner::Pft => PlannerName::Pft,
         }
     }
 }
 
-/// Runs PFT-DPW over the episodes, its leaves valued by `policy` run on the exact belief.
-fn run_pft<P: BeliefPolicy<Vec<f64>, usize> + Clone + Sync>(
-    m: &TabularPomdp,
-    o: &Online,
-    policy: P,
-    cfg: &EvalConfig,
-    progress: &Progress,
-) -> Result<(EvalResult, f64, f64), Fail> {
-    let config = PftConfig {
-        max_depth: o.depth,
-        exploration: o.exploration,
-        budget: o.budget,
-        ..Default::default()
-    };
-    let make = |seed| -> Result<TabularPft<'_, P>, SolverError> {
-        let config = PftConfig {
-            seed,
-            ..config.clone()
-        };
-        let leaf = BeliefPolicyRollout::new(m, ExactUpdater::new(m), policy.clone());
-        let proposal = ActionsInOrder::new(m.actions())?;
-        let planner = Pft::new(m, ExactUpdater::new(m), config, proposal, leaf)?;
-        Ok(PftAgent::new(planner))
-    };
-    run_planner(m, o.seed, make, cfg, progress)
-}
-
-/// Runs POMCP or POMCPOW, whose rollouts act on the sampled state, over the episodes.
-fn run_state_rollout<R: RolloutPolicy<usize, usize> + Clone + Sync>(
-    m: &TabularPomdp,
-    planner: Planner,
-    o: &Online,
-    rollout: R,
-    cfg: &EvalConfig,
-    progress: &Progress,
-) -> Result<(EvalResult, f64, f64), Fail> {
-    if planner == Planner::Pomcp {
-        let config = PomcpConfig {
-            max_depth: o.depth,
-            exploration: o.exploration,
-            budget: o.budget,
-            initial_particles: o.particles,
-            ..Default::default()
-        };
-        let make = |seed| {
-            let config = PomcpConfig {
-                seed,
-                ..config.clone()
-            };
-            Pomcp::new(m, config, rollout.clone())
-        };
-        run_planner(m, o.seed, make, cfg, progress)
-    } else {
-        let config = PomcpowConfig {
-            max_depth: o.depth,
-            exploration: o.exploration,
-            budget: o.budget,
-            ..Default::default()
-        };
-        let make = |seed| {
-            let config = PomcpowConfig {
-                seed,
-                ..config.clone()
-            };
-            let proposal = ActionsInOrder::new(m.actions())?;
-            let planner = Pomcpow::new(m, config, proposal, rollout.clone())?;
-            Ok(PomcpowAgent::new(
-                planner,
-                ParticleFilter::new(m, o.particles)?,
-            ))
-        };
-        run_planner(m, o.seed, make, cfg, progress)
+impl Rollout {
+    fn library(self) -> LeafName {
+        match self {
+            Rollout::Mdp => LeafName::Mdp,
+            Rollout::Uniform => LeafName::Uniform,
+        }
     }
 }
 
@@ -450,10 +244,11 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 )));
             }
             let (lo, hi) = m.reward_range();
-            let online = Online {
+            let online = OnlineConfig {
+                planner: planner.library(),
+                rollout: a.rollout.library(),
                 depth: a.depth as usize,
                 exploration: a.exploration.unwrap_or(hi - lo),
-                simulations: a.simulations,
                 budget: match a.time_per_step {
                     Some(t) => Budget::CpuTime(std::time::Duration::from_secs_f64(t)),
                     None => Budget::Simulations(a.simulations),
@@ -461,7 +256,14 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 particles: a.particles as usize,
                 seed: a.seed,
             };
-            let (r, rate, wall) = run_online(&m, planner, &online, a.rollout, &cfg, &progress)?;
+            let run =
+                evaluate_online(&m, &online, &cfg, &|| progress.tick()).map_err(|e| match e {
+                    SolverError::Invalid { what, message } if what == "rollout mdp" => {
+                        Fail::input(format!("--rollout mdp: {message} (try --rollout uniform)"))
+                    }
+                    e => Fail::solver(e),
+                })?;
+            let (r, rate, wall) = (run.result, run.simulations_per_s, run.wall_s);
             (r, Some((planner, online, rate, wall)))
         }
         (None, None) => return Err(Fail::input("give --policy FILE or --planner NAME")),
@@ -473,7 +275,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
             result: &r,
             planner: planner.name(),
             rollout: a.rollout.name(),
-            simulations_per_step: online.simulations,
+            simulations_per_step: a.simulations,
             time_per_step_s: a.time_per_step,
             exploration: online.exploration,
             depth: online.depth,
@@ -489,7 +291,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
             if let Some((planner, o, rate, wall)) = &report {
                 let budget = match a.time_per_step {
                     Some(t) => format!("{t} CPU s per step"),
-                    None => format!("{} simulations per step", o.simulations),
+                    None => format!("{} simulations per step", a.simulations),
                 };
                 let belief = match planner {
                     Planner::Pft => "exact beliefs".to_string(),

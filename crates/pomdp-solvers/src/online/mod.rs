@@ -4,6 +4,7 @@
 //!   belief is the particle set the tree itself collects.
 //! - [`pomcpow`]: POMCPOW (Sunberg & Kochenderfer 2018), with progressive widening over
 //!   continuous actions and observations and weighted particle beliefs in every node.
+//! - [`evaluate`]: any of them on a tabular model over episodes, behind one search signature.
 //! - [`pft`]: PFT-DPW (Sunberg & Kochenderfer 2018), a search on the belief MDP: every node holds
 //!   a belief from the caller's updater, and leaves are valued by a base policy run on the belief.
 //!
@@ -11,6 +12,7 @@
 //! [`Budget`] of simulations or time, keep the subtree below the actual action and observation
 //! between steps, and return [`SearchInfo`] diagnostics with each action.
 
+pub mod evaluate;
 pub mod pft;
 pub mod pomcp;
 pub mod pomcpow;

@@ -1,0 +1,342 @@
+//! Online planners on tabular models, as one would call them from a toolkit: [`OnlineConfig`]
+//! names the planner, its leaf estimate and budget, [`evaluate_online`] runs it over episodes
+//! (returns with their CI, and the search rate), and [`OnlineSearch`] is the one signature every
+//! planner here answers to — `search(rng)` for the next action, `observe(a, o, rng)` after it.
+//!
+//! ```
+//! use barkeep_pomdp::gen::Builtin;
+//! use barkeep_pomdp::sim::EvalConfig;
+//! use barkeep_pomdp_solvers::online::evaluate::{evaluate_online, OnlineConfig, PlannerName};
+//! use barkeep_pomdp_solvers::online::Budget;
+//!
+//! let tiger = Builtin::Tiger.build().unwrap();
+//! let online = OnlineConfig {
+//!     planner: PlannerName::Pomcp,
+//!     budget: Budget::Simulations(500),
+//!     ..OnlineConfig::for_model(&tiger)
+//! };
+//! let cfg = EvalConfig { episodes: 20, max_steps: 30, seed: 1 };
+//! let run = evaluate_online(&tiger, &online, &cfg, &|| {}).unwrap();
+//! assert_eq!(run.result.episodes, 20);
+//! assert!(run.simulations_per_s > 0.0);
+//! ```
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use barkeep_pomdp::belief::{ExactUpdater, ParticleFilter};
+use barkeep_pomdp::rng::{mix64, SimRng};
+use barkeep_pomdp::sim::{evaluate_agents, Agent, EvalConfig, EvalResult};
+use barkeep_pomdp::{DiscreteActions, TabularPomdp};
+use serde::Serialize;
+
+use super::pft::{BeliefPolicy, BeliefPolicyRollout, Pft, PftAgent, PftConfig};
+use super::pomcp::{Pomcp, PomcpConfig};
+use super::pomcpow::{ActionsInOrder, Pomcpow, PomcpowAgent, PomcpowConfig};
+use super::{Budget, MdpRollout, RolloutPolicy, SearchInfo, UniformRollout};
+use crate::error::{Result, SolverError};
+
+/// The online planners for tabular models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlannerName {
+    /// POMCP (Silver & Veness 2010): a UCB1 tree search from the particles it collects.
+    Pomcp,
+    /// POMCPOW (Sunberg & Kochenderfer 2018): progressive widening over actions and
+    /// observations, weighted particle beliefs in its nodes, a particle filter at the root.
+    Pomcpow,
+    /// PFT-DPW (Sunberg & Kochenderfer 2018): the exact belief in every node, leaves valued by
+    /// running the leaf policy on the belief.
+    Pft,
+}
+
+impl PlannerName {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlannerName::Pomcp => "pomcp",
+            PlannerName::Pomcpow => "pomcpow",
+            PlannerName::Pft => "pft",
+        }
+    }
+
+    /// Parses a name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        [PlannerName::Pomcp, PlannerName::Pomcpow, PlannerName::Pft]
+            .into_iter()
+            .find(|p| p.name() == name)
+            .ok_or_else(|| {
+                SolverError::invalid(
+                    "planner",
+                    format!("`{name}`: expected pomcp, pomcpow or pft"),
+                )
+            })
+    }
+}
+
+/// How a new node is valued.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LeafName {
+    /// The underlying MDP's best action (QMDP's vectors): for the sampled state (POMCP,
+    /// POMCPOW), or for the belief (PFT).
+    Mdp,
+    /// Uniformly random actions.
+    Uniform,
+}
+
+impl LeafName {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            LeafName::Mdp => "mdp",
+            LeafName::Uniform => "uniform",
+        }
+    }
+
+    /// Parses a name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "mdp" => Ok(LeafName::Mdp),
+            "uniform" => Ok(LeafName::Uniform),
+            _ => Err(SolverError::invalid(
+                "rollout",
+                format!("`{name}`: expected mdp or uniform"),
+            )),
+        }
+    }
+}
+
+/// An online planner's settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OnlineConfig {
+    /// Which planner.
+    pub planner: PlannerName,
+    /// How new nodes are valued.
+    pub rollout: LeafName,
+    /// Search depth, rollouts included.
+    pub depth: usize,
+    /// UCB1's exploration constant.
+    pub exploration: f64,
+    /// Simulations or CPU time per decision.
+    pub budget: Budget,
+    /// Particles of the initial belief (POMCP's first root, POMCPOW's filter; PFT's belief is
+    /// exact).
+    pub particles: usize,
+    /// The planners' seed (episode `i`'s planner is seeded from it and `i`).
+    pub seed: u64,
+}
+
+impl OnlineConfig {
+    /// POMCP with MDP rollouts, depth 20, 10 000 simulations, 1000 particles, seed 0, and the
+    /// model's reward range as the exploration constant.
+    pub fn for_model(m: &TabularPomdp) -> Self {
+        let (lo, hi) = m.reward_range();
+        OnlineConfig {
+            planner: PlannerName::Pomcp,
+            rollout: LeafName::Mdp,
+            depth: 20,
+            exploration: hi - lo,
+            budget: Budget::Simulations(10_000),
+            particles: 1000,
+            seed: 0,
+        }
+    }
+}
+
+/// One signature for every online planner on a tabular model: the next action from the belief
+/// the planner holds, and the update after acting.
+pub trait OnlineSearch {
+    /// Searches from the current belief: the action and the search's diagnostics.
+    fn search(&mut self, rng: &mut SimRng) -> Result<(usize, SearchInfo)>;
+    /// Moves the belief (and the tree) on by the action taken and the observation received.
+    fn observe(&mut self, a: usize, o: usize, rng: &mut SimRng) -> Result<()>;
+}
+
+impl<R: RolloutPolicy<usize, usize>> OnlineSearch for Pomcp<'_, TabularPomdp, R> {
+    fn search(&mut self, _rng: &mut SimRng) -> Result<(usize, SearchInfo)> {
+        Pomcp::search(self)
+    }
+    fn observe(&mut self, a: usize, o: usize, _: &mut SimRng) -> Result<()> {
+        self.update(&a, &o)
+    }
+}
+
+impl<R: RolloutPolicy<usize, usize>> OnlineSearch
+    for PomcpowAgent<'_, TabularPomdp, ActionsInOrder<usize>, R, ParticleFilter<'_, TabularPomdp>>
+{
+    fn search(&mut self, rng: &mut SimRng) -> Result<(usize, SearchInfo)> {
+        PomcpowAgent::search(self, rng)
+    }
+    fn observe(&mut self, a: usize, o: usize, rng: &mut SimRng) -> Result<()> {
+        Agent::observe(self, &a, &o, rng)
+    }
+}
+
+/// PFT-DPW on a tabular model with exact beliefs, leaves valued by `P` on the belief.
+pub type TabularPft<'m, P> = PftAgent<
+    'm,
+    TabularPomdp,
+    ExactUpdater<'m>,
+    ActionsInOrder<usize>,
+    BeliefPolicyRollout<'m, TabularPomdp, ExactUpdater<'m>, P>,
+>;
+
+impl<P: BeliefPolicy<Vec<f64>, usize>> OnlineSearch for TabularPft<'_, P> {
+    fn search(&mut self, rng: &mut SimRng) -> Result<(usize, SearchInfo)> {
+        PftAgent::search(self, rng)
+    }
+    fn observe(&mut self, a: usize, o: usize, rng: &mut SimRng) -> Result<()> {
+        Agent::observe(self, &a, &o, rng)
+    }
+}
+
+/// A boxed planner of any kind.
+pub type BoxedSearch<'m> = Box<dyn OnlineSearch + Send + 'm>;
+
+/// The planner of `o` for one episode, seeded with `seed`.
+pub fn make_planner<'m>(
+    m: &'m TabularPomdp,
+    o: &OnlineConfig,
+    seed: u64,
+) -> Result<BoxedSearch<'m>> {
+    let uniform = || UniformRollout::new(m.actions());
+    // the MDP's vectors need a discount below 1; the caller may offer the uniform rollout
+    let mdp_failed = |e: String| SolverError::invalid("rollout mdp", e);
+    Ok(match (o.planner, o.rollout) {
+        (PlannerName::Pft, LeafName::Uniform) => Box::new(pft(m, o, uniform()?, seed)?),
+        (PlannerName::Pft, LeafName::Mdp) => {
+            let q = barkeep_pomdp::bounds::qmdp_upper_bound(m, &Default::default())
+                .map_err(|e| mdp_failed(e.to_string()))?;
+            Box::new(pft(m, o, q.policy, seed)?)
+        }
+        (p, LeafName::Uniform) => state_rollout(m, p, o, uniform()?, seed)?,
+        (p, LeafName::Mdp) => {
+            let r = MdpRollout::for_model(m).map_err(|e| mdp_failed(e.to_string()))?;
+            state_rollout(m, p, o, r, seed)?
+        }
+    })
+}
+
+fn pft<'m, P: BeliefPolicy<Vec<f64>, usize> + Clone>(
+    m: &'m TabularPomdp,
+    o: &OnlineConfig,
+    policy: P,
+    seed: u64,
+) -> Result<TabularPft<'m, P>> {
+    let config = PftConfig {
+        max_depth: o.depth,
+        exploration: o.exploration,
+        budget: o.budget,
+        seed,
+        ..Default::default()
+    };
+    let leaf = BeliefPolicyRollout::new(m, ExactUpdater::new(m), policy);
+    let proposal = ActionsInOrder::new(m.actions())?;
+    let planner = Pft::new(m, ExactUpdater::new(m), config, proposal, leaf)?;
+    Ok(PftAgent::new(planner))
+}
+
+fn state_rollout<'m, R: RolloutPolicy<usize, usize> + Send + 'm>(
+    m: &'m TabularPomdp,
+    planner: PlannerName,
+    o: &OnlineConfig,
+    rollout: R,
+    seed: u64,
+) -> Result<BoxedSearch<'m>> {
+    Ok(if planner == PlannerName::Pomcp {
+        let config = PomcpConfig {
+            max_depth: o.depth,
+            exploration: o.exploration,
+            budget: o.budget,
+            initial_particles: o.particles,
+            seed,
+            ..Default::default()
+        };
+        Box::new(Pomcp::new(m, config, rollout)?)
+    } else {
+        let config = PomcpowConfig {
+            max_depth: o.depth,
+            exploration: o.exploration,
+            budget: o.budget,
+            seed,
+            ..Default::default()
+        };
+        let proposal = ActionsInOrder::new(m.actions())?;
+        let planner = Pomcpow::new(m, config, proposal, rollout)?;
+        Box::new(PomcpowAgent::new(
+            planner,
+            ParticleFilter::new(m, o.particles)?,
+        ))
+    })
+}
+
+/// A planner counting the simulations and the time its searches took.
+struct Counted<'c, 'm> {
+    planner: BoxedSearch<'m>,
+    simulations: &'c AtomicU64,
+    search_us: &'c AtomicU64,
+}
+
+impl Agent<usize, usize> for Counted<'_, '_> {
+    type Error = SolverError;
+
+    fn act(&mut self, rng: &mut SimRng) -> Result<usize> {
+        let (action, info) = self.planner.search(rng)?;
+        self.simulations
+            .fetch_add(info.simulations, Ordering::Relaxed);
+        self.search_us
+            .fetch_add((info.wall_s * 1e6) as u64, Ordering::Relaxed);
+        Ok(action)
+    }
+
+    fn observe(&mut self, a: &usize, o: &usize, rng: &mut SimRng) -> Result<()> {
+        self.planner.observe(*a, *o, rng)
+    }
+}
+
+/// What [`evaluate_online`] measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OnlineRun {
+    /// The returns.
+    #[serde(flatten)]
+    pub result: EvalResult,
+    /// Simulations per second of search, per search thread.
+    pub simulations_per_s: f64,
+    /// Wall seconds of the whole evaluation.
+    pub wall_s: f64,
+}
+
+/// Runs the planner of `o` over `cfg.episodes` episodes in parallel (episode `i`'s planner is
+/// seeded from `o.seed` and `i`, so the returns are the same at any thread count when the
+/// budget is a count of simulations); `progress` is called after each episode.
+pub fn evaluate_online(
+    m: &TabularPomdp,
+    o: &OnlineConfig,
+    cfg: &EvalConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Result<OnlineRun> {
+    // the settings are checked once, before any episode
+    make_planner(m, o, o.seed)?;
+    let (simulations, search_us) = (AtomicU64::new(0), AtomicU64::new(0));
+    let start = Instant::now();
+    let result = evaluate_agents(
+        m,
+        |i| {
+            Ok(Counted {
+                planner: make_planner(m, o, mix64(o.seed ^ mix64(i as u64)))?,
+                simulations: &simulations,
+                search_us: &search_us,
+            })
+        },
+        cfg,
+        progress,
+    )?;
+    let search_s = search_us.load(Ordering::Relaxed) as f64 / 1e6;
+    let sims = simulations.load(Ordering::Relaxed) as f64;
+    Ok(OnlineRun {
+        result,
+        simulations_per_s: if search_s > 0.0 { sims / search_s } else { 0.0 },
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
