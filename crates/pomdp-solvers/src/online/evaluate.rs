@@ -340,3 +340,80 @@ pub fn evaluate_online(
         wall_s: start.elapsed().as_secs_f64(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::online::SearchFrom;
+    use barkeep_pomdp::belief::ParticleBelief;
+    use barkeep_pomdp::gen::Builtin;
+
+    /// What a caller generic over the planners writes.
+    fn decide<B, S: SearchFrom<B, Action = usize>>(planner: &mut S, belief: &B) -> usize {
+        planner.search_from(belief).unwrap().0
+    }
+
+    #[test]
+    fn every_planner_answers_the_belief_first_signature() {
+        let m = Builtin::Tiger.build().unwrap();
+        // sure the tiger is on the left (state 0): open the right door (action 2); unsure: listen
+        let (sure, unsure) = (
+            ParticleBelief {
+                particles: vec![0usize],
+                weights: vec![1.0],
+            },
+            ParticleBelief {
+                particles: vec![0usize, 1],
+                weights: vec![0.5, 0.5],
+            },
+        );
+        let budget = Budget::Simulations(3000);
+        let mut pomcp = Pomcp::new(
+            &m,
+            PomcpConfig {
+                budget,
+                exploration: 110.0,
+                ..Default::default()
+            },
+            MdpRollout::for_model(&m).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(decide(&mut pomcp, &sure), 2);
+        assert_eq!(decide(&mut pomcp, &unsure), 0);
+        assert_eq!(pomcp.root_particles().len(), 1000);
+        let mut pomcpow = Pomcpow::new(
+            &m,
+            PomcpowConfig {
+                budget,
+                exploration: 110.0,
+                ..Default::default()
+            },
+            ActionsInOrder::new(m.actions()).unwrap(),
+            MdpRollout::for_model(&m).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(decide(&mut pomcpow, &sure), 2);
+        assert_eq!(decide(&mut pomcpow, &unsure), 0);
+        let q = barkeep_pomdp::bounds::qmdp_upper_bound(&m, &Default::default()).unwrap();
+        let mut pft = Pft::new(
+            &m,
+            ExactUpdater::new(&m),
+            PftConfig {
+                budget,
+                exploration: 110.0,
+                ..Default::default()
+            },
+            ActionsInOrder::new(m.actions()).unwrap(),
+            BeliefPolicyRollout::new(&m, ExactUpdater::new(&m), q.policy),
+        )
+        .unwrap();
+        assert_eq!(decide(&mut pft, &vec![1.0, 0.0]), 2);
+        assert_eq!(decide(&mut pft, &vec![0.5, 0.5]), 0);
+        // an empty belief is an error, not a panic
+        let empty = ParticleBelief::<usize> {
+            particles: vec![],
+            weights: vec![],
+        };
+        assert!(pomcp.search_from(&empty).is_err());
+    }
+}

@@ -22,6 +22,18 @@ use std::time::{Duration, Instant};
 
 use rand::Rng;
 
+/// One belief-first signature for every online planner: the action to take at `belief`, with the
+/// search's diagnostics, from a new tree whose root is that belief (a weighted particle set for
+/// POMCP and POMCPOW, the updater's belief for PFT; POMCP draws its root particles from it). The
+/// planners' inherent `search` methods keep the subtree between steps instead, for callers that
+/// follow the search with `update(action, observation)`.
+pub trait SearchFrom<B> {
+    /// The action type.
+    type Action;
+    /// Searches from `belief` within the planner's budget.
+    fn search_from(&mut self, belief: &B) -> crate::Result<(Self::Action, SearchInfo)>;
+}
+
 /// How long one search may run.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]

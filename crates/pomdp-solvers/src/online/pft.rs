@@ -400,8 +400,18 @@ where
         tree::summary(&self.actions, self.beliefs[0].first_action)
     }
 
-    /// Runs one search from `belief` (the caller's current belief) and returns the action of
-    /// highest estimated value.
+    /// Drops the tree: the next search starts from a fresh root.
+    pub fn reset(&mut self) {
+        self.steps += 1;
+        self.rng = rng_for(self.config.seed, 1 + (self.steps << 20));
+        self.beliefs = vec![BeliefNode::new(None, None, 0.0, false)];
+        self.actions.clear();
+    }
+
+    /// Runs one search from `belief` and returns the action of highest estimated value. The
+    /// tree kept since the last [`Pft::update`] is searched on: `belief` must be the belief that
+    /// update led to (the caller's current belief); [`SearchFrom`](super::SearchFrom) searches
+    /// from any belief in a new tree.
     pub fn search(&mut self, belief: &U::Belief) -> Result<(M::Action, SearchInfo)> {
         let clock = self.config.budget.start();
         self.beliefs[0].belief = Some(belief.clone());
@@ -685,6 +695,23 @@ where
         self.belief = Some(self.planner.updater.update(&b, action, observation, rng)?);
         self.planner.update(action, observation);
         Ok(())
+    }
+}
+
+impl<M, U, P, V> super::SearchFrom<U::Belief> for Pft<'_, M, U, P, V>
+where
+    M: Generative,
+    M::Action: PartialEq + Debug,
+    M::Observation: PartialEq + Debug,
+    U: BeliefSampler<State = M::State, Action = M::Action, Observation = M::Observation>,
+    P: BeliefProposal<U::Belief, M::Action>,
+    V: LeafValue<U::Belief>,
+{
+    type Action = M::Action;
+
+    fn search_from(&mut self, belief: &U::Belief) -> Result<(M::Action, SearchInfo)> {
+        self.reset();
+        self.search(belief)
     }
 }
 

@@ -28,6 +28,7 @@
 
 use std::fmt::Debug;
 
+use barkeep_pomdp::belief::ParticleBelief;
 use barkeep_pomdp::rng::rng_for;
 use barkeep_pomdp::{DiscreteActions, Generative, PomdpError};
 use rand::Rng;
@@ -416,6 +417,20 @@ where
         Ok(())
     }
 
+    /// Starts a new tree whose root holds `particles` (an unweighted sample of the belief).
+    pub fn reset(&mut self, particles: Vec<M::State>) -> Result<()> {
+        if particles.is_empty() {
+            return Err(SolverError::invalid("root belief", "no particles"));
+        }
+        self.steps += 1;
+        self.root_particles = particles;
+        self.child_particles.clear();
+        self.beliefs = vec![Node::new(None, NONE)];
+        self.action_nodes.clear();
+        self.rng = rng_for(self.config.seed, 1 + (self.steps << 20));
+        Ok(())
+    }
+
     /// Rebuilds the arenas with only the subtree below `root`, which becomes node 0.
     fn compact(&mut self, root: u32) {
         let n_actions = self.actions.len();
@@ -484,6 +499,55 @@ where
         _rng: &mut barkeep_pomdp::rng::SimRng,
     ) -> Result<()> {
         self.update(action, observation)
+    }
+}
+
+/// POMCP from a weighted particle belief: `config.initial_particles` draws from it, by weight, in
+/// a new tree.
+impl<M, R> super::SearchFrom<ParticleBelief<M::State>> for Pomcp<'_, M, R>
+where
+    M: Generative + DiscreteActions,
+    M::Action: PartialEq + Debug,
+    M::Observation: PartialEq + Debug,
+    R: RolloutPolicy<M::State, M::Action>,
+{
+    type Action = M::Action;
+
+    fn search_from(
+        &mut self,
+        belief: &ParticleBelief<M::State>,
+    ) -> Result<(M::Action, SearchInfo)> {
+        let n = belief.particles.len();
+        if n == 0 || belief.weights.len() != n {
+            return Err(SolverError::invalid(
+                "root belief",
+                format!("{n} particles with {} weights", belief.weights.len()),
+            ));
+        }
+        let total: f64 = belief.weights.iter().sum();
+        if !(total > 0.0 && total.is_finite()) {
+            return Err(SolverError::invalid(
+                "root belief",
+                "its weights do not sum to a positive number",
+            ));
+        }
+        let mut rng = rng_for(self.config.seed, 3 + (self.steps << 20));
+        let draws = (0..self.config.initial_particles.max(1))
+            .map(|_| {
+                let mut u = rng.random::<f64>() * total;
+                let mut k = n - 1;
+                for (i, w) in belief.weights.iter().enumerate() {
+                    if u < *w {
+                        k = i;
+                        break;
+                    }
+                    u -= w;
+                }
+                belief.particles[k].clone()
+            })
+            .collect();
+        self.reset(draws)?;
+        self.search()
     }
 }
 

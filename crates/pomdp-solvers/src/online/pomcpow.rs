@@ -179,8 +179,18 @@ where
         tree::summary(&self.actions, self.beliefs[0].first_action)
     }
 
-    /// Runs one search from `belief` (the caller's current belief) and returns the action of
-    /// highest estimated value.
+    /// Drops the tree: the next search starts from a fresh root.
+    pub fn reset(&mut self) {
+        self.steps += 1;
+        self.rng = rng_for(self.config.seed, 1 + (self.steps << 20));
+        self.beliefs = vec![BeliefNode::new(None, NONE)];
+        self.actions.clear();
+    }
+
+    /// Runs one search from `belief` and returns the action of highest estimated value. The
+    /// tree kept since the last [`Pomcpow::update`] is searched on: `belief` must be the belief
+    /// that update led to (the caller's current belief); [`SearchFrom`](super::SearchFrom)
+    /// searches from any belief in a new tree.
     pub fn search(&mut self, belief: &ParticleBelief<M::State>) -> Result<(M::Action, SearchInfo)> {
         if belief.particles.is_empty() || belief.particles.len() != belief.weights.len() {
             return Err(SolverError::invalid(
@@ -475,6 +485,25 @@ where
         self.belief.update(action, observation, rng)?;
         self.planner.update(action, observation);
         Ok(())
+    }
+}
+
+impl<M, P, R> super::SearchFrom<ParticleBelief<M::State>> for Pomcpow<'_, M, P, R>
+where
+    M: Generative + ObsWeight + TransitionReward,
+    M::Action: PartialEq + Debug,
+    M::Observation: PartialEq + Debug,
+    P: ActionProposal<M::State, M::Action>,
+    R: RolloutPolicy<M::State, M::Action>,
+{
+    type Action = M::Action;
+
+    fn search_from(
+        &mut self,
+        belief: &ParticleBelief<M::State>,
+    ) -> Result<(M::Action, SearchInfo)> {
+        self.reset();
+        self.search(belief)
     }
 }
 
