@@ -18,8 +18,10 @@ struct Cli {
 enum Command {
     /// Print a model's sizes, discount and value convention.
     Info(cmd::info::Args),
-    /// Write a built-in model (tiger, tag, rocksample N K) as a .pomdp file.
+    /// Write a built-in model (tiger, tag, rocksample N K, pour) as a .pomdp or POMDPX file.
     Gen(cmd::gen::Args),
+    /// Write a model (a .pomdp or POMDPX file, or a built-in) in the other format.
+    Convert(cmd::gen::ConvertArgs),
     /// Compute a policy and its bounds.
     Solve(cmd::solve::Args),
     /// Simulate a policy (or plan online with POMCP) and report the mean discounted return with a
@@ -41,6 +43,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
     match cli.command {
         Command::Info(a) => cmd::info::run(a),
         Command::Gen(a) => cmd::gen::run(a),
+        Command::Convert(a) => cmd::gen::convert(a),
         Command::Solve(a) => cmd::solve::run_cmd(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Reproduce(a) => cmd::reproduce::run_cmd(a),

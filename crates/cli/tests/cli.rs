@@ -69,6 +69,59 @@ fn gen_writes_a_readable_file() {
 }
 
 #[test]
+fn convert_writes_pomdpx_that_reads_back_as_the_same_model() {
+    let x = tmp("rs44.pomdpx");
+    ok(&[
+        "gen",
+        "rocksample",
+        "4",
+        "4",
+        "--format",
+        "pomdpx",
+        "-o",
+        x.to_str().unwrap(),
+    ]);
+    let v = json(&ok(&["info", x.to_str().unwrap(), "--json"]));
+    assert_eq!(
+        (v["states"].as_u64(), v["actions"].as_u64()),
+        (Some(257), Some(9))
+    );
+    // back to .pomdp: the same text as the generator's
+    let back = ok(&["convert", x.to_str().unwrap(), "--format", "pomdp"]);
+    assert_eq!(back, ok(&["gen", "rocksample", "4", "4"]));
+    // the same bounds from either file
+    let t = tmp("tiger.pomdpx");
+    ok(&["convert", "tiger", "-o", t.to_str().unwrap()]);
+    let solve = |m: &str, name: &str| {
+        let r = tmp(name);
+        ok(&[
+            "solve",
+            m,
+            "--algo",
+            "fib",
+            "--quiet",
+            "--report",
+            r.to_str().unwrap(),
+        ]);
+        json(&std::fs::read_to_string(r).unwrap())["upper_bound"].as_f64()
+    };
+    let from_file = solve(t.to_str().unwrap(), "x.json");
+    assert!(from_file.is_some());
+    assert_eq!(from_file, solve("tiger", "t.json"));
+    fails(&["convert", "no-such-model"], 2);
+    // never over a directory
+    fails(
+        &[
+            "convert",
+            "tiger",
+            "-o",
+            std::env::temp_dir().to_str().unwrap(),
+        ],
+        2,
+    );
+}
+
+#[test]
 fn solve_then_eval() {
     let policy = tmp("tiger.policy");
     let report = tmp("tiger.json");

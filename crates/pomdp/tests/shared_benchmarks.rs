@@ -224,3 +224,51 @@ fn every_pomdpx_loads_and_agrees_with_its_flat_twin() {
         }
     }
 }
+
+#[test]
+fn every_flat_benchmark_round_trips_through_the_pomdpx_writer() {
+    let Some(dir) =
+        common::shared_benchmarks("every_flat_benchmark_round_trips_through_the_pomdpx_writer")
+    else {
+        return;
+    };
+    for name in [
+        "Tiger",
+        "Hallway",
+        "Hallway2",
+        "TagAvoid",
+        "RockSample_4_4",
+        "RockSample_5_7",
+    ] {
+        let flat =
+            barkeep_pomdp::format::read_pomdp_file(dir.join(format!("{name}.pomdp"))).unwrap();
+        let text = barkeep_pomdp::format::write_pomdpx(&flat, name);
+        let back =
+            barkeep_pomdp::format::read_pomdpx(text.as_bytes(), &format!("{name}.pomdpx")).unwrap();
+        // the expected rewards R(s, a) are what the format holds: compare them, not outcome rewards
+        assert_eq!(back.n_states(), flat.n_states(), "{name}");
+        assert_eq!(back.initial_belief(), flat.initial_belief(), "{name}");
+        assert_eq!(back.discount(), flat.discount(), "{name}");
+        for a in 0..flat.n_actions() {
+            assert_eq!(
+                back.reward_vector(a),
+                flat.reward_vector(a),
+                "{name} R(·, {a})"
+            );
+            for s in 0..flat.n_states() {
+                assert!(
+                    back.transition(a)
+                        .row_iter(s)
+                        .eq(flat.transition(a).row_iter(s)),
+                    "{name} T({a}, {s})"
+                );
+                assert!(
+                    back.observation(a)
+                        .row_iter(s)
+                        .eq(flat.observation(a).row_iter(s)),
+                    "{name} O({a}, {s})"
+                );
+            }
+        }
+    }
+}

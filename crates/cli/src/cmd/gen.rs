@@ -1,10 +1,12 @@
-//! `barkeep gen tiger | tag | rocksample N K [-o FILE]`, and
-//! `barkeep gen pour [--task T] [--glasses K] [--noise-mm S] [--config FILE.toml] [-o FILE]`.
+//! `barkeep gen tiger | tag | rocksample N K [-o FILE] [--format pomdp|pomdpx]`,
+//! `barkeep gen pour [--task T] [--glasses K] [--noise-mm S] [--config FILE.toml] [-o FILE]`, and
+//! `barkeep convert MODEL [-o FILE] [--format pomdp|pomdpx]`.
 
 use std::path::PathBuf;
 
-use barkeep_pomdp::format::write_pomdp;
+use barkeep_pomdp::format::{write_pomdp, write_pomdpx_to};
 use barkeep_pomdp::gen::Builtin;
+use barkeep_pomdp::TabularPomdp;
 
 use super::write_output;
 use crate::fail::{Fail, InputContext};
@@ -19,6 +21,9 @@ pub struct Args {
     /// Write to FILE instead of stdout.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
+    /// The file format.
+    #[arg(long, value_enum, default_value = "pomdp")]
+    pub format: Format,
     /// For pour: match-first, equal-split or fixed-serving.
     #[arg(long)]
     pub task: Option<String>,
@@ -36,6 +41,60 @@ pub struct Args {
     pub tabular: super::pour::TabularArgs,
 }
 
+/// The model file formats `gen` and `convert` write.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// Cassandra's `.pomdp` text.
+    Pomdp,
+    /// APPL's POMDPX XML (one state, observation and action variable; costs written negated as
+    /// rewards, rewards that depend on the outcome as their expectation).
+    Pomdpx,
+}
+
+/// Arguments of `convert`.
+#[derive(clap::Args, Debug)]
+pub struct ConvertArgs {
+    /// A .pomdp or POMDPX file, or a built-in model's name (tiger, tag, rocksample_N_K).
+    pub model: String,
+    /// Write to FILE instead of stdout.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// The format to write.
+    #[arg(long, value_enum, default_value = "pomdpx")]
+    pub format: Format,
+}
+
+/// Writes `m` in `format` to `output` (stdout when none), streamed; `id` names a POMDPX problem.
+fn write_model(
+    m: &TabularPomdp,
+    format: Format,
+    output: Option<&std::path::Path>,
+    id: &str,
+) -> Result<(), Fail> {
+    match format {
+        Format::Pomdp => write_output(output, write_pomdp(m).as_bytes()),
+        Format::Pomdpx => match output {
+            Some(p) => {
+                barkeep_pomdp::io::write_with(p, |w| write_pomdpx_to(w, m, id)).map_err(Fail::pomdp)
+            }
+            None => {
+                let mut bytes = Vec::new();
+                write_pomdpx_to(&mut bytes, m, id).map_err(|e| Fail::other(e.to_string()))?;
+                crate::out::write_bytes(&bytes)
+            }
+        },
+    }
+}
+
+/// Runs `convert`.
+pub fn convert(a: ConvertArgs) -> Result<(), Fail> {
+    let m = super::load_model(&a.model)?;
+    let id = std::path::Path::new(&a.model)
+        .file_stem()
+        .map_or(a.model.clone(), |s| s.to_string_lossy().into_owned());
+    write_model(&m, a.format, a.output.as_deref(), &id)
+}
+
 /// Runs `gen`.
 pub fn run(a: Args) -> Result<(), Fail> {
     if a.model.eq_ignore_ascii_case("pour") {
@@ -50,7 +109,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
         (other, _) => return Err(Fail::input(format!("unknown model `{other}`: expected tiger, tag or rocksample N K"))),
     };
     let m = builtin.build().input()?;
-    write_output(a.output.as_deref(), write_pomdp(&m).as_bytes())
+    write_model(&m, a.format, a.output.as_deref(), &a.model)
 }
 
 /// The discretised latent-fill pouring POMDP.
@@ -77,5 +136,5 @@ fn pour(a: &Args) -> Result<(), Fail> {
     }
     let model = LatentPour::new(sc).map_err(Fail::pour)?;
     let d = DiscretePour::new(&model, a.tabular.discretisation()?).map_err(Fail::pour)?;
-    write_output(a.output.as_deref(), write_pomdp(&d.pomdp).as_bytes())
+    write_model(&d.pomdp, a.format, a.output.as_deref(), "pour")
 }

@@ -12,10 +12,12 @@
 
 mod lexer;
 mod pomdpx;
+mod pomdpx_writer;
 mod reader;
 mod writer;
 
 pub use pomdpx::{looks_like_xml, read_pomdpx, read_pomdpx_with};
+pub use pomdpx_writer::{write_pomdpx, write_pomdpx_file, write_pomdpx_to};
 pub use reader::{read_pomdp, read_pomdp_file, read_pomdp_with, Limits, ReadOptions};
 pub use writer::{write_pomdp, write_pomdp_file};
 
