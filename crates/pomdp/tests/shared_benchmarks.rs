@@ -239,6 +239,8 @@ fn every_flat_benchmark_round_trips_through_the_pomdpx_writer() {
         "TagAvoid",
         "RockSample_4_4",
         "RockSample_5_7",
+        // 12 545 states: its transition table (2·10⁹ cells) is read by its non-zeros
+        "RockSample_7_8",
     ] {
         let flat =
             barkeep_pomdp::format::read_pomdp_file(dir.join(format!("{name}.pomdp"))).unwrap();

@@ -74,6 +74,10 @@ const WRITES_PER_CELL: usize = 64;
 /// The fewest writes a table's entries are allowed in all.
 const MIN_WRITES: usize = 1 << 24;
 
+/// A table of at most this many cells is kept dense; a larger one (a flat model's transitions,
+/// `|A|·|S|²` cells) keeps only its non-zero cells, at most [`Limits::max_entries`] of them.
+const DENSE_CELLS: usize = 1 << 24;
+
 /// The deepest element nesting accepted (POMDPX needs 6).
 const MAX_DEPTH: usize = 64;
 
@@ -262,12 +266,79 @@ struct StateVar {
     domain: Domain,
 }
 
-/// A dense table over `slots` (row-major, the last slot fastest) and where it was written.
+/// A table over `slots` (row-major, the last slot fastest) and where it was written.
 struct Table {
     slots: Vec<Slot>,
     sizes: Vec<usize>,
-    data: Vec<f64>,
+    data: Cells,
     pos: u64,
+}
+
+/// A table's cells: all of them, or (a large table) its non-zero ones by row-major index.
+enum Cells {
+    Dense(Vec<f64>),
+    /// The non-zero cells, and the most that may be kept.
+    Sparse(std::collections::BTreeMap<usize, f64>, usize),
+}
+
+impl Cells {
+    /// Room for `cells` cells; a sparse table keeps at most `max_stored` non-zeros.
+    fn new(cells: usize, max_stored: usize) -> Self {
+        if cells <= DENSE_CELLS {
+            Cells::Dense(vec![0.0; cells])
+        } else {
+            Cells::Sparse(Default::default(), max_stored)
+        }
+    }
+
+    /// Sets cell `i`; false when a sparse table would pass its most non-zeros.
+    fn set(&mut self, i: usize, v: f64) -> bool {
+        match self {
+            Cells::Dense(d) => d[i] = v,
+            Cells::Sparse(m, _) if v == 0.0 => {
+                m.remove(&i);
+            }
+            Cells::Sparse(m, cap) => {
+                if m.insert(i, v).is_none() && m.len() > *cap {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    fn get(&self, i: usize) -> f64 {
+        match self {
+            Cells::Dense(d) => d[i],
+            Cells::Sparse(m, _) => m.get(&i).copied().unwrap_or(0.0),
+        }
+    }
+
+    /// Cells stored (a sparse table's non-zeros).
+    fn stored(&self) -> usize {
+        match self {
+            Cells::Dense(d) => d.len(),
+            Cells::Sparse(m, _) => m.len(),
+        }
+    }
+
+    /// The non-zero cells of `base..base + n`, as (offset in the row, value), in order.
+    fn row(&self, base: usize, n: usize) -> Box<dyn Iterator<Item = (usize, f64)> + '_> {
+        match self {
+            Cells::Dense(d) => Box::new(
+                d[base..base + n]
+                    .iter()
+                    .copied()
+                    .enumerate()
+                    .filter(|&(_, q)| q != 0.0),
+            ),
+            Cells::Sparse(m, _) => Box::new(
+                m.range(base..base + n)
+                    .map(move |(&i, &q)| (i - base, q))
+                    .filter(|&(_, q)| q != 0.0),
+            ),
+        }
+    }
 }
 
 /// The row-major index of `values` over `sizes` (the last fastest; `values` may be shorter,
@@ -295,7 +366,7 @@ impl Table {
 
     /// The value at the full assignment `values` (one per slot).
     fn at(&self, values: impl Iterator<Item = usize>) -> f64 {
-        self.data[encode(values, &self.sizes)]
+        self.data.get(encode(values, &self.sizes))
     }
 }
 
@@ -478,7 +549,15 @@ impl Model {
         let cells = sizes
             .iter()
             .try_fold(1usize, |a, &n| a.checked_mul(n))
-            .filter(|&n| n <= limits.max_entries && (n as u64).saturating_mul(8) <= limits.max_bytes)
+            // a dense table must fit the memory allowed; a sparse one has at most as many rows
+            // as the flat model may have, each checked below
+            .filter(|&n| {
+                if n <= DENSE_CELLS {
+                    (n as u64).saturating_mul(8) <= limits.max_bytes
+                } else {
+                    n / sizes.last().copied().unwrap_or(1).max(1) <= limits.max_rows
+                }
+            })
             .ok_or_else(|| {
                 ctx.err(
                     el.pos,
@@ -497,10 +576,17 @@ impl Model {
                 ));
             }
         }
-        let mut data = vec![0.0; cells];
+        // a sparse table's cells cost a B-tree entry each (about 48 bytes)
+        let max_stored = limits
+            .max_entries
+            .min(usize::try_from(limits.max_bytes / 48).unwrap_or(usize::MAX));
+        let mut data = Cells::new(cells, max_stored);
         // what the entries may write in all: a file of many entries that each cover the whole
         // table would otherwise cost (entries × cells) without using more memory
-        let mut budget = cells.saturating_mul(WRITES_PER_CELL).max(MIN_WRITES);
+        let mut budget = cells
+            .min(limits.max_entries)
+            .saturating_mul(WRITES_PER_CELL)
+            .max(MIN_WRITES);
         for entry in &param.children {
             if entry.name != "Entry" {
                 return Err(ctx.err(
@@ -535,7 +621,7 @@ impl Model {
         slots: &[Slot],
         sizes: &[usize],
         cond: bool,
-        data: &mut [f64],
+        data: &mut Cells,
     ) -> Result<usize> {
         #[derive(Clone, Copy, PartialEq)]
         enum Tok {
@@ -642,11 +728,23 @@ impl Model {
             })
             .collect();
         loop {
-            data[encode(digits.iter().copied(), sizes)] = match &values {
-                Values::Numbers(v) => v[encode(dashes.iter().map(|&k| digits[k]), &dash_sizes)],
-                Values::Identity => f64::from(u8::from(digits[dashes[0]] == digits[dashes[1]])),
-                Values::Uniform(p) => *p,
-            };
+            let room = data.set(
+                encode(digits.iter().copied(), sizes),
+                match &values {
+                    Values::Numbers(v) => v[encode(dashes.iter().map(|&k| digits[k]), &dash_sizes)],
+                    Values::Identity => f64::from(u8::from(digits[dashes[0]] == digits[dashes[1]])),
+                    Values::Uniform(p) => *p,
+                },
+            );
+            if !room {
+                return Err(ctx.err(
+                    entry.pos,
+                    format!(
+                        "this table has more than {} non-zero cells, more than the limits allow",
+                        data.stored() - 1
+                    ),
+                ));
+            }
             // the next assignment
             let mut carry = true;
             for &k in free.iter().rev() {
@@ -697,9 +795,14 @@ impl Model {
         }
         // every row is a distribution
         let n = *t.sizes.last().expect("the variable");
-        for (r, row) in t.data.chunks(n).enumerate() {
-            let sum: f64 = row.iter().sum();
-            if row.iter().any(|&p| p < 0.0) || (sum - 1.0).abs() > opts.row_tolerance {
+        let rows = t.sizes.iter().product::<usize>() / n.max(1);
+        for r in 0..rows {
+            let (mut sum, mut negative) = (0.0, false);
+            for (_, p) in t.data.row(r * n, n) {
+                sum += p;
+                negative |= p < 0.0;
+            }
+            if negative || (sum - 1.0).abs() > opts.row_tolerance {
                 let mut rest = r;
                 let mut values = Vec::new();
                 for (k, &size) in t.sizes[..t.sizes.len() - 1].iter().enumerate().rev() {
@@ -823,15 +926,11 @@ impl Model {
             for (t, &n) in tables.iter().zip(sizes) {
                 let parents = &t.slots[..t.slots.len() - 1];
                 let base = t.row(parents.iter().map(|&p| value(p, a, digits)));
-                let row = &t.data[base..base + n];
                 let len = out.len();
                 for k in 0..len {
                     let (idx, p) = out[k];
                     let mut first = true;
-                    for (v, &q) in row.iter().enumerate() {
-                        if q == 0.0 {
-                            continue;
-                        }
+                    for (v, q) in t.data.row(base, n) {
                         if first {
                             out[k] = (idx * n + v, p * q);
                             first = false;
@@ -890,7 +989,7 @@ impl Model {
             initial.push(
                 init.iter()
                     .enumerate()
-                    .map(|(i, t)| t.data[digits[i]])
+                    .map(|(i, t)| t.data.get(digits[i]))
                     .product(),
             );
         }
@@ -1070,7 +1169,7 @@ mod tests {
         // a table too large for the limits is refused before it is allocated
         let opts = ReadOptions {
             limits: Limits {
-                max_entries: 5,
+                max_bytes: 64,
                 ..Limits::default()
             },
             ..ReadOptions::default()
@@ -1101,6 +1200,70 @@ mod tests {
         // 64 of them are read
         let e = error_of(&text.replacen(entry, "", 1));
         assert!(!e.contains("write more than"), "{e}");
+    }
+
+    /// A flat model of `n` states that move on by one (`s → s+1 mod n`), one observation.
+    fn ring(n: usize, skip: Option<usize>) -> String {
+        let mut t = String::new();
+        for a in ["a0", "a1"] {
+            for s in 0..n {
+                if Some(s) != skip {
+                    t += &format!(
+                        "<Entry><Instance>{a} s{s} s{}</Instance><ProbTable>1.0</ProbTable></Entry>\n",
+                        (s + 1) % n
+                    );
+                }
+            }
+        }
+        format!(
+            r#"<pomdpx><Discount>0.9</Discount><Variable>
+<StateVar vnamePrev="s0" vnameCurr="s1"><NumValues>{n}</NumValues></StateVar>
+<ObsVar vname="o"><NumValues>1</NumValues></ObsVar>
+<ActionVar vname="act"><NumValues>2</NumValues></ActionVar>
+<RewardVar vname="r"/></Variable>
+<InitialStateBelief><CondProb><Var>s0</Var><Parent>null</Parent><Parameter>
+<Entry><Instance>-</Instance><ProbTable>uniform</ProbTable></Entry></Parameter></CondProb></InitialStateBelief>
+<StateTransitionFunction><CondProb><Var>s1</Var><Parent>act s0</Parent><Parameter>
+{t}</Parameter></CondProb></StateTransitionFunction>
+<ObsFunction><CondProb><Var>o</Var><Parent>act s1</Parent><Parameter>
+<Entry><Instance>* * o0</Instance><ProbTable>1.0</ProbTable></Entry></Parameter></CondProb></ObsFunction>
+<RewardFunction><Func><Var>r</Var><Parent>act s0</Parent><Parameter>
+<Entry><Instance>a1 s0</Instance><ValueTable>1.0</ValueTable></Entry></Parameter></Func></RewardFunction></pomdpx>"#
+        )
+    }
+
+    #[test]
+    fn a_flat_table_too_large_to_keep_dense_is_kept_by_its_non_zeros() {
+        // 2 × 4000 × 4000 = 3.2·10⁷ cells, above the dense limit
+        let n = 4000;
+        assert!(2 * n * n > DENSE_CELLS);
+        let m = read_pomdpx(ring(n, None).as_bytes(), "ring.pomdpx").unwrap();
+        assert_eq!(m.n_states(), n);
+        assert_eq!(
+            m.transition(1).row_iter(n - 1).collect::<Vec<_>>(),
+            [(0, 1.0)]
+        );
+        assert_eq!(m.reward(0, 1), 1.0);
+        // a row no entry wrote is not a distribution
+        let e = error_of(&ring(n, Some(17)));
+        assert!(e.contains("s0=s17") && e.contains("sums to 0"), "{e}");
+        // nor may a sparse table grow past the limits: `* * *` writes all 3.2·10⁷ cells
+        let opts = ReadOptions {
+            limits: Limits {
+                max_entries: 100_000,
+                ..Limits::default()
+            },
+            ..ReadOptions::default()
+        };
+        let all = ring(n, None).replacen(
+            "<Entry><Instance>a0 s0 s1</Instance>",
+            "<Entry><Instance>* * *</Instance><ProbTable>uniform</ProbTable></Entry><Entry><Instance>a0 s0 s1</Instance>",
+            1,
+        );
+        let e = read_pomdpx_with(all.as_bytes(), "all.pomdpx", &opts)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("more than 100000 non-zero cells"), "{e}");
     }
 
     #[test]

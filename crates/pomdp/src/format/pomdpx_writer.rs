@@ -11,10 +11,8 @@
 //! a `<ValueEnum>`; otherwise that variable is given by `<NumValues>` (read back as `s0…`,
 //! `o0…`, `a0…`).
 //!
-//! The reader keeps each table dense while it reads it (`|A|·|S|²` cells for a flat model's
-//! transitions), so it reads a flat file back only while that fits its limits: RockSample 5,7
-//! (3201 states) does, the flat RockSample 7,8 (12 545 states, 2·10⁹ cells) is refused with a
-//! clear error; APPL's factored files keep their tables small.
+//! The reader keeps a large table (a flat model's transitions have `|A|·|S|²` cells) by its
+//! non-zero cells, so a flat file reads back at any size the limits allow.
 
 use std::io::{self, Write};
 
