@@ -218,11 +218,7 @@ impl Model {
         a: usize,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         self.check(Some(s), Some(a), None)?;
-        let mut row = vec![0.0; self.inner.n_states()];
-        let (cols, ps) = self.inner.transition(a).row(s);
-        for (&s2, &p) in cols.iter().zip(ps) {
-            row[s2 as usize] = p;
-        }
+        let row = dense_row(self.inner.transition(a), s, self.inner.n_states());
         Ok(PyArray1::from_vec(py, row))
     }
     /// `O(a, s', ·)`: the distribution of the observation after action `a` lands in `s2`.
@@ -233,11 +229,7 @@ impl Model {
         s2: usize,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         self.check(Some(s2), Some(a), None)?;
-        let mut row = vec![0.0; self.inner.n_observations()];
-        let (cols, ps) = self.inner.observation(a).row(s2);
-        for (&o, &p) in cols.iter().zip(ps) {
-            row[o as usize] = p;
-        }
+        let row = dense_row(self.inner.observation(a), s2, self.inner.n_observations());
         Ok(PyArray1::from_vec(py, row))
     }
     /// A state drawn from the initial belief with `seed`.
@@ -303,6 +295,30 @@ impl Model {
         }
         Ok(())
     }
+}
+
+/// Row `i` of a sparse matrix of `n` columns, dense.
+fn dense_row(m: &barkeep_pomdp::SparseMatrix, i: usize, n: usize) -> Vec<f64> {
+    let mut row = vec![0.0; n];
+    for (j, p) in m.row_iter(i) {
+        row[j] = p;
+    }
+    row
+}
+
+/// A search's diagnostics (simulations, wall seconds, deepest node) as a dict.
+fn search_dict<'py>(
+    py: Python<'py>,
+    last: Option<(u64, f64, usize)>,
+) -> PyResult<Option<Bound<'py, PyDict>>> {
+    last.map(|(n, s, d)| {
+        let out = PyDict::new(py);
+        out.set_item("simulations", n)?;
+        out.set_item("wall_s", s)?;
+        out.set_item("max_depth", d)?;
+        Ok(out)
+    })
+    .transpose()
 }
 
 /// The most bytes a model file may have (1 GiB), checked before it is read.
@@ -862,15 +878,7 @@ impl Planner {
     /// The last search's simulations, wall seconds and deepest node: a dict.
     #[getter]
     fn last_search<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        self.last
-            .map(|(n, s, d)| {
-                let out = PyDict::new(py);
-                out.set_item("simulations", n)?;
-                out.set_item("wall_s", s)?;
-                out.set_item("max_depth", d)?;
-                Ok(out)
-            })
-            .transpose()
+        search_dict(py, self.last)
     }
 }
 
@@ -1215,15 +1223,7 @@ impl PythonPomcp {
     /// The last search's simulations, wall seconds and deepest node.
     #[getter]
     fn last_search<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        self.last
-            .map(|(n, s, d)| {
-                let out = PyDict::new(py);
-                out.set_item("simulations", n)?;
-                out.set_item("wall_s", s)?;
-                out.set_item("max_depth", d)?;
-                Ok(out)
-            })
-            .transpose()
+        search_dict(py, self.last)
     }
 }
 

@@ -95,34 +95,33 @@ pub fn write_pomdpx_to(w: &mut dyn Write, m: &TabularPomdp, id: &str) -> io::Res
         "</ProbTable></Entry></Parameter></CondProb></InitialStateBelief>"
     )?;
     writeln!(w, "<StateTransitionFunction><CondProb><Var>state_1</Var><Parent>action state_0</Parent><Parameter type=\"TBL\">")?;
-    for a in 0..na {
-        for s in 0..ns {
-            for (s2, p) in m.transition(a).row_iter(s) {
-                writeln!(
-                    w,
-                    "<Entry><Instance>{} {} {}</Instance><ProbTable>{p:?}</ProbTable></Entry>",
-                    label(an, "a", a),
-                    label(sn, "s", s),
-                    label(sn, "s", s2)
-                )?;
+    // one entry per non-zero of each action's matrix: action, row (a state) and column names
+    let entries = |w: &mut dyn Write,
+                   matrices: &[&crate::SparseMatrix],
+                   cols: Option<&[String]>,
+                   col_prefix: &str|
+     -> io::Result<()> {
+        for (a, matrix) in matrices.iter().enumerate() {
+            for s in 0..ns {
+                for (c, p) in matrix.row_iter(s) {
+                    writeln!(
+                        w,
+                        "<Entry><Instance>{} {} {}</Instance><ProbTable>{p:?}</ProbTable></Entry>",
+                        label(an, "a", a),
+                        label(sn, "s", s),
+                        label(cols, col_prefix, c)
+                    )?;
+                }
             }
         }
-    }
+        Ok(())
+    };
+    let transitions: Vec<_> = (0..na).map(|a| m.transition(a)).collect();
+    entries(w, &transitions, sn, "s")?;
     writeln!(w, "</Parameter></CondProb></StateTransitionFunction>")?;
     writeln!(w, "<ObsFunction><CondProb><Var>obs</Var><Parent>action state_1</Parent><Parameter type=\"TBL\">")?;
-    for a in 0..na {
-        for s2 in 0..ns {
-            for (o, p) in m.observation(a).row_iter(s2) {
-                writeln!(
-                    w,
-                    "<Entry><Instance>{} {} {}</Instance><ProbTable>{p:?}</ProbTable></Entry>",
-                    label(an, "a", a),
-                    label(sn, "s", s2),
-                    label(on, "o", o)
-                )?;
-            }
-        }
-    }
+    let observations: Vec<_> = (0..na).map(|a| m.observation(a)).collect();
+    entries(w, &observations, on, "o")?;
     writeln!(w, "</Parameter></CondProb></ObsFunction>")?;
     writeln!(w, "<RewardFunction><Func><Var>reward</Var><Parent>action state_0</Parent><Parameter type=\"TBL\">")?;
     for a in 0..na {
