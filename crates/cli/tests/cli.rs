@@ -208,6 +208,45 @@ fn solve_then_eval() {
 }
 
 #[test]
+fn eval_plans_online_with_despot() {
+    let args = [
+        "eval",
+        "tiger",
+        "--planner",
+        "despot",
+        "--simulations",
+        "200",
+        "--scenarios",
+        "200",
+        "--sim-num",
+        "12",
+        "--sim-len",
+        "25",
+        "--seed",
+        "4",
+        "--json",
+    ];
+    let e = json(&ok(&args));
+    assert_eq!(e["planner"], "despot");
+    assert_eq!(e["steps"], 12 * 25);
+    // listening forever earns −14.4 over 25 discounted steps; DESPOT listens, then opens
+    assert!(e["mean"].as_f64().unwrap() > -14.4, "{e}");
+    // the same seed, the same returns, at one thread or two
+    let one = json(&String::from_utf8(with_threads("1", &args).stdout).unwrap());
+    let two = json(&String::from_utf8(with_threads("2", &args).stdout).unwrap());
+    assert_eq!(one["mean"], e["mean"]);
+    assert_eq!(two["ci95"], e["ci95"]);
+    fails(
+        &["eval", "tiger", "--planner", "despot", "--lambda", "-1"],
+        2,
+    );
+    fails(
+        &["eval", "tiger", "--planner", "despot", "--scenarios", "0"],
+        2,
+    );
+}
+
+#[test]
 fn eval_plans_online_with_pomcp() {
     let args = [
         "eval",

@@ -654,6 +654,8 @@ fn online_config(
             None => Budget::Simulations(simulations),
         },
         particles,
+        scenarios: 500,
+        lambda: 0.0,
         seed,
     })
 }

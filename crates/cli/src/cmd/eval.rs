@@ -34,6 +34,11 @@ pub enum Planner {
     /// belief (`mdp`: QMDP's action at the belief, not at a sampled state). --particles is not
     /// used: the belief is exact.
     Pft,
+    /// DESPOT (Ye, Somani, Hsu & Lee, JAIR 2017): anytime search on --scenarios sampled scenarios
+    /// of the exact belief, regularised by --lambda, with the blind-policy lower bound and the
+    /// MDP upper bound of the model; --simulations counts trials. --rollout and --exploration
+    /// are not used.
+    Despot,
 }
 
 impl Planner {
@@ -42,6 +47,7 @@ impl Planner {
             Planner::Pomcp => "pomcp",
             Planner::Pomcpow => "pomcpow",
             Planner::Pft => "pft",
+            Planner::Despot => "despot",
         }
     }
 }
@@ -108,6 +114,12 @@ pub struct Args {
     /// 1 to 10^7 (at most 80 MB of states per episode thread).
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     pub particles: u64,
+    /// DESPOT: scenarios K sampled at the root, 1 to 10^6.
+    #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub scenarios: u64,
+    /// DESPOT: the regularisation λ (what each action edge of the policy costs), in [0, 1e6].
+    #[arg(long, default_value_t = 0.0)]
+    pub lambda: f64,
     /// Print JSON: mean, std_error, ci95, episodes, steps (and, with --planner, the planner's
     /// settings and its simulations per second).
     #[arg(long)]
@@ -163,6 +175,7 @@ impl Planner {
             Planner::Pomcp => PlannerName::Pomcp,
             Planner::Pomcpow => PlannerName::Pomcpow,
             Planner::Pft => PlannerName::Pft,
+            Planner::Despot => PlannerName::Despot,
         }
     }
 }
@@ -182,6 +195,12 @@ pub fn run(a: Args) -> Result<(), Fail> {
     let episodes = a
         .sim_num
         .map_or(if a.planner.is_some() { 100 } else { 1000 }, |n| n as usize);
+    if !(a.lambda.is_finite() && (0.0..=1e6).contains(&a.lambda)) {
+        return Err(Fail::input(format!(
+            "--lambda must be a number in [0, 1e6], found {}",
+            a.lambda
+        )));
+    }
     if let Some(x) = a.exploration {
         if !(x.is_finite() && (0.0..=1e12).contains(&x)) {
             return Err(Fail::input(format!(
@@ -254,6 +273,8 @@ pub fn run(a: Args) -> Result<(), Fail> {
                     None => Budget::Simulations(a.simulations),
                 },
                 particles: a.particles as usize,
+                scenarios: a.scenarios as usize,
+                lambda: a.lambda,
                 seed: a.seed,
             };
             let run =
@@ -295,6 +316,9 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 };
                 let belief = match planner {
                     Planner::Pft => "exact beliefs".to_string(),
+                    Planner::Despot => {
+                        format!("exact beliefs, {} scenarios, λ = {}", o.scenarios, o.lambda)
+                    }
                     _ => format!("{} particles", o.particles),
                 };
                 crate::out::println(format_args!(

@@ -26,13 +26,15 @@ use std::time::Instant;
 
 use barkeep_pomdp::belief::{ExactUpdater, ParticleFilter};
 use barkeep_pomdp::rng::{mix64, SimRng};
-use barkeep_pomdp::sim::{evaluate_agents, Agent, EvalConfig, EvalResult};
+use barkeep_pomdp::sim::{evaluate_agents, Agent, EvalConfig, EvalResult, TrackedBelief};
 use barkeep_pomdp::{DiscreteActions, TabularPomdp};
 use serde::Serialize;
 
+use super::despot::{Despot, DespotConfig, TabularBounds};
 use super::pft::{BeliefPolicy, BeliefPolicyRollout, Pft, PftAgent, PftConfig};
 use super::pomcp::{Pomcp, PomcpConfig};
 use super::pomcpow::{ActionsInOrder, Pomcpow, PomcpowAgent, PomcpowConfig};
+use super::SearchFrom;
 use super::{Budget, MdpRollout, RolloutPolicy, SearchInfo, UniformRollout};
 use crate::error::{Result, SolverError};
 
@@ -48,6 +50,9 @@ pub enum PlannerName {
     /// PFT-DPW (Sunberg & Kochenderfer 2018): the exact belief in every node, leaves valued by
     /// running the leaf policy on the belief.
     Pft,
+    /// DESPOT (Ye, Somani, Hsu & Lee, JAIR 2017): anytime search on sampled scenarios from the
+    /// exact belief, blind-policy lower and MDP upper bounds from the model.
+    Despot,
 }
 
 impl PlannerName {
@@ -57,6 +62,7 @@ impl PlannerName {
             PlannerName::Pomcp => "pomcp",
             PlannerName::Pomcpow => "pomcpow",
             PlannerName::Pft => "pft",
+            PlannerName::Despot => "despot",
         }
     }
 
@@ -120,9 +126,13 @@ pub struct OnlineConfig {
     pub exploration: f64,
     /// Simulations or CPU time per decision.
     pub budget: Budget,
-    /// Particles of the initial belief (POMCP's first root, POMCPOW's filter; PFT's belief is
-    /// exact).
+    /// Particles of the initial belief (POMCP's first root, POMCPOW's filter; PFT's and DESPOT's
+    /// beliefs are exact).
     pub particles: usize,
+    /// DESPOT's scenarios `K`.
+    pub scenarios: usize,
+    /// DESPOT's regularisation `λ`.
+    pub lambda: f64,
     /// The planners' seed (episode `i`'s planner is seeded from it and `i`).
     pub seed: u64,
 }
@@ -139,6 +149,8 @@ impl OnlineConfig {
             exploration: hi - lo,
             budget: Budget::Simulations(10_000),
             particles: 1000,
+            scenarios: 500,
+            lambda: 0.0,
             seed: 0,
         }
     }
@@ -191,6 +203,22 @@ impl<P: BeliefPolicy<Vec<f64>, usize>> OnlineSearch for TabularPft<'_, P> {
     }
 }
 
+/// DESPOT on a tabular model, following the exact belief.
+pub struct DespotAgent<'m> {
+    planner: Despot<'m, TabularPomdp, TabularBounds>,
+    belief: TrackedBelief<ExactUpdater<'m>>,
+}
+
+impl OnlineSearch for DespotAgent<'_> {
+    fn search(&mut self, rng: &mut SimRng) -> Result<(usize, SearchInfo)> {
+        let b = self.belief.current(rng)?;
+        self.planner.search_from(b)
+    }
+    fn observe(&mut self, a: usize, o: usize, rng: &mut SimRng) -> Result<()> {
+        Ok(self.belief.update(&a, &o, rng)?)
+    }
+}
+
 /// A boxed planner of any kind.
 pub type BoxedSearch<'m> = Box<dyn OnlineSearch + Send + 'm>;
 
@@ -203,6 +231,20 @@ pub fn make_planner<'m>(
     let uniform = || UniformRollout::new(m.actions());
     // the MDP's vectors need a discount below 1; the caller may offer the uniform rollout
     let mdp_failed = |e: String| SolverError::invalid("rollout mdp", e);
+    if o.planner == PlannerName::Despot {
+        let config = DespotConfig {
+            scenarios: o.scenarios,
+            max_depth: o.depth,
+            lambda: o.lambda,
+            budget: o.budget,
+            seed,
+            ..Default::default()
+        };
+        return Ok(Box::new(DespotAgent {
+            planner: Despot::new(m, TabularBounds::for_model(m)?, config)?,
+            belief: TrackedBelief::new(ExactUpdater::new(m)),
+        }));
+    }
     Ok(match (o.planner, o.rollout) {
         (PlannerName::Pft, LeafName::Uniform) => Box::new(pft(m, o, uniform()?, seed)?),
         (PlannerName::Pft, LeafName::Mdp) => {
@@ -344,7 +386,6 @@ pub fn evaluate_online(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::online::SearchFrom;
     use barkeep_pomdp::belief::ParticleBelief;
     use barkeep_pomdp::gen::Builtin;
 
@@ -355,6 +396,7 @@ mod tests {
 
     #[test]
     fn every_planner_answers_the_belief_first_signature() {
+        // POMCP, POMCPOW, PFT and DESPOT through one generic caller
         let m = Builtin::Tiger.build().unwrap();
         // sure the tiger is on the left (state 0): open the right door (action 2); unsure: listen
         let (sure, unsure) = (
@@ -409,6 +451,18 @@ mod tests {
         .unwrap();
         assert_eq!(decide(&mut pft, &vec![1.0, 0.0]), 2);
         assert_eq!(decide(&mut pft, &vec![0.5, 0.5]), 0);
+        let mut despot = Despot::new(
+            &m,
+            TabularBounds::for_model(&m).unwrap(),
+            DespotConfig {
+                budget,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(decide(&mut despot, &vec![1.0, 0.0]), 2);
+        assert_eq!(decide(&mut despot, &vec![0.5, 0.5]), 0);
+        assert_eq!(decide(&mut despot, &sure), 2);
         // an empty belief is an error, not a panic
         let empty = ParticleBelief::<usize> {
             particles: vec![],

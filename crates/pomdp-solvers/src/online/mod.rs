@@ -4,6 +4,8 @@
 //!   belief is the particle set the tree itself collects.
 //! - [`pomcpow`]: POMCPOW (Sunberg & Kochenderfer 2018), with progressive widening over
 //!   continuous actions and observations and weighted particle beliefs in every node.
+//! - [`despot`]: DESPOT (Somani, Ye, Hsu & Lee 2013; Ye et al., JAIR 2017), anytime and
+//!   regularised, on sampled scenarios with bounds from the model.
 //! - [`evaluate`]: any of them on a tabular model over episodes, behind one search signature.
 //! - [`pft`]: PFT-DPW (Sunberg & Kochenderfer 2018), a search on the belief MDP: every node holds
 //!   a belief from the caller's updater, and leaves are valued by a base policy run on the belief.
@@ -12,6 +14,7 @@
 //! [`Budget`] of simulations or time, keep the subtree below the actual action and observation
 //! between steps, and return [`SearchInfo`] diagnostics with each action.
 
+pub mod despot;
 pub mod evaluate;
 pub mod pft;
 pub mod pomcp;

@@ -1,0 +1,625 @@
+//! DESPOT (Somani, Ye, Hsu & Lee, NIPS 2013; Ye, Somani, Hsu & Lee, JAIR 2017): an online
+//! search on a *determinized sparse partially observable tree*. `K` scenarios are drawn at the
+//! root — a start state from the belief and a stream of random numbers — and every simulated
+//! step of scenario `φ` at depth `d` draws from stream `(φ, d)`, so a scenario's future under a
+//! policy is fixed. A node holds the scenarios that reach it; its children under action `a`
+//! split them by observation. The tree is explored anytime (the JAIR paper's Algorithm 2): a
+//! trial descends along the action of largest upper bound `μ(b, a)` and the child of largest
+//! *excess uncertainty* `E(b′) = ε(b′) − (|Φ_b′|/K)·ξ·ε(b₀)`, stops where `E < 0` or at depth
+//! `D`, and backs both bounds up the path. The values are *regularised weighted discounted
+//! utilities* (RWDU): a node's utility is weighted by `|Φ_b|/K · γ^Δ(b)`, and every action edge
+//! costs `λ`, so a small subtree is preferred to a large one that is only luckily better on the
+//! sampled scenarios.
+//!
+//! The bounds at a new node come from a [`DespotBounds`]: the average over its scenarios of a
+//! lower bound (the value of a default policy) and of an upper bound. [`TabularBounds`] builds
+//! them from any tabular model — the blind-policy lower bound (the best action repeated forever,
+//! a policy that needs no knowledge of the state) and the MDP's optimal values — so no domain
+//! knowledge is needed; a model may supply its own.
+//!
+//! At the root the action of largest lower bound `ℓ(b₀, a)` is taken (the default policy's,
+//! when no searched action beats the root's own default value). What differs from the papers:
+//! the tree is rebuilt at every decision (as the papers do); the search stops when its budget
+//! (trials, or seconds) is spent or the root's RWDU gap closes; the default policy's action at
+//! the root is the lower bound's best blind action.
+
+use std::fmt::Debug;
+
+use barkeep_pomdp::belief::ParticleBelief;
+use barkeep_pomdp::policy::AlphaVectorPolicy;
+use barkeep_pomdp::rng::{mix64, rng_for, SimRng};
+use barkeep_pomdp::{DiscreteActions, Generative, TabularPomdp};
+use rand::Rng;
+
+use super::{Budget, SearchInfo};
+use crate::{Result, SolverError};
+
+/// DESPOT's parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DespotConfig {
+    /// Scenarios `K` sampled at the root (default 500, the papers').
+    pub scenarios: usize,
+    /// The deepest node `D` (default 90, the papers').
+    pub max_depth: usize,
+    /// The regularisation `λ`: what each action edge of the policy costs, in RWDU (default 0,
+    /// the papers' anytime DESPOT without regularisation; 0.1 is their regularised choice on some
+    /// problems).
+    pub lambda: f64,
+    /// The target gap fraction `ξ` of the excess uncertainty (default 0.95, the papers').
+    pub xi: f64,
+    /// Trials (count) or time per search.
+    pub budget: Budget,
+    /// The seed of the scenarios.
+    pub seed: u64,
+}
+
+impl Default for DespotConfig {
+    fn default() -> Self {
+        DespotConfig {
+            scenarios: 500,
+            max_depth: 90,
+            lambda: 0.0,
+            xi: 0.95,
+            budget: Budget::Simulations(1000),
+            seed: 0,
+        }
+    }
+}
+
+impl DespotConfig {
+    fn validate(&self) -> Result<()> {
+        super::validate_search(
+            &self.budget,
+            self.max_depth,
+            &[("lambda", self.lambda), ("xi", self.xi)],
+        )?;
+        if !(1..=1_000_000).contains(&self.scenarios) {
+            return Err(SolverError::invalid(
+                "scenarios",
+                format!("{}: expected 1 to 10^6", self.scenarios),
+            ));
+        }
+        if self.xi > 1.0 {
+            return Err(SolverError::invalid(
+                "xi",
+                format!("{}: expected a fraction in [0, 1]", self.xi),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The bounds DESPOT starts a node with, over the node's scenario states.
+pub trait DespotBounds<S> {
+    /// The default policy's value from these states (their mean), and its first action: a lower
+    /// bound on the optimal value.
+    fn lower(&self, states: &[S]) -> (f64, usize);
+    /// An upper bound on the optimal value from these states (their mean).
+    fn upper(&self, states: &[S]) -> f64;
+}
+
+/// Bounds of a tabular model from the model alone: the blind-policy lower bound (each action
+/// repeated forever; the default policy is the best of them at the node's scenarios) and the
+/// MDP's optimal state values as the upper bound.
+#[derive(Debug, Clone)]
+pub struct TabularBounds {
+    blind: AlphaVectorPolicy,
+    mdp: Vec<f64>,
+}
+
+impl TabularBounds {
+    /// The bounds of `m` (value iteration to 1e-6 on both).
+    pub fn for_model(m: &TabularPomdp) -> Result<Self> {
+        let opts = barkeep_pomdp::bounds::BoundOptions {
+            tolerance: 1e-6,
+            ..Default::default()
+        };
+        let blind = barkeep_pomdp::bounds::blind_lower_bound(m, &opts)?.policy;
+        let q = barkeep_pomdp::bounds::qmdp_upper_bound(m, &opts)?.policy;
+        let mdp = (0..m.n_states())
+            .map(|s| {
+                q.vectors()
+                    .iter()
+                    .map(|v| v.values[s])
+                    .fold(f64::NEG_INFINITY, f64::max)
+            })
+            .collect();
+        Ok(TabularBounds { blind, mdp })
+    }
+}
+
+impl DespotBounds<usize> for TabularBounds {
+    fn lower(&self, states: &[usize]) -> (f64, usize) {
+        let n = states.len().max(1) as f64;
+        self.blind
+            .vectors()
+            .iter()
+            .map(|v| {
+                (
+                    states.iter().map(|&s| v.values[s]).sum::<f64>() / n,
+                    v.action,
+                )
+            })
+            .fold(
+                (f64::NEG_INFINITY, 0),
+                |best, x| if x.0 > best.0 { x } else { best },
+            )
+    }
+
+    fn upper(&self, states: &[usize]) -> f64 {
+        let n = states.len().max(1) as f64;
+        states.iter().map(|&s| self.mdp[s]).sum::<f64>() / n
+    }
+}
+
+/// A node of the tree: the scenarios that reach it and the bounds.
+struct Node<S> {
+    /// Scenario ids and their states here.
+    scenarios: Vec<u32>,
+    states: Vec<S>,
+    depth: usize,
+    /// `ℓ₀(b)`: the default policy's RWDU; `L₀(b)`, `U₀(b)` its mean bounds.
+    ell0: f64,
+    /// The default policy's first action here.
+    default_action: usize,
+    /// RWDU bounds `ℓ(b)`, `μ(b)`; value bounds `L(b)`, `U(b)`.
+    ell: f64,
+    mu: f64,
+    lower: f64,
+    upper: f64,
+    /// Its action edges, once expanded (one per action).
+    edges: Vec<Edge>,
+    parent: Option<(u32, usize)>,
+    terminal: bool,
+}
+
+/// An action edge: `ρ(b, a)`, the mean reward, and the children by observation.
+struct Edge {
+    rho: f64,
+    reward: f64,
+    children: Vec<u32>,
+}
+
+/// The scenarios of one observation branch while a node is expanded: the observation, the
+/// scenario ids and their next states.
+type Branch<M> = (
+    <M as Generative>::Observation,
+    Vec<u32>,
+    Vec<<M as Generative>::State>,
+);
+
+/// DESPOT on a generative model with discrete actions.
+pub struct Despot<'m, M: Generative, B> {
+    model: &'m M,
+    bounds: B,
+    config: DespotConfig,
+    actions: Vec<M::Action>,
+    nodes: Vec<Node<M::State>>,
+    /// The observation of each node (the root's is none).
+    observations: Vec<Option<M::Observation>>,
+    searches: u64,
+}
+
+impl<'m, M, B> Despot<'m, M, B>
+where
+    M: Generative + DiscreteActions,
+    M::Observation: PartialEq + Debug,
+    B: DespotBounds<M::State>,
+{
+    /// A planner.
+    pub fn new(model: &'m M, bounds: B, config: DespotConfig) -> Result<Self> {
+        config.validate()?;
+        let actions = model.actions();
+        if actions.is_empty() {
+            return Err(SolverError::invalid("model", "it has no actions"));
+        }
+        Ok(Despot {
+            model,
+            bounds,
+            config,
+            actions,
+            nodes: Vec::new(),
+            observations: Vec::new(),
+            searches: 0,
+        })
+    }
+
+    /// The scenarios' weight at a node of `n` scenarios and depth `d`: `n/K · γ^d`.
+    fn weight(&self, n: usize, depth: usize) -> f64 {
+        n as f64 / self.config.scenarios as f64 * self.model.discount().powi(depth as i32)
+    }
+
+    fn new_node(
+        &mut self,
+        scenarios: Vec<u32>,
+        states: Vec<M::State>,
+        depth: usize,
+        parent: Option<(u32, usize)>,
+        observation: Option<M::Observation>,
+    ) -> u32 {
+        let terminal = states.iter().all(|s| self.model.is_terminal(s));
+        let (l0, default_action, u0) = if terminal || depth >= self.config.max_depth {
+            (0.0, 0, 0.0)
+        } else {
+            let (l, a) = self.bounds.lower(&states);
+            (l, a, self.bounds.upper(&states).max(l))
+        };
+        let w = self.weight(scenarios.len(), depth);
+        let ell0 = w * l0;
+        let mu0 = ell0.max(w * u0 - self.config.lambda);
+        self.nodes.push(Node {
+            scenarios,
+            states,
+            depth,
+            ell0,
+            default_action,
+            ell: ell0,
+            mu: mu0,
+            lower: l0,
+            upper: u0,
+            edges: Vec::new(),
+            parent,
+            terminal,
+        });
+        self.observations.push(observation);
+        (self.nodes.len() - 1) as u32
+    }
+
+    /// Expands node `i`: every action on every scenario, with the scenario's random numbers of
+    /// this depth.
+    fn expand(&mut self, i: u32) {
+        let (depth, n) = {
+            let node = &self.nodes[i as usize];
+            (node.depth, node.scenarios.len())
+        };
+        let w = self.weight(n, depth);
+        let mut edges = Vec::with_capacity(self.actions.len());
+        for a in 0..self.actions.len() {
+            let mut groups: Vec<Branch<M>> = Vec::new();
+            let mut reward = 0.0;
+            for k in 0..n {
+                let (phi, s) = {
+                    let node = &self.nodes[i as usize];
+                    (node.scenarios[k], node.states[k].clone())
+                };
+                let mut rng = self.scenario_rng(phi, depth);
+                let step = self.model.step(&s, &self.actions[a], &mut rng);
+                reward += step.reward;
+                let next = step.next_state;
+                match groups.iter_mut().find(|g| g.0 == step.observation) {
+                    Some(g) => {
+                        g.1.push(phi);
+                        g.2.push(next);
+                    }
+                    None => groups.push((step.observation, vec![phi], vec![next])),
+                }
+            }
+            reward /= n.max(1) as f64;
+            let children = groups
+                .into_iter()
+                .map(|(o, phis, states)| {
+                    self.new_node(phis, states, depth + 1, Some((i, a)), Some(o))
+                })
+                .collect();
+            edges.push(Edge {
+                rho: w * reward - self.config.lambda,
+                reward,
+                children,
+            });
+        }
+        self.nodes[i as usize].edges = edges;
+    }
+
+    fn scenario_rng(&self, phi: u32, depth: usize) -> SimRng {
+        rng_for(
+            mix64(self.config.seed ^ mix64(self.searches)) ^ u64::from(phi),
+            depth as u64 + 1,
+        )
+    }
+
+    /// `μ(b, a)`, `ℓ(b, a)`, `U(b, a)` and `L(b, a)` of edge `a` of node `i`.
+    fn edge_values(&self, i: u32, a: usize) -> (f64, f64, f64, f64) {
+        let node = &self.nodes[i as usize];
+        let e = &node.edges[a];
+        let n = node.scenarios.len().max(1) as f64;
+        let g = self.model.discount();
+        let (mut mu, mut ell, mut up, mut lo) = (e.rho, e.rho, e.reward, e.reward);
+        for &c in &e.children {
+            let child = &self.nodes[c as usize];
+            let f = child.scenarios.len() as f64 / n;
+            mu += child.mu;
+            ell += child.ell;
+            up += g * f * child.upper;
+            lo += g * f * child.lower;
+        }
+        (mu, ell, up, lo)
+    }
+
+    /// Backs node `i`'s bounds up from its edges.
+    fn backup(&mut self, i: u32) {
+        let mut best = (
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for a in 0..self.nodes[i as usize].edges.len() {
+            let (mu, ell, up, lo) = self.edge_values(i, a);
+            best = (
+                best.0.max(mu),
+                best.1.max(ell),
+                best.2.max(up),
+                best.3.max(lo),
+            );
+        }
+        let node = &mut self.nodes[i as usize];
+        node.mu = node.ell0.max(best.0);
+        node.ell = node.ell0.max(best.1);
+        node.upper = best.2.max(node.lower);
+        node.lower = node.lower.max(best.3);
+    }
+
+    /// One trial from the root: down along the bounds, then back up.
+    fn trial(&mut self) {
+        let root_gap = self.nodes[0].mu - self.nodes[0].ell;
+        let k = self.config.scenarios as f64;
+        let mut i = 0u32;
+        loop {
+            let node = &self.nodes[i as usize];
+            let excess =
+                (node.mu - node.ell) - node.scenarios.len() as f64 / k * self.config.xi * root_gap;
+            if node.terminal || node.depth >= self.config.max_depth || (i != 0 && excess <= 0.0) {
+                break;
+            }
+            if node.edges.is_empty() {
+                self.expand(i);
+                self.backup(i);
+            }
+            // the action of largest upper bound, then the child of largest excess uncertainty
+            let node = &self.nodes[i as usize];
+            let a = (0..node.edges.len())
+                .map(|a| (self.edge_values(i, a).0, a))
+                .fold((f64::NEG_INFINITY, 0), |b, x| if x.0 > b.0 { x } else { b })
+                .1;
+            let child = node.edges[a]
+                .children
+                .iter()
+                .map(|&c| {
+                    let ch = &self.nodes[c as usize];
+                    let e = (ch.mu - ch.ell)
+                        - ch.scenarios.len() as f64 / k * self.config.xi * root_gap;
+                    (e, c)
+                })
+                .fold((f64::NEG_INFINITY, None), |b, (e, c)| {
+                    if e > b.0 {
+                        (e, Some(c))
+                    } else {
+                        b
+                    }
+                })
+                .1;
+            match child {
+                Some(c) => i = c,
+                None => break,
+            }
+        }
+        // back up from where the trial stopped to the root
+        let mut at = Some(i);
+        while let Some(j) = at {
+            if !self.nodes[j as usize].edges.is_empty() {
+                self.backup(j);
+            }
+            at = self.nodes[j as usize].parent.map(|(p, _)| p);
+        }
+    }
+
+    /// Searches from the root states `starts` (one per scenario, drawn from the belief by the
+    /// caller) and returns the action of largest lower bound.
+    pub fn search_states(&mut self, starts: Vec<M::State>) -> Result<(M::Action, SearchInfo)> {
+        if starts.is_empty() {
+            return Err(SolverError::invalid("root belief", "no scenarios"));
+        }
+        let clock = self.config.budget.start();
+        self.searches += 1;
+        self.nodes.clear();
+        self.observations.clear();
+        let ids = (0..starts.len() as u32).collect();
+        self.new_node(ids, starts, 0, None, None);
+        let mut trials = 0u64;
+        let mut deepest = 0usize;
+        while !clock.exhausted(trials) {
+            let before = self.nodes.len();
+            self.trial();
+            trials += 1;
+            deepest = deepest.max(self.nodes[before.min(self.nodes.len() - 1)].depth);
+            // the root's bounds met: nothing left to learn within the tree
+            if self.nodes[0].mu - self.nodes[0].ell <= 1e-12
+                && self.nodes[0].edges.len() == self.actions.len()
+            {
+                break;
+            }
+        }
+        let root = &self.nodes[0];
+        let (value, action) = if root.edges.is_empty() {
+            (root.lower, root.default_action)
+        } else {
+            let (ell, a) = (0..root.edges.len())
+                .map(|a| (self.edge_values(0, a).1, a))
+                .fold((f64::NEG_INFINITY, 0), |b, x| if x.0 > b.0 { x } else { b });
+            if ell >= root.ell0 {
+                (self.edge_values(0, a).3, a)
+            } else {
+                (root.lower, root.default_action)
+            }
+        };
+        Ok((
+            self.actions[action].clone(),
+            SearchInfo {
+                simulations: trials,
+                tree_nodes: self.nodes.len(),
+                reused_visits: 0,
+                max_depth: deepest,
+                value,
+                action_visits: 0,
+                wall_s: clock.wall_s(),
+            },
+        ))
+    }
+
+    /// `K` start states drawn from `belief` by weight.
+    fn draw_particles(&self, belief: &ParticleBelief<M::State>) -> Result<Vec<M::State>> {
+        let n = belief.particles.len();
+        let total: f64 = belief.weights.iter().sum();
+        if n == 0 || belief.weights.len() != n || !(total > 0.0 && total.is_finite()) {
+            return Err(SolverError::invalid(
+                "root belief",
+                "it needs particles with weights summing to a positive number",
+            ));
+        }
+        let mut rng = rng_for(self.config.seed ^ 0xDE5B07, self.searches);
+        Ok((0..self.config.scenarios)
+            .map(|_| belief.particles[draw(&belief.weights, total, &mut rng)].clone())
+            .collect())
+    }
+}
+
+/// An index drawn by `weights` (summing to `total`).
+fn draw(weights: &[f64], total: f64, rng: &mut SimRng) -> usize {
+    let mut u = rng.random::<f64>() * total;
+    for (i, w) in weights.iter().enumerate() {
+        if u < *w {
+            return i;
+        }
+        u -= w;
+    }
+    weights.len() - 1
+}
+
+/// DESPOT from a weighted particle belief.
+impl<M, B> super::SearchFrom<ParticleBelief<M::State>> for Despot<'_, M, B>
+where
+    M: Generative + DiscreteActions,
+    M::Observation: PartialEq + Debug,
+    B: DespotBounds<M::State>,
+{
+    type Action = M::Action;
+
+    fn search_from(
+        &mut self,
+        belief: &ParticleBelief<M::State>,
+    ) -> Result<(M::Action, SearchInfo)> {
+        let starts = self.draw_particles(belief)?;
+        self.search_states(starts)
+    }
+}
+
+/// DESPOT on a tabular model from an exact belief (a distribution over its states).
+impl<B: DespotBounds<usize>> super::SearchFrom<Vec<f64>> for Despot<'_, TabularPomdp, B> {
+    type Action = usize;
+
+    fn search_from(&mut self, belief: &Vec<f64>) -> Result<(usize, SearchInfo)> {
+        let total: f64 = belief.iter().sum();
+        if belief.len() != self.model.n_states() || !(total > 0.0 && total.is_finite()) {
+            return Err(SolverError::invalid(
+                "root belief",
+                format!(
+                    "{} entries for {} states, or no mass",
+                    belief.len(),
+                    self.model.n_states()
+                ),
+            ));
+        }
+        let mut rng = rng_for(self.config.seed ^ 0xDE5B07, self.searches);
+        let starts = (0..self.config.scenarios)
+            .map(|_| draw(belief, total, &mut rng))
+            .collect();
+        self.search_states(starts)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::online::SearchFrom;
+    use barkeep_pomdp::gen::Builtin;
+
+    fn tiger_despot(m: &TabularPomdp, seed: u64) -> Despot<'_, TabularPomdp, TabularBounds> {
+        let config = DespotConfig {
+            budget: Budget::Simulations(500),
+            seed,
+            ..Default::default()
+        };
+        Despot::new(m, TabularBounds::for_model(m).unwrap(), config).unwrap()
+    }
+
+    #[test]
+    fn despot_listens_when_unsure_and_opens_when_sure() {
+        let m = Builtin::Tiger.build().unwrap();
+        let mut p = tiger_despot(&m, 1);
+        // actions: listen, open-left, open-right; state 0: the tiger is on the left
+        let (a, info) = p.search_from(&vec![0.5, 0.5]).unwrap();
+        assert_eq!(a, 0, "{info:?}");
+        assert!(info.simulations > 0 && info.tree_nodes > 1);
+        assert_eq!(p.search_from(&vec![1.0, 0.0]).unwrap().0, 2);
+        assert_eq!(p.search_from(&vec![0.0, 1.0]).unwrap().0, 1);
+        // the value reported is the chosen action's lower bound: at a sure belief, the 10 of the
+        // right door and then at least better than listening forever (−20)
+        let (_, sure) = p.search_from(&vec![1.0, 0.0]).unwrap();
+        assert!(sure.value > 0.0, "{sure:?}");
+    }
+
+    #[test]
+    fn the_same_seed_searches_alike_and_bad_settings_are_refused() {
+        let m = Builtin::Tiger.build().unwrap();
+        let b = vec![0.85, 0.15];
+        let run = |seed| {
+            let mut p = tiger_despot(&m, seed);
+            let (a, info) = p.search_from(&b).unwrap();
+            (a, info.value, info.tree_nodes)
+        };
+        assert_eq!(run(3), run(3));
+        let bounds = TabularBounds::for_model(&m).unwrap();
+        for bad in [
+            DespotConfig {
+                scenarios: 0,
+                ..Default::default()
+            },
+            DespotConfig {
+                xi: 1.5,
+                ..Default::default()
+            },
+            DespotConfig {
+                lambda: f64::NAN,
+                ..Default::default()
+            },
+        ] {
+            assert!(Despot::new(&m, bounds.clone(), bad).is_err());
+        }
+        let mut p = tiger_despot(&m, 1);
+        assert!(p.search_from(&vec![0.0, 0.0]).is_err());
+        assert!(p.search_from(&vec![1.0]).is_err());
+    }
+
+    #[test]
+    fn the_bounds_hold_the_values_between_them() {
+        let m = Builtin::RockSample(4, 4).build().unwrap();
+        let b = TabularBounds::for_model(&m).unwrap();
+        let states: Vec<usize> = (0..m.n_states()).step_by(7).collect();
+        let (lo, _) = b.lower(&states);
+        assert!(lo <= b.upper(&states), "{lo} > {}", b.upper(&states));
+        // the root's bounds after a search bracket its value
+        let mut p = Despot::new(
+            &m,
+            b,
+            DespotConfig {
+                budget: Budget::Simulations(200),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let (_, info) = p.search_from(&m.initial_belief().to_vec()).unwrap();
+        let root = &p.nodes[0];
+        assert!(root.lower <= root.upper + 1e-9 && root.ell <= root.mu + 1e-9);
+        assert!(info.value <= root.upper + 1e-9);
+    }
+}
