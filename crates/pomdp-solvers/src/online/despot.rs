@@ -173,11 +173,13 @@ struct Node<S> {
     terminal: bool,
 }
 
-/// An action edge: `ρ(b, a)`, the mean reward, and the children by observation.
+/// An action edge: `ρ(b, a)`, the mean reward, the children by observation, and its bounds
+/// `(μ(b, a), ℓ(b, a), U(b, a), L(b, a))` as of the children's last backup.
 struct Edge {
     rho: f64,
     reward: f64,
     children: Vec<u32>,
+    bounds: (f64, f64, f64, f64),
 }
 
 /// The scenarios of one observation branch while a node is expanded: the observation, the
@@ -305,20 +307,33 @@ where
                 rho: w * reward - self.config.lambda,
                 reward,
                 children,
+                bounds: (0.0, 0.0, 0.0, 0.0),
             });
         }
         self.nodes[i as usize].edges = edges;
+        for a in 0..self.actions.len() {
+            self.refresh_edge(i, a);
+        }
     }
 
-    fn scenario_rng(&self, phi: u32, depth: usize) -> SimRng {
-        rng_for(
-            mix64(self.config.seed ^ mix64(self.searches)) ^ u64::from(phi),
-            depth as u64 + 1,
-        )
+    /// The random numbers of scenario `phi` at `depth` (the same for every action there).
+    fn scenario_rng(&self, phi: u32, depth: usize) -> ScenarioRng {
+        let search = mix64(self.config.seed ^ mix64(self.searches));
+        ScenarioRng(mix64(search ^ (u64::from(phi) << 24) ^ depth as u64))
     }
 
-    /// `μ(b, a)`, `ℓ(b, a)`, `U(b, a)` and `L(b, a)` of edge `a` of node `i`.
+    /// `μ(b, a)`, `ℓ(b, a)`, `U(b, a)` and `L(b, a)` of edge `a` of node `i`, as cached.
     fn edge_values(&self, i: u32, a: usize) -> (f64, f64, f64, f64) {
+        self.nodes[i as usize].edges[a].bounds
+    }
+
+    /// Recomputes edge `a` of node `i` from its children.
+    fn refresh_edge(&mut self, i: u32, a: usize) {
+        let b = self.sum_edge(i, a);
+        self.nodes[i as usize].edges[a].bounds = b;
+    }
+
+    fn sum_edge(&self, i: u32, a: usize) -> (f64, f64, f64, f64) {
         let node = &self.nodes[i as usize];
         let e = &node.edges[a];
         let n = node.scenarios.len().max(1) as f64;
@@ -403,13 +418,16 @@ where
                 None => break,
             }
         }
-        // back up from where the trial stopped to the root
-        let mut at = Some(i);
-        while let Some(j) = at {
-            if !self.nodes[j as usize].edges.is_empty() {
-                self.backup(j);
-            }
-            at = self.nodes[j as usize].parent.map(|(p, _)| p);
+        // back up from where the trial stopped to the root: at each ancestor only the edge the
+        // path came up by has changed
+        if !self.nodes[i as usize].edges.is_empty() {
+            self.backup(i);
+        }
+        let mut at = self.nodes[i as usize].parent;
+        while let Some((p, a)) = at {
+            self.refresh_edge(p, a);
+            self.backup(p);
+            at = self.nodes[p as usize].parent;
         }
     }
 
@@ -480,6 +498,30 @@ where
         Ok((0..self.config.scenarios)
             .map(|_| belief.particles[draw(&belief.weights, total, &mut rng)].clone())
             .collect())
+    }
+}
+
+/// A scenario's generator at one depth: SplitMix64 from a key, so that making one costs nothing
+/// (a node's expansion makes one per scenario and action; seeding a xoshiro generator there took
+/// a third of the search's time).
+struct ScenarioRng(u64);
+
+impl rand::RngCore for ScenarioRng {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn next_u32(&mut self) -> u32 {
+        (self.next_u64() >> 32) as u32
+    }
+    fn fill_bytes(&mut self, dest: &mut [u8]) {
+        for chunk in dest.chunks_mut(8) {
+            let v = self.next_u64().to_le_bytes();
+            chunk.copy_from_slice(&v[..chunk.len()]);
+        }
     }
 }
 
