@@ -89,61 +89,167 @@ impl DespotConfig {
     }
 }
 
-/// The bounds DESPOT starts a node with, over the node's scenario states.
+/// A node's scenarios, as the bounds see them: their states, and each one's random numbers at
+/// any depth (the streams the tree's own steps draw from, so a default policy simulated on them
+/// meets the futures the tree does).
+pub struct ScenarioSet<'a, S> {
+    /// The scenarios' states at the node.
+    pub states: &'a [S],
+    /// Their ids.
+    pub scenarios: &'a [u32],
+    /// The node's depth.
+    pub depth: usize,
+    key: u64,
+}
+
+impl<S> ScenarioSet<'_, S> {
+    /// The random numbers of the `k`-th scenario of the set at `depth`.
+    pub fn rng(&self, k: usize, depth: usize) -> impl rand::RngCore {
+        scenario_rng(self.key, self.scenarios[k], depth)
+    }
+}
+
+/// The bounds DESPOT starts a node with, over the node's scenarios.
 pub trait DespotBounds<S> {
-    /// The default policy's value from these states (their mean), and its first action: a lower
+    /// The default policy's value from the scenarios (their mean), and its first action: a lower
     /// bound on the optimal value.
-    fn lower(&self, states: &[S]) -> (f64, usize);
+    fn lower(&self, set: &ScenarioSet<'_, S>) -> (f64, usize);
     /// An upper bound on the optimal value from these states (their mean).
     fn upper(&self, states: &[S]) -> f64;
 }
 
-/// Bounds of a tabular model from the model alone: the blind-policy lower bound (each action
-/// repeated forever; the default policy is the best of them at the node's scenarios) and the
-/// MDP's optimal state values as the upper bound.
+/// Bounds of a tabular model from the model alone. Upper: the MDP's optimal state values. Lower:
+/// the better of two default policies, both executable from the observations alone (so their
+/// values are lower bounds): the best blind policy (one action repeated forever), and — with a
+/// rollout horizon `H > 0` — QMDP's action at the empirical belief of the scenarios that share an
+/// observation history, simulated on the scenarios' own random numbers for `H` steps, then the
+/// best blind policy at the states reached.
 #[derive(Debug, Clone)]
-pub struct TabularBounds {
+pub struct TabularBounds<'m> {
+    model: &'m TabularPomdp,
     blind: AlphaVectorPolicy,
+    qmdp: AlphaVectorPolicy,
     mdp: Vec<f64>,
+    horizon: usize,
 }
 
-impl TabularBounds {
-    /// The bounds of `m` (value iteration to 1e-6 on both).
-    pub fn for_model(m: &TabularPomdp) -> Result<Self> {
+impl<'m> TabularBounds<'m> {
+    /// The bounds of `m` (value iteration to 1e-6), the blind policy alone as the default.
+    pub fn for_model(m: &'m TabularPomdp) -> Result<Self> {
         let opts = barkeep_pomdp::bounds::BoundOptions {
             tolerance: 1e-6,
             ..Default::default()
         };
         let blind = barkeep_pomdp::bounds::blind_lower_bound(m, &opts)?.policy;
-        let q = barkeep_pomdp::bounds::qmdp_upper_bound(m, &opts)?.policy;
+        let qmdp = barkeep_pomdp::bounds::qmdp_upper_bound(m, &opts)?.policy;
         let mdp = (0..m.n_states())
             .map(|s| {
-                q.vectors()
+                qmdp.vectors()
                     .iter()
                     .map(|v| v.values[s])
                     .fold(f64::NEG_INFINITY, f64::max)
             })
             .collect();
-        Ok(TabularBounds { blind, mdp })
+        Ok(TabularBounds {
+            model: m,
+            blind,
+            qmdp,
+            mdp,
+            horizon: 0,
+        })
     }
-}
 
-impl DespotBounds<usize> for TabularBounds {
-    fn lower(&self, states: &[usize]) -> (f64, usize) {
-        let n = states.len().max(1) as f64;
+    /// The same, with QMDP's simulated default policy over `horizon` steps as well.
+    pub fn with_rollout(mut self, horizon: usize) -> Self {
+        self.horizon = horizon;
+        self
+    }
+
+    /// The best blind vector's total over `states` (indices `group` of them), and its action.
+    fn blind_total(&self, states: &[usize], group: &[usize]) -> (f64, usize) {
         self.blind
             .vectors()
             .iter()
             .map(|v| {
                 (
-                    states.iter().map(|&s| v.values[s]).sum::<f64>() / n,
+                    group.iter().map(|&k| v.values[states[k]]).sum::<f64>(),
                     v.action,
                 )
             })
-            .fold(
-                (f64::NEG_INFINITY, 0),
-                |best, x| if x.0 > best.0 { x } else { best },
-            )
+            .fold((f64::NEG_INFINITY, 0), |b, x| if x.0 > b.0 { x } else { b })
+    }
+
+    /// The simulated QMDP default policy's total return over the set, and its first action.
+    fn rollout_total(&self, set: &ScenarioSet<'_, usize>) -> (f64, usize) {
+        let m = self.model;
+        let g = m.discount();
+        let mut states = set.states.to_vec();
+        let mut groups = vec![(0..states.len()).collect::<Vec<usize>>()];
+        let (mut total, mut disc, mut first) = (0.0, 1.0, 0);
+        for t in 0..self.horizon {
+            let mut next_groups: Vec<(usize, Vec<usize>)> = Vec::new();
+            for group in &groups {
+                if group.iter().all(|&k| m.is_terminal_state(states[k])) {
+                    continue;
+                }
+                let a = self
+                    .qmdp
+                    .vectors()
+                    .iter()
+                    .map(|v| {
+                        (
+                            group.iter().map(|&k| v.values[states[k]]).sum::<f64>(),
+                            v.action,
+                        )
+                    })
+                    .fold((f64::NEG_INFINITY, 0), |b, x| if x.0 > b.0 { x } else { b })
+                    .1;
+                if t == 0 {
+                    first = a;
+                }
+                let start = next_groups.len();
+                for &k in group {
+                    let mut rng = set.rng(k, set.depth + t);
+                    let step = m.step(&states[k], &a, &mut rng);
+                    total += disc * step.reward;
+                    states[k] = step.next_state;
+                    match next_groups[start..]
+                        .iter_mut()
+                        .find(|(o, _)| *o == step.observation)
+                    {
+                        Some((_, ks)) => ks.push(k),
+                        None => next_groups.push((step.observation, vec![k])),
+                    }
+                }
+            }
+            disc *= g;
+            groups = next_groups.into_iter().map(|(_, ks)| ks).collect();
+            if groups.is_empty() {
+                break;
+            }
+        }
+        let tail: f64 = groups
+            .iter()
+            .map(|gk| self.blind_total(&states, gk).0)
+            .sum();
+        (total + disc * tail, first)
+    }
+}
+
+impl DespotBounds<usize> for TabularBounds<'_> {
+    fn lower(&self, set: &ScenarioSet<'_, usize>) -> (f64, usize) {
+        let n = set.states.len().max(1) as f64;
+        let all: Vec<usize> = (0..set.states.len()).collect();
+        let (blind, a) = self.blind_total(set.states, &all);
+        if self.horizon == 0 {
+            return (blind / n, a);
+        }
+        let (rolled, first) = self.rollout_total(set);
+        if rolled > blind {
+            (rolled / n, first)
+        } else {
+            (blind / n, a)
+        }
     }
 
     fn upper(&self, states: &[usize]) -> f64 {
@@ -243,7 +349,13 @@ where
         let (l0, default_action, u0) = if terminal || depth >= self.config.max_depth {
             (0.0, 0, 0.0)
         } else {
-            let (l, a) = self.bounds.lower(&states);
+            let set = ScenarioSet {
+                states: &states,
+                scenarios: &scenarios,
+                depth,
+                key: self.search_key(),
+            };
+            let (l, a) = self.bounds.lower(&set);
             (l, a, self.bounds.upper(&states).max(l))
         };
         let w = self.weight(scenarios.len(), depth);
@@ -284,7 +396,7 @@ where
                     let node = &self.nodes[i as usize];
                     (node.scenarios[k], node.states[k].clone())
                 };
-                let mut rng = self.scenario_rng(phi, depth);
+                let mut rng = scenario_rng(self.search_key(), phi, depth);
                 let step = self.model.step(&s, &self.actions[a], &mut rng);
                 reward += step.reward;
                 let next = step.next_state;
@@ -316,10 +428,9 @@ where
         }
     }
 
-    /// The random numbers of scenario `phi` at `depth` (the same for every action there).
-    fn scenario_rng(&self, phi: u32, depth: usize) -> ScenarioRng {
-        let search = mix64(self.config.seed ^ mix64(self.searches));
-        ScenarioRng(mix64(search ^ (u64::from(phi) << 24) ^ depth as u64))
+    /// The key of this search's scenario streams.
+    fn search_key(&self) -> u64 {
+        mix64(self.config.seed ^ mix64(self.searches))
     }
 
     /// `μ(b, a)`, `ℓ(b, a)`, `U(b, a)` and `L(b, a)` of edge `a` of node `i`, as cached.
@@ -445,7 +556,7 @@ where
         self.new_node(ids, starts, 0, None, None);
         let mut trials = 0u64;
         let mut deepest = 0usize;
-        while !clock.exhausted(trials) {
+        while !clock.exhausted_each(trials) {
             let before = self.nodes.len();
             self.trial();
             trials += 1;
@@ -499,6 +610,12 @@ where
             .map(|_| belief.particles[draw(&belief.weights, total, &mut rng)].clone())
             .collect())
     }
+}
+
+/// The random numbers of scenario `phi` at `depth` under a search's `key` (the same for every
+/// action there).
+fn scenario_rng(key: u64, phi: u32, depth: usize) -> ScenarioRng {
+    ScenarioRng(mix64(key ^ (u64::from(phi) << 24) ^ depth as u64))
 }
 
 /// A scenario's generator at one depth: SplitMix64 from a key, so that making one costs nothing
@@ -647,8 +764,24 @@ mod tests {
         let m = Builtin::RockSample(4, 4).build().unwrap();
         let b = TabularBounds::for_model(&m).unwrap();
         let states: Vec<usize> = (0..m.n_states()).step_by(7).collect();
-        let (lo, _) = b.lower(&states);
+        let ids: Vec<u32> = (0..states.len() as u32).collect();
+        let set = ScenarioSet {
+            states: &states,
+            scenarios: &ids,
+            depth: 0,
+            key: 1,
+        };
+        let (lo, _) = b.lower(&set);
         assert!(lo <= b.upper(&states), "{lo} > {}", b.upper(&states));
+        // the simulated QMDP default policy is a policy too: never above the upper bound, and
+        // its value with the blind one's as the fallback is at least the blind one's
+        let rolled = b.clone().with_rollout(30);
+        let (lo30, _) = rolled.lower(&set);
+        assert!(
+            lo30 >= lo && lo30 <= b.upper(&states) + 1e-9,
+            "{lo30} against {lo}"
+        );
+        let b = b.with_rollout(30);
         // the root's bounds after a search bracket its value
         let mut p = Despot::new(
             &m,

@@ -205,7 +205,7 @@ impl<P: BeliefPolicy<Vec<f64>, usize>> OnlineSearch for TabularPft<'_, P> {
 
 /// DESPOT on a tabular model, following the exact belief.
 pub struct DespotAgent<'m> {
-    planner: Despot<'m, TabularPomdp, TabularBounds>,
+    planner: Despot<'m, TabularPomdp, TabularBounds<'m>>,
     belief: TrackedBelief<ExactUpdater<'m>>,
 }
 
@@ -217,6 +217,19 @@ impl OnlineSearch for DespotAgent<'_> {
     fn observe(&mut self, a: usize, o: usize, rng: &mut SimRng) -> Result<()> {
         Ok(self.belief.update(&a, &o, rng)?)
     }
+}
+
+/// The steps DESPOT simulates its QMDP default policy for at a new node (`rollout: mdp`), before
+/// the blind bound takes over.
+pub const DESPOT_ROLLOUT_STEPS: usize = 30;
+
+/// DESPOT's bounds for `rollout`: `mdp` adds the simulated QMDP default policy to the blind one.
+pub fn despot_bounds(m: &TabularPomdp, rollout: LeafName) -> Result<TabularBounds<'_>> {
+    let b = TabularBounds::for_model(m)?;
+    Ok(match rollout {
+        LeafName::Mdp => b.with_rollout(DESPOT_ROLLOUT_STEPS),
+        LeafName::Uniform => b,
+    })
 }
 
 /// A boxed planner of any kind.
@@ -241,7 +254,7 @@ pub fn make_planner<'m>(
             ..Default::default()
         };
         return Ok(Box::new(DespotAgent {
-            planner: Despot::new(m, TabularBounds::for_model(m)?, config)?,
+            planner: Despot::new(m, despot_bounds(m, o.rollout)?, config)?,
             belief: TrackedBelief::new(ExactUpdater::new(m)),
         }));
     }

@@ -91,6 +91,16 @@ impl BudgetClock {
     /// True once `done` simulations have used the budget up. The clock is read every 32
     /// simulations only.
     #[inline]
+    /// Whether the budget is spent after `done` expensive units of work (DESPOT's trials): the
+    /// clock is read after every one, not every 32nd.
+    pub(crate) fn exhausted_each(&self, done: u64) -> bool {
+        match self.budget {
+            Budget::Simulations(n) => done >= n,
+            Budget::Time(d) => done > 0 && self.wall.elapsed() >= d,
+            Budget::CpuTime(d) => done > 0 && self.cpu.as_ref().is_some_and(|t| t.elapsed() >= d),
+        }
+    }
+
     pub(crate) fn exhausted(&self, done: u64) -> bool {
         match self.budget {
             Budget::Simulations(n) => done >= n,
