@@ -702,7 +702,7 @@ mod tests {
     use crate::online::SearchFrom;
     use barkeep_pomdp::gen::Builtin;
 
-    fn tiger_despot(m: &TabularPomdp, seed: u64) -> Despot<'_, TabularPomdp, TabularBounds> {
+    fn tiger_despot(m: &TabularPomdp, seed: u64) -> Despot<'_, TabularPomdp, TabularBounds<'_>> {
         let config = DespotConfig {
             budget: Budget::Simulations(500),
             seed,
