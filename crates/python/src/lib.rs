@@ -660,7 +660,7 @@ fn online_config(
     })
 }
 
-/// Runs an online planner (`pomcp`, `pomcpow` or `pft`) on `model` over `episodes` episodes:
+/// Runs an online planner (`pomcp`, `pomcpow`, `pft` or `despot`) on `model` over `episodes` episodes:
 /// the returns with their CI, and the search rate. The budget per step is `simulations`, or
 /// `time_per_step` CPU seconds when given.
 #[pyfunction]
@@ -809,8 +809,9 @@ self_cell::self_cell!(
 
 type BoxedSearchOf<'m> = BoxedSearch<'m>;
 
-/// An online planner (POMCP, POMCPOW or PFT) on a tabular model, keeping its tree between
-/// steps: `search()` gives the next action, `update(action, observation)` moves the root.
+/// An online planner on a tabular model — POMCP, POMCPOW or PFT, which keep their trees between
+/// steps, or DESPOT (500 scenarios, no regularisation), which builds its tree at every search:
+/// `search()` gives the next action, `update(action, observation)` moves the belief on.
 #[pyclass(module = "barkeep._barkeep", unsendable)]
 pub struct Planner {
     cell: PlannerCell,
@@ -820,7 +821,7 @@ pub struct Planner {
 
 #[pymethods]
 impl Planner {
-    /// A planner on `model`: `planner` is pomcp, pomcpow or pft; the budget per search is
+    /// A planner on `model`: `planner` is pomcp, pomcpow, pft or despot; the budget per search is
     /// `simulations`, or `time_per_step` CPU seconds when given.
     #[new]
     #[pyo3(signature = (model, planner = "pomcp", simulations = 10_000, time_per_step = None, depth = 20, exploration = None, particles = 1000, rollout = "mdp", seed = 0))]

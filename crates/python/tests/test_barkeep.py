@@ -136,8 +136,11 @@ def test_online_planners_evaluate_deterministically(tiger):
         assert r["episodes"] == 20 and r["simulations_per_s"] > 0, r
         again = barkeep.evaluate_planner(tiger, planner, episodes=20, simulations=300, seed=3)
         assert again["mean"] == r["mean"], planner
-    with pytest.raises(ValueError, match="pomcp, pomcpow or pft"):
+    with pytest.raises(ValueError, match="pomcp, pomcpow, pft or despot"):
         barkeep.evaluate_planner(tiger, "dqn")
+    # DESPOT: 20-step episodes keep it short
+    r = barkeep.evaluate_planner(tiger, "despot", episodes=10, simulations=200, steps=20, seed=3)
+    assert r["episodes"] == 10 and r["mean"] > -14.0, r  # listening forever earns -12.8
 
 
 def test_online_planners_match_the_cli(tiger):

@@ -68,15 +68,20 @@ impl PlannerName {
 
     /// Parses a name.
     pub fn from_name(name: &str) -> Result<Self> {
-        [PlannerName::Pomcp, PlannerName::Pomcpow, PlannerName::Pft]
-            .into_iter()
-            .find(|p| p.name() == name)
-            .ok_or_else(|| {
-                SolverError::invalid(
-                    "planner",
-                    format!("`{name}`: expected pomcp, pomcpow or pft"),
-                )
-            })
+        [
+            PlannerName::Pomcp,
+            PlannerName::Pomcpow,
+            PlannerName::Pft,
+            PlannerName::Despot,
+        ]
+        .into_iter()
+        .find(|p| p.name() == name)
+        .ok_or_else(|| {
+            SolverError::invalid(
+                "planner",
+                format!("`{name}`: expected pomcp, pomcpow, pft or despot"),
+            )
+        })
     }
 }
 
@@ -476,6 +481,14 @@ mod tests {
         assert_eq!(decide(&mut despot, &vec![1.0, 0.0]), 2);
         assert_eq!(decide(&mut despot, &vec![0.5, 0.5]), 0);
         assert_eq!(decide(&mut despot, &sure), 2);
+        for p in [
+            PlannerName::Pomcp,
+            PlannerName::Pomcpow,
+            PlannerName::Pft,
+            PlannerName::Despot,
+        ] {
+            assert_eq!(PlannerName::from_name(p.name()).unwrap(), p);
+        }
         // an empty belief is an error, not a panic
         let empty = ParticleBelief::<usize> {
             particles: vec![],

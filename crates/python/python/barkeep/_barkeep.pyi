@@ -62,7 +62,8 @@ class Particles:
     def __len__(self) -> int: ...
 
 class Planner:
-    """POMCP, POMCPOW or PFT on a tabular model, keeping its tree between steps."""
+    """POMCP, POMCPOW or PFT on a tabular model, keeping its tree between steps, or DESPOT
+    (which builds its tree anew at every search)."""
     def __init__(
         self,
         model: Model,
