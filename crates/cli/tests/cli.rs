@@ -209,15 +209,18 @@ fn solve_then_eval() {
 
 #[test]
 fn eval_plans_online_with_despot() {
+    // the blind default policy keeps the test quick (the simulated one has its unit tests)
     let args = [
         "eval",
         "tiger",
         "--planner",
         "despot",
         "--simulations",
-        "200",
+        "100",
         "--scenarios",
         "200",
+        "--rollout",
+        "uniform",
         "--sim-num",
         "12",
         "--sim-len",
@@ -229,6 +232,10 @@ fn eval_plans_online_with_despot() {
     let e = json(&ok(&args));
     assert_eq!(e["planner"], "despot");
     assert_eq!(e["steps"], 12 * 25);
+    assert_eq!(
+        (e["scenarios"].as_u64(), e["lambda"].as_f64()),
+        (Some(200), Some(0.0))
+    );
     // listening forever earns −14.4 over 25 discounted steps; DESPOT listens, then opens
     assert!(e["mean"].as_f64().unwrap() > -14.4, "{e}");
     // the same seed, the same returns, at one thread or two

@@ -139,7 +139,9 @@ def test_online_planners_evaluate_deterministically(tiger):
     with pytest.raises(ValueError, match="pomcp, pomcpow, pft or despot"):
         barkeep.evaluate_planner(tiger, "dqn")
     # DESPOT: 20-step episodes keep it short
-    r = barkeep.evaluate_planner(tiger, "despot", episodes=10, simulations=200, steps=20, seed=3)
+    r = barkeep.evaluate_planner(
+        tiger, "despot", episodes=10, simulations=100, steps=20, seed=3, rollout="uniform"
+    )
     assert r["episodes"] == 10 and r["mean"] > -14.0, r  # listening forever earns -12.8
 
 

@@ -162,9 +162,16 @@ struct PlannerReport<'a> {
     /// The CPU seconds per step when the budget is a time (then `simulations_per_step` is not
     /// what was run; `simulations_per_s` says what was).
     time_per_step_s: Option<f64>,
+    /// The same, under the name issue 19's scripts read.
+    time_per_step: Option<f64>,
     exploration: f64,
     depth: usize,
     particles: usize,
+    /// DESPOT's scenarios and regularisation.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    scenarios: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lambda: Option<f64>,
     simulations_per_s: f64,
     wall_s: f64,
 }
@@ -298,9 +305,12 @@ pub fn run(a: Args) -> Result<(), Fail> {
             rollout: a.rollout.name(),
             simulations_per_step: a.simulations,
             time_per_step_s: a.time_per_step,
+            time_per_step: a.time_per_step,
             exploration: online.exploration,
             depth: online.depth,
             particles: online.particles,
+            scenarios: (*planner == Planner::Despot).then_some(online.scenarios),
+            lambda: (*planner == Planner::Despot).then_some(online.lambda),
             simulations_per_s: *rate,
             wall_s: *wall,
         }))?,
