@@ -24,6 +24,7 @@
 //! the root is the lower bound's best blind action.
 
 use std::fmt::Debug;
+use std::sync::Arc;
 
 use barkeep_pomdp::belief::ParticleBelief;
 use barkeep_pomdp::policy::AlphaVectorPolicy;
@@ -127,9 +128,10 @@ pub trait DespotBounds<S> {
 #[derive(Debug, Clone)]
 pub struct TabularBounds<'m> {
     model: &'m TabularPomdp,
-    blind: AlphaVectorPolicy,
-    qmdp: AlphaVectorPolicy,
-    mdp: Vec<f64>,
+    // shared, so that the planners of many episodes hold one copy
+    blind: Arc<AlphaVectorPolicy>,
+    qmdp: Arc<AlphaVectorPolicy>,
+    mdp: Arc<Vec<f64>>,
     horizon: usize,
 }
 
@@ -152,9 +154,9 @@ impl<'m> TabularBounds<'m> {
             .collect();
         Ok(TabularBounds {
             model: m,
-            blind,
-            qmdp,
-            mdp,
+            blind: Arc::new(blind),
+            qmdp: Arc::new(qmdp),
+            mdp: Arc::new(mdp),
             horizon: 0,
         })
     }

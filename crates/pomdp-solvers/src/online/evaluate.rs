@@ -246,6 +246,16 @@ pub fn make_planner<'m>(
     o: &OnlineConfig,
     seed: u64,
 ) -> Result<BoxedSearch<'m>> {
+    make_with(m, o, seed, None)
+}
+
+/// [`make_planner`], with DESPOT's bounds computed already (shared by many episodes).
+fn make_with<'m>(
+    m: &'m TabularPomdp,
+    o: &OnlineConfig,
+    seed: u64,
+    despot: Option<&TabularBounds<'m>>,
+) -> Result<BoxedSearch<'m>> {
     let uniform = || UniformRollout::new(m.actions());
     // the MDP's vectors need a discount below 1; the caller may offer the uniform rollout
     let mdp_failed = |e: String| SolverError::invalid("rollout mdp", e);
@@ -259,7 +269,14 @@ pub fn make_planner<'m>(
             ..Default::default()
         };
         return Ok(Box::new(DespotAgent {
-            planner: Despot::new(m, despot_bounds(m, o.rollout)?, config)?,
+            planner: Despot::new(
+                m,
+                match despot {
+                    Some(b) => b.clone(),
+                    None => despot_bounds(m, o.rollout)?,
+                },
+                config,
+            )?,
             belief: TrackedBelief::new(ExactUpdater::new(m)),
         }));
     }
@@ -377,14 +394,19 @@ pub fn evaluate_online(
     progress: &(dyn Fn() + Sync),
 ) -> Result<OnlineRun> {
     // the settings are checked once, before any episode
-    make_planner(m, o, o.seed)?;
+    // DESPOT's bounds are the model's: computed once for every episode
+    let despot = match o.planner {
+        PlannerName::Despot => Some(despot_bounds(m, o.rollout)?),
+        _ => None,
+    };
+    make_with(m, o, o.seed, despot.as_ref())?;
     let (simulations, search_us) = (AtomicU64::new(0), AtomicU64::new(0));
     let start = Instant::now();
     let result = evaluate_agents(
         m,
         |i| {
             Ok(Counted {
-                planner: make_planner(m, o, mix64(o.seed ^ mix64(i as u64)))?,
+                planner: make_with(m, o, mix64(o.seed ^ mix64(i as u64)), despot.as_ref())?,
                 simulations: &simulations,
                 search_us: &search_us,
             })
