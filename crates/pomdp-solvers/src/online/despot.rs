@@ -132,6 +132,8 @@ pub struct TabularBounds<'m> {
     blind: Arc<AlphaVectorPolicy>,
     qmdp: Arc<AlphaVectorPolicy>,
     mdp: Arc<Vec<f64>>,
+    /// Per state: QMDP's action there and the best blind value (a group of one scenario's).
+    single: Arc<Vec<(usize, f64)>>,
     horizon: usize,
 }
 
@@ -152,8 +154,18 @@ impl<'m> TabularBounds<'m> {
                     .fold(f64::NEG_INFINITY, f64::max)
             })
             .collect();
+        let best = |p: &AlphaVectorPolicy, s: usize| {
+            p.vectors()
+                .iter()
+                .map(|v| (v.values[s], v.action))
+                .fold((f64::NEG_INFINITY, 0), |b, x| if x.0 > b.0 { x } else { b })
+        };
+        let single = (0..m.n_states())
+            .map(|s| (best(&qmdp, s).1, best(&blind, s).0))
+            .collect();
         Ok(TabularBounds {
             model: m,
+            single: Arc::new(single),
             blind: Arc::new(blind),
             qmdp: Arc::new(qmdp),
             mdp: Arc::new(mdp),
@@ -169,6 +181,18 @@ impl<'m> TabularBounds<'m> {
 
     /// The best blind vector's total over `states` (indices `group` of them), and its action.
     fn blind_total(&self, states: &[usize], group: &[usize]) -> (f64, usize) {
+        if let [k] = group {
+            // the fold below over one state: its best blind value
+            let s = states[*k];
+            let v = self.single[s].1;
+            let a = self
+                .blind
+                .vectors()
+                .iter()
+                .find(|x| x.values[s] == v)
+                .map_or(0, |x| x.action);
+            return (v, a);
+        }
         self.blind
             .vectors()
             .iter()
