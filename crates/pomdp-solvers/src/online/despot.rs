@@ -132,8 +132,10 @@ pub struct TabularBounds<'m> {
     blind: Arc<AlphaVectorPolicy>,
     qmdp: Arc<AlphaVectorPolicy>,
     mdp: Arc<Vec<f64>>,
-    /// Per state: QMDP's action there and the best blind value (a group of one scenario's).
-    single: Arc<Vec<(usize, f64)>>,
+    /// Per state: the best blind vector's and QMDP's vector's (value, action) there (what a group
+    /// of one scenario needs).
+    blind_at: Arc<Vec<(f64, usize)>>,
+    qmdp_at: Arc<Vec<(f64, usize)>>,
     horizon: usize,
 }
 
@@ -154,18 +156,16 @@ impl<'m> TabularBounds<'m> {
                     .fold(f64::NEG_INFINITY, f64::max)
             })
             .collect();
-        let best = |p: &AlphaVectorPolicy, s: usize| {
-            p.vectors()
-                .iter()
-                .map(|v| (v.values[s], v.action))
-                .fold((f64::NEG_INFINITY, 0), |b, x| if x.0 > b.0 { x } else { b })
+        let at = |p: &AlphaVectorPolicy| -> Vec<(f64, usize)> {
+            (0..m.n_states())
+                .map(|s| best_total(p, &[s], &[0]))
+                .collect()
         };
-        let single = (0..m.n_states())
-            .map(|s| (best(&qmdp, s).1, best(&blind, s).0))
-            .collect();
+        let (blind_at, qmdp_at) = (at(&blind), at(&qmdp));
         Ok(TabularBounds {
             model: m,
-            single: Arc::new(single),
+            blind_at: Arc::new(blind_at),
+            qmdp_at: Arc::new(qmdp_at),
             blind: Arc::new(blind),
             qmdp: Arc::new(qmdp),
             mdp: Arc::new(mdp),
@@ -181,28 +181,10 @@ impl<'m> TabularBounds<'m> {
 
     /// The best blind vector's total over `states` (indices `group` of them), and its action.
     fn blind_total(&self, states: &[usize], group: &[usize]) -> (f64, usize) {
-        if let [k] = group {
-            // the fold below over one state: its best blind value
-            let s = states[*k];
-            let v = self.single[s].1;
-            let a = self
-                .blind
-                .vectors()
-                .iter()
-                .find(|x| x.values[s] == v)
-                .map_or(0, |x| x.action);
-            return (v, a);
+        match group {
+            [k] => self.blind_at[states[*k]],
+            _ => best_total(&self.blind, states, group),
         }
-        self.blind
-            .vectors()
-            .iter()
-            .map(|v| {
-                (
-                    group.iter().map(|&k| v.values[states[k]]).sum::<f64>(),
-                    v.action,
-                )
-            })
-            .fold((f64::NEG_INFINITY, 0), |b, x| if x.0 > b.0 { x } else { b })
     }
 
     /// The simulated QMDP default policy's total return over the set, and its first action.
@@ -218,18 +200,10 @@ impl<'m> TabularBounds<'m> {
                 if group.iter().all(|&k| m.is_terminal_state(states[k])) {
                     continue;
                 }
-                let a = self
-                    .qmdp
-                    .vectors()
-                    .iter()
-                    .map(|v| {
-                        (
-                            group.iter().map(|&k| v.values[states[k]]).sum::<f64>(),
-                            v.action,
-                        )
-                    })
-                    .fold((f64::NEG_INFINITY, 0), |b, x| if x.0 > b.0 { x } else { b })
-                    .1;
+                let a = match group.as_slice() {
+                    [k] => self.qmdp_at[states[*k]].1,
+                    _ => best_total(&self.qmdp, &states, group).1,
+                };
                 if t == 0 {
                     first = a;
                 }
@@ -260,6 +234,20 @@ impl<'m> TabularBounds<'m> {
             .sum();
         (total + disc * tail, first)
     }
+}
+
+/// The vector of `p` with the largest total over the states `group` indexes in `states`, as
+/// (total, action); the first such vector on ties.
+fn best_total(p: &AlphaVectorPolicy, states: &[usize], group: &[usize]) -> (f64, usize) {
+    p.vectors()
+        .iter()
+        .map(|v| {
+            (
+                group.iter().map(|&k| v.values[states[k]]).sum::<f64>(),
+                v.action,
+            )
+        })
+        .fold((f64::NEG_INFINITY, 0), |b, x| if x.0 > b.0 { x } else { b })
 }
 
 impl DespotBounds<usize> for TabularBounds<'_> {
