@@ -362,6 +362,15 @@ pub struct EvalResult {
     pub mean_undiscounted: f64,
 }
 
+/// The default episode length for discount `g`: enough steps that `γ^L < 1e-3` (at most
+/// 10 000), 100 when `γ = 1`, 1 when `γ = 0`.
+pub fn default_episode_length(g: f64) -> usize {
+    if g >= 1.0 || g <= 0.0 {
+        return if g <= 0.0 { 1 } else { 100 };
+    }
+    ((1e-3f64).ln() / g.ln()).ceil().clamp(1.0, 10_000.0) as usize
+}
+
 /// The two-sided 97.5 % quantile of Student's t with `dof` degrees of freedom.
 pub fn t_quantile_975(dof: usize) -> f64 {
     const TABLE: [f64; 30] = [

@@ -539,17 +539,8 @@ fn eval_config(
             "episodes must be 1 to 10^7, found {episodes}"
         )));
     }
-    let g = model.discount();
-    let default = if g >= 1.0 || g <= 0.0 {
-        if g <= 0.0 {
-            1
-        } else {
-            100
-        }
-    } else {
-        ((1e-3f64).ln() / g.ln()).ceil().clamp(1.0, 10_000.0) as usize
-    };
-    let max_steps = steps.unwrap_or(default);
+    let max_steps =
+        steps.unwrap_or_else(|| barkeep_pomdp::sim::default_episode_length(model.discount()));
     if !(1..=1_000_000).contains(&max_steps) {
         return Err(PyValueError::new_err(format!(
             "steps must be 1 to 10^6, found {max_steps}"

@@ -143,14 +143,6 @@ fn warn_if_other_model(policy: &std::path::Path, named: Option<&str>, model: &st
     }
 }
 
-/// The default episode length for discount `g`.
-fn default_len(g: f64) -> usize {
-    if g >= 1.0 || g <= 0.0 {
-        return if g <= 0.0 { 1 } else { 100 };
-    }
-    ((1e-3f64).ln() / g.ln()).ceil().clamp(1.0, 10_000.0) as usize
-}
-
 /// What `eval --planner --json` prints.
 #[derive(Serialize)]
 struct PlannerReport<'a> {
@@ -217,9 +209,10 @@ pub fn run(a: Args) -> Result<(), Fail> {
     }
     let cfg = EvalConfig {
         episodes,
-        max_steps: a
-            .sim_len
-            .map_or_else(|| default_len(m.discount()), |n| n as usize),
+        max_steps: a.sim_len.map_or_else(
+            || barkeep_pomdp::sim::default_episode_length(m.discount()),
+            |n| n as usize,
+        ),
         seed: a.seed,
     };
     let progress = Progress::new(cfg.episodes as u64, "episodes", a.quiet || a.json);
@@ -345,8 +338,8 @@ pub fn run(a: Args) -> Result<(), Fail> {
 mod tests {
     #[test]
     fn default_lengths() {
-        assert_eq!(super::default_len(0.95), 135);
-        assert_eq!(super::default_len(1.0), 100);
-        assert_eq!(super::default_len(0.0), 1);
+        assert_eq!(barkeep_pomdp::sim::default_episode_length(0.95), 135);
+        assert_eq!(barkeep_pomdp::sim::default_episode_length(1.0), 100);
+        assert_eq!(barkeep_pomdp::sim::default_episode_length(0.0), 1);
     }
 }

@@ -28,9 +28,8 @@ use std::sync::Arc;
 
 use barkeep_pomdp::belief::ParticleBelief;
 use barkeep_pomdp::policy::AlphaVectorPolicy;
-use barkeep_pomdp::rng::{mix64, rng_for, SimRng};
+use barkeep_pomdp::rng::{mix64, rng_for};
 use barkeep_pomdp::{DiscreteActions, Generative, TabularPomdp};
-use rand::Rng;
 
 use super::{Budget, SearchInfo};
 use crate::{Result, SolverError};
@@ -317,8 +316,6 @@ pub struct Despot<'m, M: Generative, B> {
     config: DespotConfig,
     actions: Vec<M::Action>,
     nodes: Vec<Node<M::State>>,
-    /// The observation of each node (the root's is none).
-    observations: Vec<Option<M::Observation>>,
     searches: u64,
 }
 
@@ -341,7 +338,6 @@ where
             config,
             actions,
             nodes: Vec::new(),
-            observations: Vec::new(),
             searches: 0,
         })
     }
@@ -357,7 +353,6 @@ where
         states: Vec<M::State>,
         depth: usize,
         parent: Option<(u32, usize)>,
-        observation: Option<M::Observation>,
     ) -> u32 {
         let terminal = states.iter().all(|s| self.model.is_terminal(s));
         let (l0, default_action, u0) = if terminal || depth >= self.config.max_depth {
@@ -389,7 +384,6 @@ where
             parent,
             terminal,
         });
-        self.observations.push(observation);
         (self.nodes.len() - 1) as u32
     }
 
@@ -425,9 +419,7 @@ where
             reward /= n.max(1) as f64;
             let children = groups
                 .into_iter()
-                .map(|(o, phis, states)| {
-                    self.new_node(phis, states, depth + 1, Some((i, a)), Some(o))
-                })
+                .map(|(_, phis, states)| self.new_node(phis, states, depth + 1, Some((i, a))))
                 .collect();
             edges.push(Edge {
                 rho: w * reward - self.config.lambda,
@@ -565,16 +557,12 @@ where
         let clock = self.config.budget.start();
         self.searches += 1;
         self.nodes.clear();
-        self.observations.clear();
         let ids = (0..starts.len() as u32).collect();
-        self.new_node(ids, starts, 0, None, None);
+        self.new_node(ids, starts, 0, None);
         let mut trials = 0u64;
-        let mut deepest = 0usize;
         while !clock.exhausted_each(trials) {
-            let before = self.nodes.len();
             self.trial();
             trials += 1;
-            deepest = deepest.max(self.nodes[before.min(self.nodes.len() - 1)].depth);
             // the root's bounds met: nothing left to learn within the tree
             if self.nodes[0].mu - self.nodes[0].ell <= 1e-12
                 && self.nodes[0].edges.len() == self.actions.len()
@@ -582,6 +570,7 @@ where
                 break;
             }
         }
+        let deepest = self.nodes.iter().map(|n| n.depth).max().unwrap_or(0);
         let root = &self.nodes[0];
         let (value, action) = if root.edges.is_empty() {
             (root.lower, root.default_action)
@@ -621,7 +610,9 @@ where
         }
         let mut rng = rng_for(self.config.seed ^ 0xDE5B07, self.searches);
         Ok((0..self.config.scenarios)
-            .map(|_| belief.particles[draw(&belief.weights, total, &mut rng)].clone())
+            .map(|_| {
+                belief.particles[super::draw_weighted(&belief.weights, total, &mut rng)].clone()
+            })
             .collect())
     }
 }
@@ -654,18 +645,6 @@ impl rand::RngCore for ScenarioRng {
             chunk.copy_from_slice(&v[..chunk.len()]);
         }
     }
-}
-
-/// An index drawn by `weights` (summing to `total`).
-fn draw(weights: &[f64], total: f64, rng: &mut SimRng) -> usize {
-    let mut u = rng.random::<f64>() * total;
-    for (i, w) in weights.iter().enumerate() {
-        if u < *w {
-            return i;
-        }
-        u -= w;
-    }
-    weights.len() - 1
 }
 
 /// DESPOT from a weighted particle belief.
@@ -704,7 +683,7 @@ impl<B: DespotBounds<usize>> super::SearchFrom<Vec<f64>> for Despot<'_, TabularP
         }
         let mut rng = rng_for(self.config.seed ^ 0xDE5B07, self.searches);
         let starts = (0..self.config.scenarios)
-            .map(|_| draw(belief, total, &mut rng))
+            .map(|_| super::draw_weighted(belief, total, &mut rng))
             .collect();
         self.search_states(starts)
     }

@@ -37,6 +37,19 @@ pub trait SearchFrom<B> {
     fn search_from(&mut self, belief: &B) -> crate::Result<(Self::Action, SearchInfo)>;
 }
 
+/// An index drawn by `weights` (summing to `total`): the first whose cumulative weight passes a
+/// uniform draw, the last one if rounding leaves none.
+pub(crate) fn draw_weighted(weights: &[f64], total: f64, rng: &mut impl Rng) -> usize {
+    let mut u = rng.random::<f64>() * total;
+    for (i, w) in weights.iter().enumerate() {
+        if u < *w {
+            return i;
+        }
+        u -= w;
+    }
+    weights.len().saturating_sub(1)
+}
+
 /// How long one search may run.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]

@@ -534,16 +534,7 @@ where
         let mut rng = rng_for(self.config.seed, 3 + (self.steps << 20));
         let draws = (0..self.config.initial_particles.max(1))
             .map(|_| {
-                let mut u = rng.random::<f64>() * total;
-                let mut k = n - 1;
-                for (i, w) in belief.weights.iter().enumerate() {
-                    if u < *w {
-                        k = i;
-                        break;
-                    }
-                    u -= w;
-                }
-                belief.particles[k].clone()
+                belief.particles[super::draw_weighted(&belief.weights, total, &mut rng)].clone()
             })
             .collect();
         self.reset(draws)?;
