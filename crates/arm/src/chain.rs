@@ -166,13 +166,14 @@ impl Chain {
                     } else {
                         (l.lower, l.upper)
                     };
-                    if !continuous && !(lower.is_finite() && upper.is_finite() && lower < upper) {
+                    let ranged = lower.is_finite() && upper.is_finite() && lower < upper;
+                    if !continuous && !ranged {
                         return Err(bad(format!(
                             "joint {:?}: limits [{lower}, {upper}] are not a range",
                             j.name
                         )));
                     }
-                    if !(l.velocity > 0.0) {
+                    if l.velocity.is_nan() || l.velocity <= 0.0 {
                         return Err(bad(format!(
                             "joint {:?}: velocity limit {} must be positive",
                             j.name, l.velocity
@@ -193,11 +194,13 @@ impl Chain {
                     });
                     pending = Isometry3::identity();
                 }
-                ref other => return Err(bad(format!(
+                ref other => {
+                    return Err(bad(format!(
                     "joint {:?} is {}: only revolute, continuous and fixed joints are supported",
                     j.name,
                     format!("{other:?}").to_lowercase()
-                ))),
+                )))
+                }
             }
         }
         if segments.is_empty() {

@@ -86,13 +86,15 @@ pub fn retime(
             ),
         ));
     }
-    if !(safety > 0.0 && safety <= 1.0) || !(dt > 0.0 && dt.is_finite()) {
+    if !(safety > 0.0 && safety <= 1.0 && dt > 0.0 && dt.is_finite()) {
         return Err(ArmError::invalid(
             "time scaling",
             format!("safety {safety} must be in (0, 1] and dt {dt} positive"),
         ));
     }
-    if s.windows(2).any(|w| !(w[1] > w[0])) {
+    if s.windows(2)
+        .any(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
+    {
         return Err(ArmError::invalid("path", "progress values must increase"));
     }
     let d1: Vec<DVector<f64>> = (0..n).map(|i| derivative(s, q, i)).collect();
@@ -125,7 +127,7 @@ pub fn retime(
     let mut t = vec![0.0; n];
     for i in 0..n - 1 {
         let sum = v[i] + v[i + 1];
-        if !(sum > 0.0) {
+        if sum.is_nan() || sum <= 0.0 {
             return Err(ArmError::invalid(
                 "time scaling",
                 format!("the profile stops between samples {i} and {} (a nominal speed of zero inside the path?)", i + 1),
