@@ -49,9 +49,9 @@ fn forward_kinematics_matches_the_published_dimensions() {
         (
             [0.0, 45.0, 0.0, 45.0, 0.0, 0.0, 0.0],
             [
-                0.45 * 0.7071067811865476 + 0.55,
+                0.45 * std::f64::consts::FRAC_1_SQRT_2 + 0.55,
                 0.0,
-                0.317 + 0.45 * 0.7071067811865476,
+                0.317 + 0.45 * std::f64::consts::FRAC_1_SQRT_2,
             ],
         ),
     ];
