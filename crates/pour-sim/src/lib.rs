@@ -10,6 +10,7 @@ pub mod calibrate;
 pub mod error;
 pub mod experiments;
 pub mod render;
+pub mod robot;
 pub mod scene;
 pub mod world;
 

@@ -96,7 +96,7 @@ fn draw(
                 .iter()
                 .zip(places)
                 .zip(radii)
-                .map(|((&(x, y), &p), &r)| {
+                .map(|((&[x, y, _], &p), &r)| {
                     let size = ((r as f64) * px_per_cm).round().max(1.0) as i32;
                     Circle::new((x as f64, y as f64), size, colour(p).filled())
                 }),

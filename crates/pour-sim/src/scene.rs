@@ -26,6 +26,7 @@ use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, SimError};
+use crate::robot::{ArmFrame, Robot, RobotConfig};
 
 /// The slowest tilt (°/s): slower pours would run for many simulated minutes.
 pub const MIN_SPEED_DEG_S: f64 = 1.0;
@@ -274,8 +275,8 @@ pub enum Place {
     Spilled,
 }
 
-/// A snapshot for rendering: time, the held glass's pose (x offset cm, tilt °) and ball centres
-/// (x, y in cm) and radii.
+/// A snapshot for rendering: time, the held glass's pose (x offset cm, tilt °), ball centres
+/// (x, y, z in cm) and, when an arm holds the glass, the arm.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frame {
     /// Simulated time (s).
@@ -286,8 +287,10 @@ pub struct Frame {
     pub lift_cm: f64,
     /// Its tilt (degrees).
     pub tilt_deg: f64,
-    /// Ball centres (x, y), cm.
-    pub balls: Vec<(f32, f32)>,
+    /// Ball centres (x, y, z), cm.
+    pub balls: Vec<[f32; 3]>,
+    /// The arm holding the glass, if one does.
+    pub arm: Option<ArmFrame>,
 }
 
 /// The running scene.
@@ -305,6 +308,8 @@ pub struct Scene {
     frame_every: Option<f64>,
     next_frame: f64,
     steps: u64,
+    robot: Option<Robot>,
+    receiver_at: usize,
     #[cfg(feature = "profile")]
     stages: StageTimes,
 }
@@ -342,10 +347,10 @@ const CM: f32 = 0.01;
 const WALL_SLABS: usize = 16;
 
 /// The thickness of every glass's bottom (cm), below its inner floor.
-const BOTTOM_CM: f64 = 1.0;
+pub(crate) const BOTTOM_CM: f64 = 1.0;
 
 /// The receivers' wall thickness (cm).
-const RECEIVER_WALL: f64 = 0.3;
+pub(crate) const RECEIVER_WALL: f64 = 0.3;
 
 fn v(x: f64, y: f64, z: f64) -> Vector {
     Vector::new(x as f32 * CM, y as f32 * CM, z as f32 * CM)
@@ -400,7 +405,21 @@ fn add_cup(
 impl Scene {
     /// Builds the scene and settles the water in the held glass.
     pub fn new(config: SceneConfig) -> Result<Self> {
+        Self::build(config, None)
+    }
+
+    /// Builds the scene with the glass in the hand of an arm ([`crate::robot`]), which makes
+    /// every motion of it. Refused when the arm cannot hold the glass at the first receiver.
+    pub fn with_robot(config: SceneConfig, robot: RobotConfig) -> Result<Self> {
+        Self::build(config, Some(robot))
+    }
+
+    fn build(config: SceneConfig, robot: Option<RobotConfig>) -> Result<Self> {
         config.validate()?;
+        let robot = match robot {
+            Some(r) => Some(Robot::new(r, &config)?),
+            None => None,
+        };
         let mut world = PhysicsWorld {
             gravity: Vector::new(0.0, -9.81, 0.0),
             ..Default::default()
@@ -542,6 +561,8 @@ impl Scene {
             frame_every: None,
             next_frame: 0.0,
             steps: 0,
+            robot,
+            receiver_at: 0,
             #[cfg(feature = "profile")]
             stages: StageTimes::default(),
         };
@@ -622,7 +643,20 @@ impl Scene {
     }
 
     fn step(&mut self) {
-        let pose = self.glass_pose(self.offset_cm, self.lift_cm, self.tilt_deg);
+        let mut pose = self.glass_pose(self.offset_cm, self.lift_cm, self.tilt_deg);
+        if let Some(robot) = &mut self.robot {
+            // the glass is where the hand is: the desired pose and the arm's tracking error
+            let desired =
+                crate::robot::glass_pose(&self.config, self.offset_cm, self.lift_cm, self.tilt_deg);
+            let e = robot.track(&desired);
+            if e != ::nalgebra::Isometry3::identity() {
+                let (t, r) = (e.translation.vector, e.rotation);
+                pose *= Pose::from_parts(
+                    Vector::new(t.x as f32, t.y as f32, t.z as f32),
+                    Rotation::from_xyzw(r.i as f32, r.j as f32, r.k as f32, r.w as f32),
+                );
+            }
+        }
         self.world.bodies[self.glass].set_next_kinematic_position(pose);
         #[cfg(feature = "profile")]
         self.world.physics_pipeline.counters.enable();
@@ -663,9 +697,10 @@ impl Scene {
                 .iter()
                 .map(|&h| {
                     let p = self.world.bodies[h].translation();
-                    (p.x / CM, p.y / CM)
+                    [p.x / CM, p.y / CM, p.z / CM]
                 })
                 .collect(),
+            arm: self.robot.as_ref().map(Robot::frame),
         }
     }
 
@@ -678,7 +713,8 @@ impl Scene {
     }
 
     /// Moves the upright held glass to pour into receiver `k`: lifted over the rims, across and
-    /// down, each leg accelerating and braking smoothly (peak 15 cm/s).
+    /// down, each leg accelerating and braking smoothly (peak 15 cm/s). With an arm, each leg is
+    /// planned (refused if out of reach or colliding) and, under its limits, time-scaled.
     pub fn move_over(&mut self, k: usize) -> Result<()> {
         if k >= self.config.receivers {
             return Err(SimError::invalid(
@@ -693,19 +729,27 @@ impl Scene {
         // up over the receivers' rims, across, and down again, each leg with a smooth
         // (cosine) velocity profile: a step in speed would throw balls over the far rim
         let clear = self.config.receiver_bottom() + self.config.receiver.height + 1.0;
-        for (goal, sideways) in [(clear, false), (target, true), (0.0, false)] {
-            let start = if sideways {
-                self.offset_cm
+        let legs = [(clear, false), (target, true), (0.0, false)];
+        // every leg is planned before the glass moves
+        let mut planned = Vec::new();
+        let mut nominal_s = 0.0;
+        let (mut offset, mut lift) = (self.offset_cm, self.lift_cm);
+        for (goal, sideways) in legs {
+            let start = if sideways { offset } else { lift };
+            let path = self.leg(start, goal, sideways, offset, lift, k)?;
+            nominal_s += path.len() as f64 * self.config.dt;
+            planned.push((sideways, path));
+            if sideways {
+                offset = goal;
             } else {
-                self.lift_cm
-            };
-            let distance = (goal - start).abs();
-            // peak speed 15 cm/s: the mean speed of a cosine profile is 2/π of its peak
-            let duration = (distance / (15.0 * 2.0 / std::f64::consts::PI)).max(0.3);
-            let steps = (duration / self.config.dt).ceil() as usize;
-            for i in 1..=steps {
-                let u = i as f64 / steps as f64;
-                let at = start + (goal - start) * 0.5 * (1.0 - (std::f64::consts::PI * u).cos());
+                lift = goal;
+            }
+        }
+        if let Some(r) = &mut self.robot {
+            r.begin("transfer", k, 0.0, nominal_s);
+        }
+        for (sideways, path) in planned {
+            for at in path {
                 if sideways {
                     self.offset_cm = at;
                 } else {
@@ -714,11 +758,123 @@ impl Scene {
                 self.step();
             }
         }
+        self.offset_cm = target;
+        self.lift_cm = 0.0;
+        self.receiver_at = k;
+        if let Some(r) = &mut self.robot {
+            r.end();
+        }
         Ok(())
     }
 
+    /// One leg of a transfer from `start` to `goal` (cm; sideways or vertical) with the glass at
+    /// `offset` and `lift`: the position at every physics step.
+    fn leg(
+        &self,
+        start: f64,
+        goal: f64,
+        sideways: bool,
+        offset: f64,
+        lift: f64,
+        k: usize,
+    ) -> Result<Vec<f64>> {
+        let distance = (goal - start).abs();
+        // peak speed 15 cm/s: the mean speed of a cosine profile is 2/π of its peak
+        let duration = (distance / (15.0 * 2.0 / std::f64::consts::PI)).max(0.3);
+        let steps = (duration / self.config.dt).ceil() as usize;
+        let nominal: Vec<f64> = (1..=steps)
+            .map(|i| {
+                let u = i as f64 / steps as f64;
+                start + (goal - start) * 0.5 * (1.0 - (std::f64::consts::PI * u).cos())
+            })
+            .collect();
+        let Some(robot) = &self.robot else {
+            return Ok(nominal);
+        };
+        if distance <= 1e-9 {
+            return Ok(nominal);
+        }
+        let n = ((distance * Robot::samples_per_unit()).ceil() as usize).max(2) + 1;
+        let sign = (goal - start).signum();
+        let s: Vec<f64> = (0..n)
+            .map(|i| distance * i as f64 / (n - 1) as f64)
+            .collect();
+        let poses: Vec<_> = s
+            .iter()
+            .map(|&d| {
+                let at = start + sign * d;
+                let (o, l) = if sideways { (at, lift) } else { (offset, at) };
+                crate::robot::glass_pose(&self.config, o, l, 0.0)
+            })
+            .collect();
+        let what = format!(
+            "the transfer to receiver {k} ({} leg)",
+            if sideways { "sideways" } else { "vertical" }
+        );
+        let q = robot.plan(&what, &poses)?;
+        if !robot.config().limits {
+            return Ok(nominal);
+        }
+        // the cosine profile's speed as a function of the distance covered
+        let peak = distance * std::f64::consts::PI / (2.0 * steps as f64 * self.config.dt);
+        let speeds: Vec<f64> = s
+            .iter()
+            .map(|&d| {
+                let c = 1.0 - 2.0 * d / distance;
+                peak * (1.0 - c * c).max(0.0).sqrt()
+            })
+            .collect();
+        let r = robot.retime(&s, &q, &speeds)?;
+        Ok(r.s.iter().map(|&d| start + sign * d).collect())
+    }
+
+    /// The tilts at every physics step from `from` to `to` degrees at `speed` °/s: constant
+    /// speed for the free glass; with an arm, planned (refused if out of reach or colliding)
+    /// and, under its limits, time-scaled from rest to rest.
+    fn tilt_path(&self, from: f64, to: f64, speed: f64, what: &str) -> Result<Vec<f64>> {
+        let step = speed * self.config.dt;
+        let mut nominal = Vec::new();
+        let mut t = from;
+        while (to - t).abs() > 0.0 {
+            t = if to > t {
+                (t + step).min(to)
+            } else {
+                (t - step).max(to)
+            };
+            nominal.push(t);
+        }
+        let Some(robot) = &self.robot else {
+            return Ok(nominal);
+        };
+        let span = (to - from).abs();
+        if span == 0.0 {
+            return Ok(nominal);
+        }
+        let n = ((span * Robot::samples_per_unit()).ceil() as usize).max(2) + 1;
+        let sign = (to - from).signum();
+        let s: Vec<f64> = (0..n).map(|i| span * i as f64 / (n - 1) as f64).collect();
+        let poses: Vec<_> = s
+            .iter()
+            .map(|&d| {
+                crate::robot::glass_pose(
+                    &self.config,
+                    self.offset_cm,
+                    self.lift_cm,
+                    from + sign * d,
+                )
+            })
+            .collect();
+        let q = robot.plan(what, &poses)?;
+        if !robot.config().limits {
+            return Ok(nominal);
+        }
+        let r = robot.retime(&s, &q, &vec![speed; n])?;
+        Ok(r.s.iter().map(|&d| from + sign * d).collect())
+    }
+
     /// One pour: tilt about the lip to `angle_deg` at the set speed, hold, return upright, and
-    /// settle. Returns the counts afterwards.
+    /// settle. Returns the counts afterwards. With an arm, the tilt and the return are planned
+    /// before the glass moves: a pour out of the arm's reach is refused.
     pub fn pour(&mut self, angle_deg: f64) -> Result<Counts> {
         if !(0.0..=MAX_ANGLE_DEG).contains(&angle_deg) {
             return Err(SimError::invalid(
@@ -727,19 +883,41 @@ impl Scene {
             ));
         }
         let c = self.config.clone();
-        let up = c.speed_deg_s * c.dt;
-        while self.tilt_deg < angle_deg {
-            self.tilt_deg = (self.tilt_deg + up).min(angle_deg);
+        let what = format!(
+            "the pour of {angle_deg}° into receiver {}",
+            self.receiver_at
+        );
+        let up = self.tilt_path(self.tilt_deg, angle_deg, c.speed_deg_s, &what)?;
+        let down = self.tilt_path(
+            angle_deg,
+            0.0,
+            c.return_speed_deg_s,
+            &format!("the return from {what}"),
+        )?;
+        if let Some(r) = &mut self.robot {
+            let nominal =
+                angle_deg / c.speed_deg_s + c.hold_s + angle_deg / c.return_speed_deg_s + c.after_s;
+            r.begin("pour", self.receiver_at, angle_deg, nominal);
+        }
+        for t in up {
+            self.tilt_deg = t;
             self.step();
         }
         self.run_for(c.hold_s);
-        let down = c.return_speed_deg_s * c.dt;
-        while self.tilt_deg > 0.0 {
-            self.tilt_deg = (self.tilt_deg - down).max(0.0);
+        for t in down {
+            self.tilt_deg = t;
             self.step();
         }
         self.run_for(c.after_s);
+        if let Some(r) = &mut self.robot {
+            r.end();
+        }
         Ok(self.counts())
+    }
+
+    /// The arm holding the glass, if one does.
+    pub fn robot(&self) -> Option<&Robot> {
+        self.robot.as_ref()
     }
 
     /// Where ball `i` is.
