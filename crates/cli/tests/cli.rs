@@ -976,6 +976,68 @@ fn pour_sim_counts_every_ball_and_draws_frames() {
 }
 
 #[test]
+fn pour_sim_with_the_arm_reports_its_tracking_and_perfect_tracking_pours_as_the_free_glass() {
+    let args = ["pour-sim", "--angle", "80", "--particles", "150", "--json"];
+    let free = json(&ok(&args));
+    let mut with = args.to_vec();
+    with.extend(["--robot", "--perfect-tracking"]);
+    let perfect = json(&ok(&with));
+    for k in ["in_source", "in_receivers", "spilled"] {
+        assert_eq!(free[k], perfect[k], "{k}: {free} against {perfect}");
+    }
+    assert!(free.get("tracking_error_mm_max").is_none());
+    let frames = tmp("robot-frames");
+    let mut real = args.to_vec();
+    real.extend([
+        "--robot",
+        "--servo-hz",
+        "5",
+        "--frames",
+        frames.to_str().unwrap(),
+    ]);
+    let v = json(&ok(&real));
+    for k in [
+        "tracking_error_mm_max",
+        "tracking_error_deg_max",
+        "joint_limit_margin_deg_min",
+    ] {
+        assert!(v[k].as_f64().unwrap() > 0.0, "{k}: {v}");
+    }
+    assert!(v["tracking_error_mm_max"].as_f64().unwrap() < 10.0, "{v}");
+    assert_eq!(v["motions"].as_array().unwrap().len(), 1);
+    // both views, by default with the arm
+    assert!(std::fs::read_dir(&frames).unwrap().count() >= 5);
+    let persp = frames.with_file_name(format!(
+        "{}-perspective",
+        frames.file_name().unwrap().to_string_lossy()
+    ));
+    assert!(std::fs::read_dir(&persp).unwrap().count() >= 5);
+    for (bad, needle) in [
+        (vec!["pour-sim", "--robot", "--servo-hz", "0"], "--servo-hz"),
+        (vec!["pour-sim", "--perfect-tracking"], "need --robot"),
+        (
+            vec!["pour-sim", "--robot", "--robot-base", "0,0,-900"],
+            "within 500 cm",
+        ),
+        (
+            vec![
+                "pour-sim",
+                "--robot",
+                "--robot-base",
+                "0,-3,-300",
+                "--particles",
+                "50",
+            ],
+            "cannot hold the glass",
+        ),
+        (vec!["pour-sim", "--view", "top"], "--view"),
+    ] {
+        let err = fails(&bad, 2);
+        assert!(err.contains(needle), "{bad:?}: {err}");
+    }
+}
+
+#[test]
 fn the_dynamic_simulation_writes_its_table_figure_and_scenes() {
     let out = tmp("figure3");
     let text = ok(&[

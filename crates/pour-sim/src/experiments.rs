@@ -6,6 +6,7 @@
 use serde::Serialize;
 
 use crate::error::Result;
+use crate::robot::{MotionRecord, RobotConfig};
 use crate::scene::{Counts, Scene, SceneConfig};
 
 /// What Figure 3's experiment measured.
@@ -33,6 +34,12 @@ pub struct Figure3 {
     pub failed: Counts,
     /// What receiver 1 got from it (mL).
     pub failed_ml: f64,
+    /// With an arm: its motions in the scene of the estimated second pour.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub estimated_motions: Option<Vec<MotionRecord>>,
+    /// With an arm: its motions in the scene of the failed second pour.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failed_motions: Option<Vec<MotionRecord>>,
 }
 
 /// The experiment's result and its two scenes (frames recorded every 1/30 s).
@@ -47,9 +54,10 @@ pub struct Figure3Run {
 
 /// Records Figure 3's two scenes of `config` (its receivers set to 2, its fill to `fill_pct`):
 /// the first pour at `first_angle`, then the second at `chosen_angle` in one scene and at
-/// `failed_angle` in the other.
+/// `failed_angle` in the other; with `robot`, the arm holds the glass in both.
 pub fn figure3_scenes(
     config: &SceneConfig,
+    robot: Option<&RobotConfig>,
     fill_pct: f64,
     first_angle: f64,
     chosen_angle: f64,
@@ -61,7 +69,10 @@ pub fn figure3_scenes(
         ..config.clone()
     };
     let run = |second: f64| -> Result<(Counts, Counts, Scene)> {
-        let mut scene = Scene::new(config.clone())?;
+        let mut scene = match robot {
+            Some(r) => Scene::with_robot(config.clone(), r.clone())?,
+            None => Scene::new(config.clone())?,
+        };
         scene.record_frames(Some(1.0 / 30.0));
         let first = scene.pour(first_angle)?;
         scene.move_over(1)?;
@@ -71,6 +82,7 @@ pub fn figure3_scenes(
     let (first, second, estimated) = run(chosen_angle)?;
     let (_, failed_counts, failed) = run(failed_angle)?;
     let ml = config.water_ml() / config.particles as f64;
+    let motions = |s: &Scene| s.robot().map(|r| r.records().to_vec());
     Ok(Figure3Run {
         figure: Figure3 {
             fill_pct,
@@ -84,6 +96,8 @@ pub fn figure3_scenes(
             failed_angle,
             failed_ml: failed_counts.in_receivers[1] as f64 * ml,
             failed: failed_counts,
+            estimated_motions: motions(&estimated),
+            failed_motions: motions(&failed),
         },
         estimated,
         failed,

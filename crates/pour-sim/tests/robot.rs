@@ -107,3 +107,31 @@ fn an_arm_placed_where_it_cannot_work_is_refused() {
     };
     assert!(Scene::with_robot(small(), bad).is_err());
 }
+
+#[test]
+fn the_world_logs_the_arm_and_finds_its_reach() {
+    use barkeep_pour::latent::world::World;
+    use barkeep_pour_sim::world::{RobotSink, SimWorld};
+    let sink = RobotSink::default();
+    {
+        let mut w =
+            SimWorld::with_robot(small(), 120.0, RobotConfig::default(), Some(sink.clone()))
+                .unwrap();
+        w.pour(0, 60.0).unwrap();
+        w.pour(1, 70.0).unwrap();
+    }
+    let log = sink.lock().unwrap().summary();
+    assert_eq!(
+        (log.motions, log.pours, log.clipped_pours),
+        (3, 2, 0),
+        "{log:?}"
+    );
+    assert!(log.tracking_error_mm_max > 0.0 && log.joint_limit_margin_deg_min > 0.0);
+    // where the arm stands by default it reaches every tilt the world allows over both
+    // receivers, so nothing was clipped; an arm that cannot even hold the glass reaches none
+    let scene = Scene::with_robot(small(), RobotConfig::default()).unwrap();
+    let r = scene.robot().unwrap();
+    assert_eq!(r.reach_limit(scene.config(), 0.0, 100.0), 100.0);
+    let far = small().receiver_x(1) - small().receiver_x(0) + 200.0;
+    assert_eq!(r.reach_limit(scene.config(), far, 100.0), 0.0);
+}

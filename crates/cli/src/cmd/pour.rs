@@ -53,6 +53,14 @@ pub struct Args {
     /// planners then use the pouring model calibrated from the scene (--calibration).
     #[arg(long)]
     pub sim: bool,
+    /// With --sim: a PA-10-class arm holds the glass and makes every pour and transfer
+    /// (docs/robot.md); a planner's angle is clipped to the deepest tilt the arm reaches over
+    /// the receiver. The summary adds the arm's tracking errors and the pours it clipped.
+    #[arg(long)]
+    pub robot: bool,
+    /// With --robot: the joint servo's bandwidth in Hz, in [0.5, 200].
+    #[arg(long, value_name = "HZ", default_value_t = 10.0)]
+    pub servo_hz: f64,
     /// The pouring model calibrated from the particle scene (`barkeep calibrate` writes it).
     #[arg(long, value_name = "FILE.json")]
     pub calibration: Option<PathBuf>,
@@ -264,18 +272,26 @@ fn model_error(a: &Args, cal: Option<&Calibration>) -> f64 {
     }
 }
 
+/// The arms' log of a `--sim --robot` run.
+#[cfg(feature = "sim")]
+type Sink = barkeep_pour_sim::world::RobotSink;
+/// Without the `sim` feature there is no arm.
+#[cfg(not(feature = "sim"))]
+type Sink = ();
+
 /// Evaluates one planner on one scenario, in the geometric world or (`--sim`) the particle scene.
 fn evaluate_one(
     sc: &Scenario,
     cal: Option<&Calibration>,
     kind: PlannerKind,
     a: &Args,
+    sink: Option<&Sink>,
 ) -> Result<(Summary, RunInfo), Fail> {
     let spec = run_spec(a, cal)?;
     let bar = crate::progress::Progress::new(spec.episodes as u64, "episodes", a.json);
     let tick = || bar.tick();
     let out = if a.sim {
-        sim_episodes(a, cal, sc, kind, &spec, &tick)
+        sim_episodes(a, cal, sc, kind, &spec, sink, &tick)
     } else {
         run_planner(sc, kind, &spec, None, &tick).map_err(Fail::pour)
     };
@@ -291,8 +307,10 @@ fn sim_episodes(
     sc: &Scenario,
     kind: PlannerKind,
     spec: &RunSpec,
+    sink: Option<&Sink>,
     tick: &(dyn Fn() + Sync),
 ) -> Result<(Summary, RunInfo), Fail> {
+    let robot = super::sim::robot_config(a.robot, a.servo_hz, false, None)?;
     if sc.model.overshoot == barkeep_pour::geometry::Overshoot::NONE {
         return Err(Fail::input(
             "--sim: the planners need a pouring model calibrated from the particle scene; run `barkeep calibrate` and pass --calibration calibrate-out/calibration.json",
@@ -310,7 +328,7 @@ fn sim_episodes(
             seed: barkeep_pomdp::rng::mix64(seed ^ 0x5CE4E),
             ..scene.clone()
         };
-        barkeep_pour_sim::world::SimWorld::boxed(cfg, v0)
+        barkeep_pour_sim::world::SimWorld::boxed_with(cfg, v0, robot.clone(), sink.cloned())
     };
     run_planner(sc, kind, spec, Some(&world), tick).map_err(Fail::pour)
 }
@@ -323,6 +341,7 @@ fn sim_episodes(
     _: &Scenario,
     _: PlannerKind,
     _: &RunSpec,
+    _: Option<&Sink>,
     _: &(dyn Fn() + Sync),
 ) -> Result<(Summary, RunInfo), Fail> {
     Err(Fail::input(
@@ -345,6 +364,11 @@ pub fn run(a: Args) -> Result<(), Fail> {
             }
         }
     }
+    if a.robot && !a.sim {
+        return Err(Fail::input(
+            "--robot puts the arm in the particle scene: add --sim (and --calibration)",
+        ));
+    }
     if a.sweep {
         if a.sim {
             return Err(Fail::input(
@@ -355,10 +379,16 @@ pub fn run(a: Args) -> Result<(), Fail> {
     }
     let (sc, cal) = scenario(&a)?;
     let kind = PlannerKind::from_name(&a.planner).map_err(pour_err)?;
-    let (s, info) = evaluate_one(&sc, cal.as_ref(), kind, &a)?;
+    let sink = a.robot.then(Sink::default);
+    let (s, info) = evaluate_one(&sc, cal.as_ref(), kind, &a, sink.as_ref())?;
     let report = RunReport::new(&sc, kind, &run_spec(&a, cal.as_ref())?, &s, &info);
+    let robot = robot_summary(sink.as_ref());
     if a.json {
-        write_output(None, json(&report).as_bytes())
+        let mut v = serde_json::to_value(&report).map_err(|e| Fail::other(e.to_string()))?;
+        if let (Some(r), Some(obj)) = (&robot, v.as_object_mut()) {
+            obj.insert("robot".into(), r.clone());
+        }
+        write_output(None, json(&v).as_bytes())
     } else {
         let per: Vec<String> = s.per_glass.iter().map(|e| format!("{e:.2}")).collect();
         let text = format!(
@@ -378,8 +408,28 @@ pub fn run(a: Args) -> Result<(), Fail> {
             s.mean_pours,
             per.join(", ")
         );
+        let mut text = text;
+        if let Some(r) = &robot {
+            text.push_str(&format!(
+                "the arm: {} motions, {} of {} pours clipped to its reach; tracking error at most {:.3} mm at the lip and {:.3}°; joints at least {:.1}° from their limits\n",
+                r["motions"], r["clipped_pours"], r["pours"], r["tracking_error_mm_max"].as_f64().unwrap_or(0.0), r["tracking_error_deg_max"].as_f64().unwrap_or(0.0), r["joint_limit_margin_deg_min"].as_f64().unwrap_or(0.0)
+            ));
+        }
         write_output(None, text.as_bytes())
     }
+}
+
+/// The arms' summary of a `--sim --robot` run, as JSON.
+#[cfg(feature = "sim")]
+fn robot_summary(sink: Option<&Sink>) -> Option<serde_json::Value> {
+    let log = sink?.lock().unwrap_or_else(|p| p.into_inner()).summary();
+    serde_json::to_value(log).ok()
+}
+
+/// Without the `sim` feature there is no arm.
+#[cfg(not(feature = "sim"))]
+fn robot_summary(_: Option<&Sink>) -> Option<serde_json::Value> {
+    None
 }
 
 fn sweep(a: &Args) -> Result<(), Fail> {

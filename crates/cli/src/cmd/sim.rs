@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use barkeep_pour_sim::calibrate::{fit, load_runs, sweep, table, write_outputs, SweepConfig};
-use barkeep_pour_sim::render::{write_frames, write_gif};
+use barkeep_pour_sim::render::{write_frames, write_gif, View};
+use barkeep_pour_sim::robot::{summary, MotionRecord, RobotConfig};
 use barkeep_pour_sim::scene::{
     Place, Scene, SceneConfig, MAX_ANGLE_DEG, MAX_PARTICLES, MAX_SPEED_DEG_S, MIN_FILL,
     MIN_SPEED_DEG_S,
@@ -58,6 +59,107 @@ pub struct PourSimArgs {
     /// For --figure3: fitting pours per fill, in [3, 50].
     #[arg(long, value_name = "N", default_value_t = 6, value_parser = clap::value_parser!(u64).range(3..=50))]
     pub fit_pours: u64,
+    /// A PA-10-class arm holds the glass and makes every motion (docs/robot.md): each pour and
+    /// transfer is planned before the glass moves (refused if out of reach), time-scaled to the
+    /// joints' limits and tracked through a servo; reports the tracking errors.
+    #[arg(long)]
+    pub robot: bool,
+    /// With --robot: the joint servo's bandwidth in Hz, in [0.5, 200].
+    #[arg(long, value_name = "HZ", default_value_t = 10.0)]
+    pub servo_hz: f64,
+    /// With --robot: an arm that tracks perfectly (an ideal servo, no time scaling), which pours
+    /// exactly as the free glass.
+    #[arg(long)]
+    pub perfect_tracking: bool,
+    /// With --robot: where the arm's base stands, x,y,z in cm (the held glass's axis at x = 0,
+    /// y up, the arm behind at −z); by default on the table 70 cm behind the row, centred on the
+    /// pours.
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        value_delimiter = ',',
+        allow_hyphen_values = true
+    )]
+    pub robot_base: Option<Vec<f64>>,
+    /// How --frames and --gif see the scene: side, perspective, or both (the perspective ones
+    /// named *-perspective); by default side, and both with --robot.
+    #[arg(long, value_name = "VIEW")]
+    pub view: Option<String>,
+}
+
+/// The arm's set-up from the flags, if `--robot` was given.
+pub fn robot_config(
+    robot: bool,
+    servo_hz: f64,
+    perfect: bool,
+    base: Option<&[f64]>,
+) -> Result<Option<RobotConfig>, Fail> {
+    if !robot {
+        if perfect || base.is_some() {
+            return Err(Fail::input(
+                "--perfect-tracking and --robot-base need --robot",
+            ));
+        }
+        return Ok(None);
+    }
+    if !(0.5..=200.0).contains(&servo_hz) {
+        return Err(Fail::input(format!(
+            "--servo-hz must be in [0.5, 200], found {servo_hz}"
+        )));
+    }
+    let base_cm = match base {
+        Some(&[x, y, z]) => {
+            if [x, y, z].iter().any(|v| !v.is_finite() || v.abs() > 500.0) {
+                return Err(Fail::input(format!(
+                    "--robot-base: {x},{y},{z} cm: expected three finite coordinates within 500 cm"
+                )));
+            }
+            Some([x, y, z])
+        }
+        Some(_) => return Err(Fail::input("--robot-base takes three numbers: X,Y,Z in cm")),
+        None => None,
+    };
+    let mut c = if perfect {
+        RobotConfig::perfect()
+    } else {
+        RobotConfig {
+            servo_hz: Some(servo_hz),
+            ..RobotConfig::default()
+        }
+    };
+    c.base_cm = base_cm;
+    Ok(Some(c))
+}
+
+/// The views asked for.
+fn views(view: Option<&str>, robot: bool) -> Result<Vec<View>, Fail> {
+    match view {
+        None if robot => Ok(vec![View::Side, View::Perspective]),
+        None | Some("side") => Ok(vec![View::Side]),
+        Some("perspective") => Ok(vec![View::Perspective]),
+        Some("both") => Ok(vec![View::Side, View::Perspective]),
+        Some(other) => Err(Fail::input(format!(
+            "--view {other:?}: expected side, perspective or both"
+        ))),
+    }
+}
+
+/// Where a view's pictures go: the side view at the path given, the perspective view beside it
+/// with `-perspective` in its name.
+fn view_path(path: &Path, view: View) -> PathBuf {
+    match view {
+        View::Side => path.to_path_buf(),
+        View::Perspective => {
+            let stem = path
+                .file_stem()
+                .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+            let name = match path.extension() {
+                Some(ext) => format!("{stem}-perspective.{}", ext.to_string_lossy()),
+                None => format!("{stem}-perspective"),
+            };
+            path.with_file_name(name)
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -72,6 +174,14 @@ struct PourReport {
     sim_seconds: f64,
     wall_seconds: f64,
     settled_packing: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tracking_error_mm_max: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tracking_error_deg_max: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    joint_limit_margin_deg_min: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    motions: Option<Vec<MotionRecord>>,
 }
 
 fn sim_err(e: barkeep_pour_sim::SimError) -> Fail {
@@ -84,7 +194,29 @@ fn places(scene: &Scene) -> Vec<Place> {
         .collect()
 }
 
-fn pictures(scene: &Scene, frames: Option<&Path>, gif: Option<&Path>) -> Result<(), Fail> {
+fn pictures(
+    scene: &Scene,
+    views: &[View],
+    frames: Option<&Path>,
+    gif: Option<&Path>,
+) -> Result<(), Fail> {
+    for &v in views {
+        picture(
+            scene,
+            v,
+            frames.map(|p| view_path(p, v)).as_deref(),
+            gif.map(|p| view_path(p, v)).as_deref(),
+        )?;
+    }
+    Ok(())
+}
+
+fn picture(
+    scene: &Scene,
+    view: View,
+    frames: Option<&Path>,
+    gif: Option<&Path>,
+) -> Result<(), Fail> {
     let pl = places(scene);
     if let Some(dir) = frames {
         let end = scene.frames().last().map_or(0.0, |f| f.t);
@@ -95,6 +227,7 @@ fn pictures(scene: &Scene, frames: Option<&Path>, gif: Option<&Path>) -> Result<
             .collect();
         write_frames(
             dir,
+            view,
             scene.config(),
             scene.frames(),
             &pl,
@@ -106,7 +239,7 @@ fn pictures(scene: &Scene, frames: Option<&Path>, gif: Option<&Path>) -> Result<
     if let Some(path) = gif {
         // every other recorded frame: 15 frames per simulated second
         let frames: Vec<_> = scene.frames().iter().step_by(2).cloned().collect();
-        write_gif(path, scene.config(), &frames, &pl, scene.radii(), 67).map_err(sim_err)?;
+        write_gif(path, view, scene.config(), &frames, &pl, scene.radii(), 67).map_err(sim_err)?;
     }
     Ok(())
 }
@@ -120,15 +253,27 @@ pub fn pour_sim(a: PourSimArgs) -> Result<(), Fail> {
             a.fill
         )));
     }
+    let robot = robot_config(
+        a.robot,
+        a.servo_hz,
+        a.perfect_tracking,
+        a.robot_base.as_deref(),
+    )?;
+    let views = views(a.view.as_deref(), a.robot)?;
     // outputs that cannot be written are refused before the scene runs
-    for d in [&a.frames, &a.figure3].into_iter().flatten() {
+    for &v in &views {
+        for d in [&a.frames].into_iter().flatten() {
+            barkeep_pomdp::io::check_output_dir(&view_path(d, v)).map_err(Fail::pomdp)?;
+        }
+        if let Some(g) = &a.gif {
+            barkeep_pomdp::io::resolve_output(&view_path(g, v)).map_err(Fail::pomdp)?;
+        }
+    }
+    if let Some(d) = &a.figure3 {
         barkeep_pomdp::io::check_output_dir(d).map_err(Fail::pomdp)?;
     }
-    if let Some(g) = &a.gif {
-        barkeep_pomdp::io::resolve_output(g).map_err(Fail::pomdp)?;
-    }
     if let Some(dir) = &a.figure3 {
-        return figure3(&a, dir);
+        return figure3(&a, robot.as_ref(), dir);
     }
     let config = SceneConfig {
         fill: a.fill / 100.0,
@@ -139,7 +284,11 @@ pub fn pour_sim(a: PourSimArgs) -> Result<(), Fail> {
         ..Default::default()
     };
     let wall = Instant::now();
-    let mut scene = Scene::new(config).map_err(sim_err)?;
+    let mut scene = match &robot {
+        Some(r) => Scene::with_robot(config, r.clone()),
+        None => Scene::new(config),
+    }
+    .map_err(sim_err)?;
     let packing = scene.settled_packing();
     let want_pictures = a.frames.is_some() || a.gif.is_some();
     if want_pictures {
@@ -147,6 +296,8 @@ pub fn pour_sim(a: PourSimArgs) -> Result<(), Fail> {
     }
     let counts = scene.pour(a.angle).map_err(sim_err)?;
     let ml = scene.ml_per_ball();
+    let motions = scene.robot().map(|r| r.records().to_vec());
+    let tracked = motions.as_deref().map(summary);
     let report = PourReport {
         poured_fraction: (a.particles - counts.in_source) as f64 / a.particles as f64,
         in_source: counts.in_source,
@@ -158,22 +309,32 @@ pub fn pour_sim(a: PourSimArgs) -> Result<(), Fail> {
         sim_seconds: scene.time(),
         wall_seconds: wall.elapsed().as_secs_f64(),
         settled_packing: packing,
+        tracking_error_mm_max: tracked.map(|t| t.0),
+        tracking_error_deg_max: tracked.map(|t| t.1),
+        joint_limit_margin_deg_min: tracked.map(|t| t.2),
+        motions,
     };
-    pictures(&scene, a.frames.as_deref(), a.gif.as_deref())?;
+    pictures(&scene, &views, a.frames.as_deref(), a.gif.as_deref())?;
     let text = if a.json {
         json(&report)
     } else {
-        format!(
+        let mut t = format!(
             "fill {} %, tilt {}° at {}°/s, {} balls: poured {:.1} % ({:.1} mL); receivers {:?}; spilled {}; {:.1} sim-s in {:.1} wall-s\n",
             a.fill, a.angle, a.speed, a.particles, 100.0 * report.poured_fraction, report.poured_ml, counts.in_receivers, counts.spilled, report.sim_seconds, report.wall_seconds
-        )
+        );
+        if let Some((mm, deg, margin)) = tracked {
+            t.push_str(&format!(
+                "the arm: tracking error at most {mm:.3} mm at the lip and {deg:.3}°; joints at least {margin:.1}° from their limits\n"
+            ));
+        }
+        t
     };
     write_output(None, text.as_bytes())
 }
 
 /// The paper's dynamic simulation ([`barkeep_pour::paper::dynamic`]) in particle scenes, its
 /// figure drawn, and the 70 % failure case's scenes rendered.
-fn figure3(a: &PourSimArgs, dir: &Path) -> Result<(), Fail> {
+fn figure3(a: &PourSimArgs, robot: Option<&RobotConfig>, dir: &Path) -> Result<(), Fail> {
     use barkeep_pour::paper::dynamic::{self, DynamicConfig};
     barkeep_pomdp::io::ensure_output_dir(dir).map_err(Fail::pomdp)?;
     let scene = SceneConfig {
@@ -191,18 +352,30 @@ fn figure3(a: &PourSimArgs, dir: &Path) -> Result<(), Fail> {
         ..DynamicConfig::default()
     };
     cfg.validate().map_err(Fail::pour)?;
+    let sink = barkeep_pour_sim::world::RobotSink::default();
     let make =
         |v0: f64, seed: u64| -> barkeep_pour::Result<Box<dyn barkeep_pour::latent::world::World>> {
             let c = SceneConfig {
                 seed,
                 ..scene.clone()
             };
-            barkeep_pour_sim::world::SimWorld::boxed(c, v0)
+            barkeep_pour_sim::world::SimWorld::boxed_with(
+                c,
+                v0,
+                robot.cloned(),
+                robot.map(|_| sink.clone()),
+            )
         };
     let bar = crate::progress::Progress::new(cfg.pour_count() as u64, "pours", false);
     let r = dynamic::run(&cfg, &make, &|| bar.tick()).map_err(Fail::pour)?;
     bar.finish();
-    let what = format!("the particle scene ({} balls)", a.particles);
+    let what = match robot {
+        Some(_) => format!(
+            "the particle scene ({} balls), the glass held by the PA-10-class arm",
+            a.particles
+        ),
+        None => format!("the particle scene ({} balls)", a.particles),
+    };
     write_output(Some(&dir.join("figure3.json")), json(&r).as_bytes())?;
     write_output(
         Some(&dir.join("figure3.md")),
@@ -220,15 +393,18 @@ fn figure3(a: &PourSimArgs, dir: &Path) -> Result<(), Fail> {
                 seed: a.seed,
                 ..scene.clone()
             },
+            robot,
             f.fill_pct,
             f.first_angle,
             f.chosen_angle,
             f.failed_angle,
         )
         .map_err(sim_err)?;
+        let views = views(a.view.as_deref(), robot.is_some())?;
         for (s, name) in [(&run.estimated, "estimated"), (&run.failed, "failed")] {
             pictures(
                 s,
+                &views,
                 Some(&dir.join(format!("{name}_frames"))),
                 Some(&dir.join(format!("{name}.gif"))),
             )?;
@@ -240,6 +416,14 @@ fn figure3(a: &PourSimArgs, dir: &Path) -> Result<(), Fail> {
         );
     }
     let mut text = String::new();
+    if robot.is_some() {
+        let log = sink.lock().unwrap_or_else(|p| p.into_inner()).summary();
+        write_output(Some(&dir.join("robot.json")), json(&log).as_bytes())?;
+        text.push_str(&format!(
+            "the arm: {} motions ({} pours, {} clipped to its reach): tracking error at most {:.3} mm at the lip and {:.3}°; joints at least {:.1}° from their limits (robot.json)\n",
+            log.motions, log.pours, log.clipped_pours, log.tracking_error_mm_max, log.tracking_error_deg_max, log.joint_limit_margin_deg_min
+        ));
+    }
     for row in &r.rows {
         text.push_str(&format!(
             "fill {} %, second pour by the {:?} function: mean |second − first| / first {:.1} %, worst {:.1} % ({} first pours scored, {} under 1 %)\n",
