@@ -183,39 +183,32 @@ fn retiming_respects_the_joint_limits() {
     let arm = Chain::pa10().unwrap();
     let q0 = deg(&[0.0, 40.0, 0.0, 80.0, 0.0, 60.0, 0.0]);
     let start = arm.forward(&q0);
-    let mut s = Vec::new();
-    let mut path = Vec::new();
-    let mut q = q0.clone();
-    for i in 0..=90 {
-        let a = (i as f64).to_radians();
-        let target = Isometry3::from_parts(
-            start.translation,
-            start.rotation * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), a),
-        );
-        q = solve(&arm, &target, &q, &IkOptions::tracking(0.0))
-            .unwrap()
-            .q;
-        s.push(a);
-        path.push(q.clone());
-    }
+    // the joint angles along tilts `angles` of the hand about its x axis, from q0
+    let follow = |angles: &[f64]| -> Vec<DVector<f64>> {
+        let mut q = q0.clone();
+        angles
+            .iter()
+            .map(|&a| {
+                let target = Isometry3::from_parts(
+                    start.translation,
+                    start.rotation * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), a),
+                );
+                q = solve(&arm, &target, &q, &IkOptions::tracking(0.0))
+                    .unwrap()
+                    .q;
+                q.clone()
+            })
+            .collect()
+    };
+    let s: Vec<f64> = (0..=90).map(|i| (i as f64).to_radians()).collect();
+    let path = follow(&s);
     let nominal = vec![90f64.to_radians(); s.len()];
     let dt = 1.0 / 120.0;
     let r = retime(&s, &path, &nominal, arm.limits(), 0.95, dt).unwrap();
     assert_eq!(*r.s.last().unwrap(), s[90]);
     assert!(r.duration_s > 1.0, "{}", r.duration_s);
     // the joint trajectory at the retimed steps
-    let mut q = q0.clone();
-    let mut traj = Vec::new();
-    for &a in &r.s {
-        let target = Isometry3::from_parts(
-            start.translation,
-            start.rotation * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), a),
-        );
-        q = solve(&arm, &target, &q, &IkOptions::tracking(0.0))
-            .unwrap()
-            .q;
-        traj.push(q.clone());
-    }
+    let traj = follow(&r.s);
     let (rv, ra) = limit_ratios(&q0, &traj, arm.limits(), dt);
     assert!(
         rv <= 1.0 && ra <= 1.05,

@@ -90,14 +90,24 @@ fn source_outline(c: &SceneConfig, f: &Frame) -> Vec<(f64, f64)> {
     vec![place(-r, h), place(-r, 0.0), place(r, 0.0), place(r, h)]
 }
 
-fn draw(
-    area: &DrawingArea<BitMapBackend<'_>, Shift>,
-    c: &SceneConfig,
-    f: &Frame,
-    places: &[Place],
-    radii: &[f32],
-    file: &Path,
-) -> Result<()> {
+/// What one picture shows: the scene, the frame, where each ball ends, the balls' radii, and the
+/// file it is for (for errors).
+struct Shot<'a> {
+    c: &'a SceneConfig,
+    f: &'a Frame,
+    places: &'a [Place],
+    radii: &'a [f32],
+    file: &'a Path,
+}
+
+fn draw(area: &DrawingArea<BitMapBackend<'_>, Shift>, shot: &Shot<'_>) -> Result<()> {
+    let Shot {
+        c,
+        f,
+        places,
+        radii,
+        file,
+    } = *shot;
     area.fill(&WHITE).map_err(|e| plot_err(file, e))?;
     let ((x0, x1), (y0, y1)) = view(c);
     let mut chart = ChartBuilder::on(area)
@@ -248,14 +258,14 @@ fn glass_wire(r: f64, h: f64, place: &dyn Fn([f64; 3]) -> [f64; 3]) -> Vec<Vec<[
     lines
 }
 
-fn draw_perspective(
-    area: &DrawingArea<BitMapBackend<'_>, Shift>,
-    c: &SceneConfig,
-    f: &Frame,
-    places: &[Place],
-    radii: &[f32],
-    file: &Path,
-) -> Result<()> {
+fn draw_perspective(area: &DrawingArea<BitMapBackend<'_>, Shift>, shot: &Shot<'_>) -> Result<()> {
+    let Shot {
+        c,
+        f,
+        places,
+        radii,
+        file,
+    } = *shot;
     let e = |e| plot_err(file, e);
     area.fill(&WHITE).map_err(e)?;
     let cam = Camera::for_scene(c);
@@ -365,15 +375,11 @@ fn draw_perspective(
 fn draw_view(
     view: View,
     area: &DrawingArea<BitMapBackend<'_>, Shift>,
-    c: &SceneConfig,
-    f: &Frame,
-    places: &[Place],
-    radii: &[f32],
-    file: &Path,
+    shot: &Shot<'_>,
 ) -> Result<()> {
     match view {
-        View::Side => draw(area, c, f, places, radii, file),
-        View::Perspective => draw_perspective(area, c, f, places, radii, file),
+        View::Side => draw(area, shot),
+        View::Perspective => draw_perspective(area, shot),
     }
 }
 
@@ -400,7 +406,14 @@ pub fn write_png(
     barkeep_pour::figures::ensure_font();
     atomic(path, |tmp| {
         let root = BitMapBackend::new(tmp, (W, H)).into_drawing_area();
-        draw_view(view, &root, c, frame, places, radii, path)?;
+        let shot = Shot {
+            c,
+            f: frame,
+            places,
+            radii,
+            file: path,
+        };
+        draw_view(view, &root, &shot)?;
         root.present().map_err(|e| plot_err(path, e))
     })
 }
@@ -452,7 +465,14 @@ pub fn write_gif(
             .map_err(|e| plot_err(path, e))?
             .into_drawing_area();
         for f in frames {
-            draw_view(view, &root, c, f, places, radii, path)?;
+            let shot = Shot {
+                c,
+                f,
+                places,
+                radii,
+                file: path,
+            };
+            draw_view(view, &root, &shot)?;
             root.present().map_err(|e| plot_err(path, e))?;
         }
         Ok(())
