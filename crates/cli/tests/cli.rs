@@ -331,6 +331,64 @@ fn eval_plans_online_with_pomcp() {
     // uniformly random rollouts, and a model MDP rollouts cannot serve (γ = 1)
     let u = quick(&["--rollout", "uniform"]);
     assert_eq!(u["rollout"], "uniform");
+    // on RockSample 7,8 with 100 particles and uniform rollouts, rejection sampling finds no
+    // particle consistent with a rock's check; the root is rebuilt from the exact belief and the
+    // episodes finish (they failed with "particle depletion" before)
+    let r = json(&ok(&[
+        "eval",
+        "rocksample_7_8",
+        "--planner",
+        "pomcp",
+        "--simulations",
+        "300",
+        "--sim-num",
+        "20",
+        "--seed",
+        "1",
+        "--rollout",
+        "uniform",
+        "--particles",
+        "100",
+        "--json",
+    ]));
+    assert_eq!(r["episodes"], 20);
+    // leaves valued by an offline bound instead of a rollout, for POMCP and POMCPOW only
+    for leaf in ["mdp-value", "blind-value"] {
+        assert_eq!(quick(&["--rollout", leaf])["rollout"], leaf);
+        let w = json(&ok(&[
+            "eval",
+            "tiger",
+            "--planner",
+            "pomcpow",
+            "--rollout",
+            leaf,
+            "--simulations",
+            "100",
+            "--sim-num",
+            "2",
+            "--sim-len",
+            "3",
+            "--json",
+        ]));
+        assert_eq!(w["planner"], "pomcpow");
+        assert_eq!(w["rollout"], leaf);
+        for (planner, needle) in [("despot", "DESPOT's leaves"), ("pft", "PFT values")] {
+            let e = fails(
+                &[
+                    "eval",
+                    "tiger",
+                    "--planner",
+                    planner,
+                    "--rollout",
+                    leaf,
+                    "--sim-num",
+                    "1",
+                ],
+                2,
+            );
+            assert!(e.contains(needle), "{planner} {leaf}: {e}");
+        }
+    }
     let undiscounted = tmp("undiscounted.pomdp");
     std::fs::write(
         &undiscounted,

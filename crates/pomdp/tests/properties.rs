@@ -155,3 +155,27 @@ fn particle_filter_converges_to_the_exact_belief() {
     assert!(errors[1] < 0.01, "{errors:?}");
     assert!(errors[1] < errors[0], "{errors:?}");
 }
+
+/// The built-in models have the sizes their papers give: Tiger (Kaelbling, Littman & Cassandra
+/// 1998) 2 states, 3 actions, 2 observations; Tag (Pineau, Gordon & Thrun 2003) 870, 5, 30;
+/// RockSample(n, k) (Smith & Simmons 2004) n²·2^k + 1 states, k + 5 actions, 2 observations:
+/// 3 201 for (5, 7), 12 545 for (7, 8) and 247 809 for (11, 11), as in their Table 1 and in
+/// the DESPOT papers.
+#[test]
+fn the_built_in_models_have_their_published_sizes() {
+    use barkeep_pomdp::gen::Builtin;
+    for (b, sizes) in [
+        (Builtin::Tiger, (2, 3, 2)),
+        (Builtin::Tag, (870, 5, 30)),
+        (Builtin::RockSample(5, 7), (3_201, 12, 2)),
+        (Builtin::RockSample(7, 8), (12_545, 13, 2)),
+        (Builtin::RockSample(11, 11), (247_809, 16, 2)),
+    ] {
+        let m = b.build().unwrap();
+        assert_eq!(
+            (m.n_states(), m.n_actions(), m.n_observations()),
+            sizes,
+            "{b:?}"
+        );
+    }
+}

@@ -59,6 +59,12 @@ pub enum Rollout {
     Mdp,
     /// Uniformly random actions (as Silver & Veness give POMCP, without domain knowledge).
     Uniform,
+    /// POMCP, POMCPOW: no rollout; a new node is worth its sampled state's MDP value (an
+    /// optimistic offline bound).
+    MdpValue,
+    /// POMCP, POMCPOW: no rollout; a new node is worth its sampled state's best blind-policy
+    /// value (a pessimistic offline bound).
+    BlindValue,
 }
 
 impl Rollout {
@@ -66,6 +72,8 @@ impl Rollout {
         match self {
             Rollout::Mdp => "mdp",
             Rollout::Uniform => "uniform",
+            Rollout::MdpValue => "mdp-value",
+            Rollout::BlindValue => "blind-value",
         }
     }
 }
@@ -184,6 +192,8 @@ impl Rollout {
         match self {
             Rollout::Mdp => LeafName::Mdp,
             Rollout::Uniform => LeafName::Uniform,
+            Rollout::MdpValue => LeafName::MdpValue,
+            Rollout::BlindValue => LeafName::BlindValue,
         }
     }
 }

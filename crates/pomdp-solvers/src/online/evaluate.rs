@@ -27,7 +27,7 @@ use std::time::Instant;
 use barkeep_pomdp::belief::{ExactUpdater, ParticleFilter};
 use barkeep_pomdp::rng::{mix64, SimRng};
 use barkeep_pomdp::sim::{evaluate_agents, Agent, EvalConfig, EvalResult, TrackedBelief};
-use barkeep_pomdp::{DiscreteActions, TabularPomdp};
+use barkeep_pomdp::{DiscreteActions, PomdpError, TabularPomdp};
 use serde::Serialize;
 
 use super::despot::{Despot, DespotConfig, TabularBounds};
@@ -35,7 +35,7 @@ use super::pft::{BeliefPolicy, BeliefPolicyRollout, Pft, PftAgent, PftConfig};
 use super::pomcp::{Pomcp, PomcpConfig};
 use super::pomcpow::{ActionsInOrder, Pomcpow, PomcpowAgent, PomcpowConfig};
 use super::SearchFrom;
-use super::{Budget, MdpRollout, RolloutPolicy, SearchInfo, UniformRollout};
+use super::{Budget, MdpRollout, RolloutPolicy, SearchInfo, StateValueLeaf, UniformRollout};
 use crate::error::{Result, SolverError};
 
 /// The online planners for tabular models.
@@ -94,6 +94,11 @@ pub enum LeafName {
     Mdp,
     /// Uniformly random actions.
     Uniform,
+    /// No rollout: a new node is worth its sampled state's MDP value (POMCP, POMCPOW).
+    MdpValue,
+    /// No rollout: a new node is worth its sampled state's best blind-policy value (POMCP,
+    /// POMCPOW).
+    BlindValue,
 }
 
 impl LeafName {
@@ -102,6 +107,8 @@ impl LeafName {
         match self {
             LeafName::Mdp => "mdp",
             LeafName::Uniform => "uniform",
+            LeafName::MdpValue => "mdp-value",
+            LeafName::BlindValue => "blind-value",
         }
     }
 
@@ -110,9 +117,11 @@ impl LeafName {
         match name {
             "mdp" => Ok(LeafName::Mdp),
             "uniform" => Ok(LeafName::Uniform),
+            "mdp-value" => Ok(LeafName::MdpValue),
+            "blind-value" => Ok(LeafName::BlindValue),
             _ => Err(SolverError::invalid(
                 "rollout",
-                format!("`{name}`: expected mdp or uniform"),
+                format!("`{name}`: expected mdp, uniform, mdp-value or blind-value"),
             )),
         }
     }
@@ -179,6 +188,52 @@ impl<R: RolloutPolicy<usize, usize>> OnlineSearch for Pomcp<'_, TabularPomdp, R>
     }
 }
 
+/// POMCP on a tabular model whose particles cannot run out: beside the tree it keeps the exact
+/// belief, and when rejection sampling finds no particle consistent with an observation (on
+/// RockSample, a rock's check read against every particle's value of it), the root is rebuilt
+/// from `particles` states drawn from the exact belief instead of the episode failing. While
+/// the particles last, it plans exactly as POMCP does.
+pub struct ReinvigoratedPomcp<'m, R> {
+    pomcp: Pomcp<'m, TabularPomdp, R>,
+    belief: TrackedBelief<ExactUpdater<'m>>,
+    particles: usize,
+    /// Roots rebuilt from the exact belief so far.
+    pub rebuilds: usize,
+}
+
+impl<'m, R: RolloutPolicy<usize, usize>> ReinvigoratedPomcp<'m, R> {
+    /// Wraps `pomcp`, planning on `m`, rebuilding with `particles` states when needed.
+    pub fn new(m: &'m TabularPomdp, pomcp: Pomcp<'m, TabularPomdp, R>, particles: usize) -> Self {
+        ReinvigoratedPomcp {
+            pomcp,
+            belief: TrackedBelief::new(ExactUpdater::new(m)),
+            particles: particles.max(1),
+            rebuilds: 0,
+        }
+    }
+}
+
+impl<R: RolloutPolicy<usize, usize>> OnlineSearch for ReinvigoratedPomcp<'_, R> {
+    fn search(&mut self, _rng: &mut SimRng) -> Result<(usize, SearchInfo)> {
+        self.pomcp.search()
+    }
+    fn observe(&mut self, a: usize, o: usize, rng: &mut SimRng) -> Result<()> {
+        self.belief.update(&a, &o, rng)?;
+        match self.pomcp.update(&a, &o) {
+            Err(SolverError::Pomdp(PomdpError::ParticleDepletion { .. })) => {
+                let b = self.belief.current(rng)?;
+                let total: f64 = b.iter().sum();
+                let states = (0..self.particles)
+                    .map(|_| super::draw_weighted(b, total, rng))
+                    .collect();
+                self.rebuilds += 1;
+                self.pomcp.reset(states)
+            }
+            other => other,
+        }
+    }
+}
+
 impl<R: RolloutPolicy<usize, usize>> OnlineSearch
     for PomcpowAgent<'_, TabularPomdp, ActionsInOrder<usize>, R, ParticleFilter<'_, TabularPomdp>>
 {
@@ -234,6 +289,15 @@ pub fn despot_bounds(m: &TabularPomdp, rollout: LeafName) -> Result<TabularBound
     Ok(match rollout {
         LeafName::Mdp => b.with_rollout(DESPOT_ROLLOUT_STEPS),
         LeafName::Uniform => b,
+        LeafName::MdpValue | LeafName::BlindValue => {
+            return Err(SolverError::invalid(
+                "rollout",
+                format!(
+                    "{}: DESPOT's leaves are its own bounds; its --rollout is mdp (the simulated QMDP default policy with the blind one) or uniform (the blind one alone)",
+                    rollout.name()
+                ),
+            ))
+        }
     })
 }
 
@@ -287,7 +351,24 @@ fn make_with<'m>(
                 .map_err(|e| mdp_failed(e.to_string()))?;
             Box::new(pft(m, o, q.policy, seed)?)
         }
+        (PlannerName::Pft, leaf) => {
+            return Err(SolverError::invalid(
+                "rollout",
+                format!(
+                "{}: PFT values its leaves by running a policy on the belief; use mdp or uniform",
+                leaf.name()
+            ),
+            ))
+        }
         (p, LeafName::Uniform) => state_rollout(m, p, o, uniform()?, seed)?,
+        (p, LeafName::MdpValue) => {
+            let r = StateValueLeaf::mdp(m).map_err(|e| mdp_failed(e.to_string()))?;
+            state_rollout(m, p, o, r, seed)?
+        }
+        (p, LeafName::BlindValue) => {
+            let r = StateValueLeaf::blind(m).map_err(|e| mdp_failed(e.to_string()))?;
+            state_rollout(m, p, o, r, seed)?
+        }
         (p, LeafName::Mdp) => {
             let r = MdpRollout::for_model(m).map_err(|e| mdp_failed(e.to_string()))?;
             state_rollout(m, p, o, r, seed)?
@@ -330,7 +411,11 @@ fn state_rollout<'m, R: RolloutPolicy<usize, usize> + Send + 'm>(
             seed,
             ..Default::default()
         };
-        Box::new(Pomcp::new(m, config, rollout)?)
+        Box::new(ReinvigoratedPomcp::new(
+            m,
+            Pomcp::new(m, config, rollout)?,
+            o.particles,
+        ))
     } else {
         let config = PomcpowConfig {
             max_depth: o.depth,

@@ -234,6 +234,67 @@ impl<A: Clone> ActionsInOrder<A> {
 pub trait RolloutPolicy<S, A> {
     /// The action to take in `state` (the rollout sees the sampled state, not a belief).
     fn action(&mut self, state: &S, rng: &mut crate::online::PlannerRng) -> A;
+
+    /// A value for a new node whose sampled state is `state`, in place of a rollout (an offline
+    /// bound's value, say); `None` (the default) rolls out.
+    fn leaf_value(&self, _state: &S) -> Option<f64> {
+        None
+    }
+}
+
+/// Leaves valued from an offline bound instead of a rollout: a new node whose sampled state is
+/// `s` is worth `values[s]`. POMCP's and POMCPOW's node values are averages over their visits,
+/// so a node is worth the mean of `values` over the states its simulations drew there.
+#[derive(Debug, Clone)]
+pub struct StateValueLeaf {
+    values: Vec<f64>,
+}
+
+impl StateValueLeaf {
+    /// From one value per state (all finite).
+    pub fn new(values: Vec<f64>) -> crate::Result<Self> {
+        if values.is_empty() || values.iter().any(|v| !v.is_finite()) {
+            return Err(crate::SolverError::invalid(
+                "leaf values",
+                "need one finite value per state",
+            ));
+        }
+        Ok(StateValueLeaf { values })
+    }
+
+    /// The MDP value `max_a Q(s, a)` of each state (QMDP's vectors): what the state is worth if
+    /// it were seen from now on, an upper bound, so leaves are valued optimistically.
+    pub fn mdp(m: &barkeep_pomdp::TabularPomdp) -> crate::Result<Self> {
+        let q = barkeep_pomdp::bounds::qmdp_upper_bound(m, &Default::default())?;
+        Self::new(Self::best_per_state(q.policy.vectors(), m.n_states()))
+    }
+
+    /// The blind policies' value `max_a α_a(s)` of each state (one action repeated forever):
+    /// what the state is worth to an agent that stops observing, a pessimistic estimate.
+    pub fn blind(m: &barkeep_pomdp::TabularPomdp) -> crate::Result<Self> {
+        let b = barkeep_pomdp::bounds::blind_lower_bound(m, &Default::default())?;
+        Self::new(Self::best_per_state(b.policy.vectors(), m.n_states()))
+    }
+
+    fn best_per_state(vectors: &[barkeep_pomdp::policy::AlphaVector], n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|s| {
+                vectors
+                    .iter()
+                    .map(|v| v.values[s])
+                    .fold(f64::NEG_INFINITY, f64::max)
+            })
+            .collect()
+    }
+}
+
+impl RolloutPolicy<usize, usize> for StateValueLeaf {
+    fn action(&mut self, _state: &usize, _rng: &mut PlannerRng) -> usize {
+        0
+    }
+    fn leaf_value(&self, state: &usize) -> Option<f64> {
+        self.values.get(*state).copied()
+    }
 }
 
 /// A rollout from a non-terminal `s` for at most `steps` steps: the discounted return of
@@ -249,6 +310,9 @@ where
     M: barkeep_pomdp::Generative,
     R: RolloutPolicy<M::State, M::Action>,
 {
+    if let Some(v) = policy.leaf_value(&s) {
+        return v;
+    }
     let gamma = model.discount();
     let (mut total, mut discount) = (0.0, 1.0);
     for _ in 0..steps {
@@ -411,5 +475,32 @@ impl UcbTables {
         } else {
             q + c_sqrt_ln * self.inv_sqrt(n)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use barkeep_pomdp::gen::Builtin;
+    use barkeep_pomdp::rng::rng_for;
+
+    /// A value leaf ends the rollout at once with its state's value: the MDP value bounds the
+    /// blind value from above in every state, and both come from the model's bounds.
+    #[test]
+    fn value_leaves_replace_the_rollout_with_the_state_value() {
+        let m = Builtin::Tiger.build().unwrap();
+        let up = StateValueLeaf::mdp(&m).unwrap();
+        let down = StateValueLeaf::blind(&m).unwrap();
+        let mut rng = rng_for(1, 2);
+        for s in 0..2 {
+            let (u, d) = (up.leaf_value(&s).unwrap(), down.leaf_value(&s).unwrap());
+            assert!(u >= d, "state {s}: MDP {u} below blind {d}");
+            let mut leaf = up.clone();
+            assert_eq!(rollout(&m, &mut leaf, s, 50, &mut rng), u);
+        }
+        // Tiger's MDP opens the right door at once: 10 / (1 − 0.95)
+        assert!((up.leaf_value(&0).unwrap() - 200.0).abs() < 1e-6);
+        assert!(StateValueLeaf::new(vec![f64::NAN]).is_err());
+        assert!(StateValueLeaf::new(vec![]).is_err());
     }
 }
