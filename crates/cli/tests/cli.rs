@@ -307,12 +307,12 @@ fn eval_plans_online_with_pomcp() {
     assert_eq!(figures(&one), figures(&e));
     assert_eq!(figures(&two), figures(&e));
     // a short run of POMCP on Tiger with `extra` flags
-    let quick = |extra: &[&str]| {
+    let quick_as = |planner: &str, extra: &[&str]| {
         let mut args = vec![
             "eval",
             "tiger",
             "--planner",
-            "pomcp",
+            planner,
             "--simulations",
             "100",
             "--sim-num",
@@ -324,6 +324,7 @@ fn eval_plans_online_with_pomcp() {
         args.extend_from_slice(extra);
         json(&ok(&args))
     };
+    let quick = |extra: &[&str]| quick_as("pomcp", extra);
     // the default exploration constant is the reward range: Tiger's 10 − (−100)
     let d = quick(&[]);
     assert_eq!(d["exploration"].as_f64(), Some(110.0));
@@ -355,21 +356,7 @@ fn eval_plans_online_with_pomcp() {
     // leaves valued by an offline bound instead of a rollout, for POMCP and POMCPOW only
     for leaf in ["mdp-value", "blind-value"] {
         assert_eq!(quick(&["--rollout", leaf])["rollout"], leaf);
-        let w = json(&ok(&[
-            "eval",
-            "tiger",
-            "--planner",
-            "pomcpow",
-            "--rollout",
-            leaf,
-            "--simulations",
-            "100",
-            "--sim-num",
-            "2",
-            "--sim-len",
-            "3",
-            "--json",
-        ]));
+        let w = quick_as("pomcpow", &["--rollout", leaf]);
         assert_eq!(w["planner"], "pomcpow");
         assert_eq!(w["rollout"], leaf);
         for (planner, needle) in [("despot", "DESPOT's leaves"), ("pft", "PFT values")] {
