@@ -736,8 +736,9 @@ impl Scene {
         let (mut offset, mut lift) = (self.offset_cm, self.lift_cm);
         for (goal, sideways) in legs {
             let start = if sideways { offset } else { lift };
-            let path = self.leg(start, goal, sideways, offset, lift, k)?;
-            nominal_s += path.len() as f64 * self.config.dt;
+            // the free glass's steps, whatever the arm's time scaling makes of them
+            let (path, nominal_steps) = self.leg(start, goal, sideways, offset, lift, k)?;
+            nominal_s += nominal_steps as f64 * self.config.dt;
             planned.push((sideways, path));
             if sideways {
                 offset = goal;
@@ -768,7 +769,7 @@ impl Scene {
     }
 
     /// One leg of a transfer from `start` to `goal` (cm; sideways or vertical) with the glass at
-    /// `offset` and `lift`: the position at every physics step.
+    /// `offset` and `lift`: the position at every physics step, and the free glass's number of steps.
     fn leg(
         &self,
         start: f64,
@@ -777,7 +778,7 @@ impl Scene {
         offset: f64,
         lift: f64,
         k: usize,
-    ) -> Result<Vec<f64>> {
+    ) -> Result<(Vec<f64>, usize)> {
         let distance = (goal - start).abs();
         // peak speed 15 cm/s: the mean speed of a cosine profile is 2/π of its peak
         let duration = (distance / (15.0 * 2.0 / std::f64::consts::PI)).max(0.3);
@@ -789,10 +790,10 @@ impl Scene {
             })
             .collect();
         let Some(robot) = &self.robot else {
-            return Ok(nominal);
+            return Ok((nominal, steps));
         };
         if distance <= 1e-9 {
-            return Ok(nominal);
+            return Ok((nominal, steps));
         }
         let n = ((distance * Robot::samples_per_unit()).ceil() as usize).max(2) + 1;
         let sign = (goal - start).signum();
@@ -813,7 +814,7 @@ impl Scene {
         );
         let q = robot.plan(&what, &poses)?;
         if !robot.config().limits {
-            return Ok(nominal);
+            return Ok((nominal, steps));
         }
         // the cosine profile's speed as a function of the distance covered
         let peak = distance * std::f64::consts::PI / (2.0 * steps as f64 * self.config.dt);
@@ -825,7 +826,7 @@ impl Scene {
             })
             .collect();
         let r = robot.retime(&s, &q, &speeds)?;
-        Ok(r.s.iter().map(|&d| start + sign * d).collect())
+        Ok((r.s.iter().map(|&d| start + sign * d).collect(), steps))
     }
 
     /// The tilts at every physics step from `from` to `to` degrees at `speed` °/s: constant

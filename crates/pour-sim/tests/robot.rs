@@ -50,10 +50,9 @@ fn a_real_arm_keeps_to_its_limits_and_tracks_within_millimetres() {
             "{r:?}"
         );
         assert!(r.joint_limit_margin_deg_min > 5.0, "{r:?}");
-        // the time scaling starts and ends every tilt at rest, so a pour takes longer
-        if r.kind == "pour" {
-            assert!(r.duration_s > r.nominal_s, "{r:?}");
-        }
+        // the time scaling starts and ends every tilt at rest, so a pour takes longer, and it
+        // keeps within 95 % of the limits, so a transfer's smooth profile a little longer too
+        assert!(r.duration_s > r.nominal_s, "{r:?}");
     }
 }
 
