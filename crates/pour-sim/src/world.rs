@@ -132,9 +132,7 @@ impl SimWorld {
     /// [`SimWorld::new`] as the boxed [`World`] a pouring evaluation or experiment takes, its
     /// error as a pouring error.
     pub fn boxed(config: SceneConfig, v0: f64) -> barkeep_pour::Result<Box<dyn World>> {
-        SimWorld::new(config, v0)
-            .map(|w| Box::new(w) as Box<dyn World>)
-            .map_err(to_pour)
+        Self::boxed_with(config, v0, None, None)
     }
 
     /// The scene.
