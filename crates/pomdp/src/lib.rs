@@ -23,6 +23,7 @@
 pub mod belief;
 pub mod bounds;
 pub mod error;
+pub mod factors;
 pub mod format;
 pub mod gen;
 pub mod io;

@@ -73,6 +73,7 @@ pub struct TabularPomdp {
     obs_names: Option<Vec<String>>,
     terminal: Vec<bool>,
     samplers: Samplers,
+    factors: Option<crate::factors::StateFactors>,
 }
 
 /// Cumulative, normalised row distributions for sampling, built on the first generative step only
@@ -320,6 +321,7 @@ impl TabularPomdp {
             obs_names: parts.observation_names,
             terminal: Vec::new(),
             samplers: Samplers::default(),
+            factors: None,
         };
         model.terminal = (0..n_states)
             .map(|s| model.absorbing_without_reward(s))
@@ -511,6 +513,29 @@ impl TabularPomdp {
     pub fn initial_belief(&self) -> &[f64] {
         &self.initial
     }
+    /// The split of the state into a fully observed and a hidden part, when the model declares
+    /// one (a POMDPX file's `fullyObs` variables); `None` for a flat model.
+    pub fn state_factors(&self) -> Option<&crate::factors::StateFactors> {
+        self.factors.as_ref()
+    }
+
+    /// The model with `factors` declared ([`TabularPomdp::state_factors`]); refused when they do
+    /// not cover exactly its states.
+    pub fn with_state_factors(mut self, factors: crate::factors::StateFactors) -> Result<Self> {
+        if factors.n_states() != self.n_states {
+            return Err(PomdpError::invalid(
+                "state factors",
+                format!(
+                    "they span {} states, the model has {}",
+                    factors.n_states(),
+                    self.n_states
+                ),
+            ));
+        }
+        self.factors = Some(factors);
+        Ok(self)
+    }
+
     /// State names, if any.
     pub fn state_names(&self) -> Option<&[String]> {
         self.state_names.as_deref()

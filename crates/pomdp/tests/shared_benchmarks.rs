@@ -184,25 +184,34 @@ fn every_pomdpx_loads_and_agrees_with_its_flat_twin() {
             v(fib_upper_bound(m, &opts).unwrap()),
         )
     };
-    // (file, its flat twin, the factored sizes)
+    // (file, its flat twin, the flat sizes, the fully observed and hidden parts). A fully
+    // observed variable is seen at every step, so the flat observations are the products of its
+    // values and the observation variables' that can occur (RockSample 7,8: 50 robot cells × 2
+    // readings, less one that never occurs)
     let cases = [
-        ("Tiger", Some("Tiger.pomdp"), (2, 3, 2)),
-        ("Hallway", Some("Hallway.pomdp"), (60, 5, 21)),
-        ("Hallway2", Some("Hallway2.pomdp"), (92, 5, 17)),
+        ("Tiger", Some("Tiger.pomdp"), (2, 3, 2), None),
+        ("Hallway", Some("Hallway.pomdp"), (60, 5, 21), None),
+        ("Hallway2", Some("Hallway2.pomdp"), (92, 5, 17), None),
         // the factored RockSample has one exit cell per rock configuration where the flat file
         // merges them into one terminal state: the same values
         (
             "RockSample_7_8",
             Some("RockSample_7_8.pomdp"),
-            (12_800, 13, 2),
+            (12_800, 13, 99),
+            Some((50, 256)),
         ),
         // APPL's two Tag files are not the same model: the flat one moves the target with
         // probabilities 1/6, 1/4 and 1/2 at seven transitions, the POMDPX one (whose tables hold
         // only multiples of 0.2) never; its QMDP bound at b0 is 0.8193 against 0.8264
-        ("TagAvoid", None, (870, 5, 30)),
-        ("RockSample_11_11", None, (249_856, 16, 2)),
+        ("TagAvoid", None, (870, 5, 58), Some((29, 30))),
+        (
+            "RockSample_11_11",
+            None,
+            (249_856, 16, 243),
+            Some((122, 2048)),
+        ),
     ];
-    for (name, twin, sizes) in cases {
+    for (name, twin, sizes, parts) in cases {
         let path = dir.join(format!("{name}.pomdpx"));
         let text = std::fs::read(&path).unwrap();
         let m = barkeep_pomdp::format::read_pomdpx(&text, &path.display().to_string())
@@ -211,6 +220,11 @@ fn every_pomdpx_loads_and_agrees_with_its_flat_twin() {
             (m.n_states(), m.n_actions(), m.n_observations()),
             sizes,
             "{name}"
+        );
+        assert_eq!(
+            m.state_factors().map(|f| (f.n_x(), f.n_y())),
+            parts,
+            "{name}: the fully observed and hidden parts"
         );
         let total: f64 = m.initial_belief().iter().sum();
         assert!((total - 1.0).abs() < 1e-9, "{name}: {total}");

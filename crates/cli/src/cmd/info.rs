@@ -12,7 +12,9 @@ pub struct Args {
     pub model: String,
     /// Print JSON: states, actions, observations, discount, values ("reward"|"cost"), the
     /// non-zeros, terminal states and the fully observed part SARSOP finds
-    /// (`observed_classes`, `largest_class`; 0 when there is none).
+    /// (`observed_classes`, `largest_class`; 0 when there is none), and the parts a POMDPX file
+    /// declares with `fullyObs` (`declared_observed_values`, `declared_hidden_values`; 0 for a
+    /// flat model).
     #[arg(long)]
     pub json: bool,
 }
@@ -33,6 +35,10 @@ struct Info {
     observed_classes: usize,
     /// States in the largest of them (0 when there is none).
     largest_class: usize,
+    /// Values of the fully observed variables a POMDPX file declares (|X|; 0 for none).
+    declared_observed_values: usize,
+    /// Values of its other state variables (|Y|; 0 for none declared).
+    declared_hidden_values: usize,
 }
 
 /// Runs `info`.
@@ -54,12 +60,14 @@ pub fn run(a: Args) -> Result<(), Fail> {
             .count(),
         observed_classes: classes.as_ref().map_or(0, |c| c.len()),
         largest_class: classes.as_ref().map_or(0, |c| c.largest()),
+        declared_observed_values: m.state_factors().map_or(0, |f| f.n_x()),
+        declared_hidden_values: m.state_factors().map_or(0, |f| f.n_y()),
     };
     if a.json {
         crate::out::print(json(&info))?;
     } else {
         crate::out::print(format_args!(
-            "model:         {}\nstates:        {}\nactions:       {}\nobservations:  {}\ndiscount:      {}\nvalues:        {}\nnon-zeros:     {} in T, {} in O\nterminal:      {} zero-reward absorbing states\nobserved part: {}\n",
+            "model:         {}\nstates:        {}\nactions:       {}\nobservations:  {}\ndiscount:      {}\nvalues:        {}\nnon-zeros:     {} in T, {} in O\nterminal:      {} zero-reward absorbing states\nobserved part: {}{}\n",
             info.model,
             info.states,
             info.actions,
@@ -75,6 +83,14 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 format!(
                     "{} classes of states, the largest of {}",
                     info.observed_classes, info.largest_class
+                )
+            },
+            if info.declared_observed_values == 0 {
+                String::new()
+            } else {
+                format!(
+                    "; declared (fullyObs): {} observed × {} hidden values",
+                    info.declared_observed_values, info.declared_hidden_values
                 )
             }
         ))?;

@@ -15,8 +15,13 @@
 //! `CondProb` (parents: the action and previous-step variables), observations likewise (parents:
 //! the action and current-step variables), rewards sum the `Func`s (parents: the action and
 //! previous-step variables). Not read, with a clear error: the decision-diagram (`DD`) parameter
-//! form, parents outside those, and more than one action variable. `fullyObs` is accepted and
-//! not used yet: the flat model does not exploit mixed observability.
+//! form, parents outside those, and more than one action variable.
+//!
+//! A `fullyObs="true"` state variable is seen at every step, as in APPL's MOMDP: the flat
+//! observation is the product of the fully observed variables' new values and the observation
+//! variables (in that order, the first the most significant). The model also declares them as
+//! its [`StateFactors`] (observed part and hidden part, as APPL indexes them), which the factored
+//! form of a policy is written and read with.
 //!
 //! The file is read in one pass of XML events into its (small) element tree; every table's size
 //! and the flat model's are checked against [`Limits`] before they are allocated, and every
@@ -29,6 +34,7 @@ use quick_xml::Reader;
 
 use super::reader::{Limits, ReadOptions};
 use crate::error::Result;
+use crate::factors::StateFactors;
 use crate::model::ValueKind;
 use crate::sparse::SparseMatrix;
 use crate::tabular::{TabularParts, TabularPomdp};
@@ -264,6 +270,7 @@ struct StateVar {
     prev: String,
     curr: String,
     domain: Domain,
+    fully_observed: bool,
 }
 
 /// A table over `slots` (row-major, the last slot fastest) and where it was written.
@@ -433,10 +440,17 @@ impl Model {
                     let i = states.len();
                     name(ctx, v, prev, Slot::Prev(i))?;
                     name(ctx, v, curr, Slot::Curr(i))?;
+                    let fully_observed = match v.attr("fullyObs").map(str::trim) {
+                        None => false,
+                        Some(f) if f.eq_ignore_ascii_case("true") => true,
+                        Some(f) if f.eq_ignore_ascii_case("false") => false,
+                        Some(f) => return Err(ctx.err(v.pos, format!("`fullyObs` of <StateVar> must be true or false, found {f:?}"))),
+                    };
                     states.push(StateVar {
                         prev: prev.to_string(),
                         curr: curr.to_string(),
                         domain: Domain::read(ctx, v, "s", limits)?,
+                        fully_observed,
                     });
                 }
                 "ObsVar" => {
@@ -836,7 +850,18 @@ impl Model {
     fn flatten(&self, ctx: &Ctx<'_>, opts: &ReadOptions) -> Result<TabularPomdp> {
         let limits = &opts.limits;
         let state_sizes: Vec<usize> = self.states.iter().map(|v| v.domain.len()).collect();
+        // a fully observed state variable is seen at every step: the flat observation is the
+        // observed variables' new values, then the observation variables (the first the most
+        // significant digit), so that the flat model is the MOMDP's
+        let observed: Vec<usize> = (0..self.states.len())
+            .filter(|&i| self.states[i].fully_observed)
+            .collect();
         let obs_sizes: Vec<usize> = self.observations.iter().map(|v| v.1.len()).collect();
+        let seen_sizes: Vec<usize> = observed
+            .iter()
+            .map(|&i| state_sizes[i])
+            .chain(obs_sizes.iter().copied())
+            .collect();
         let product = |sizes: &[usize], max: usize, what: &str| -> Result<usize> {
             sizes
                 .iter()
@@ -848,6 +873,11 @@ impl Model {
         };
         let n_s = product(&state_sizes, limits.max_states, "state")?;
         let n_o = product(&obs_sizes, limits.max_observations, "observation")?;
+        let n_seen = product(
+            &seen_sizes,
+            limits.max_observations,
+            "observation and fully observed state",
+        )?;
         let n_a = self.action.1.len();
         if n_a > limits.max_actions || n_s.saturating_mul(n_a) > limits.max_rows {
             return Err(ctx.err(
@@ -963,6 +993,15 @@ impl Model {
                 entries += row.len();
                 rows.push(row.clone());
                 product_rows(&obs, &obs_sizes, a, &digits, &mut row);
+                if !observed.is_empty() {
+                    // the observed variables' values at this (current-step) state
+                    let x = observed
+                        .iter()
+                        .fold(0usize, |x, &i| x * state_sizes[i] + digits[i]);
+                    for e in row.iter_mut() {
+                        e.0 += x * n_o;
+                    }
+                }
                 entries += row.len();
                 orows.push(row.clone());
                 reward_sa[a * n_s + s] = self
@@ -981,7 +1020,39 @@ impl Model {
                 }
             }
             transitions.push(SparseMatrix::from_rows(n_s, rows));
-            observations.push(SparseMatrix::from_rows(n_o, orows));
+            observations.push(SparseMatrix::from_rows(n_seen, orows));
+        }
+        // the observations that can occur: where the observation variables already tell the
+        // observed state (Tag's position reading), most products of the two never do
+        let mut seen_index: Vec<Option<usize>> = (0..n_seen).map(|_| None).collect();
+        if !observed.is_empty() {
+            for o in &observations {
+                for s in 0..n_s {
+                    for (c, p) in o.row_iter(s) {
+                        if p > 0.0 {
+                            seen_index[c] = Some(0);
+                        }
+                    }
+                }
+            }
+            let mut k = 0;
+            for e in seen_index.iter_mut().filter(|e| e.is_some()) {
+                *e = Some(k);
+                k += 1;
+            }
+            observations = observations
+                .iter()
+                .map(|o| {
+                    SparseMatrix::from_rows(
+                        k,
+                        (0..n_s).map(|s| {
+                            o.row_iter(s)
+                                .filter_map(|(c, p)| seen_index[c].map(|j| (j, p)))
+                                .collect::<Vec<_>>()
+                        }),
+                    )
+                })
+                .collect();
         }
         let mut initial = Vec::with_capacity(n_s);
         for s in 0..n_s {
@@ -1021,9 +1092,37 @@ impl Model {
             initial,
             state_names: joined(self.states.iter().map(|v| &v.domain).collect(), n_s),
             action_names: Some(self.action.1.values.clone()),
-            observation_names: joined(self.observations.iter().map(|v| &v.1).collect(), n_o),
+            observation_names: joined(
+                observed
+                    .iter()
+                    .map(|&i| &self.states[i].domain)
+                    .chain(self.observations.iter().map(|v| &v.1))
+                    .collect(),
+                n_seen,
+            )
+            .map(|names| {
+                if observed.is_empty() {
+                    return names;
+                }
+                names
+                    .into_iter()
+                    .zip(&seen_index)
+                    .filter_map(|(n, k)| k.map(|_| n))
+                    .collect()
+            }),
         };
-        TabularPomdp::new(parts).map_err(|e| ctx.err(0, e.to_string()))
+        let model = TabularPomdp::new(parts).map_err(|e| ctx.err(0, e.to_string()))?;
+        if !self.states.iter().any(|v| v.fully_observed) {
+            return Ok(model);
+        }
+        let factors = StateFactors::new(
+            self.states.iter().map(|v| v.domain.len()).collect(),
+            self.states.iter().map(|v| v.fully_observed).collect(),
+        )
+        .map_err(|e| ctx.err(0, e.to_string()))?;
+        model
+            .with_state_factors(factors)
+            .map_err(|e| ctx.err(0, e.to_string()))
     }
 }
 
@@ -1121,6 +1220,27 @@ mod tests {
         assert_eq!(m.reward(4, 1), 1.0 - 2.0);
         assert_eq!(m.reward(4, 0), 1.0);
         assert_eq!(m.state_names().unwrap()[4], "s1_s1");
+        assert!(m.state_factors().is_none());
+
+        // b fully observed: it is seen at every step, after the sensor's reading's variables
+        let seen = text.replace(r#"vnameCurr="b1">"#, r#"vnameCurr="b1" fullyObs="true">"#);
+        let m = read_pomdpx(seen.as_bytes(), "coins.pomdpx").unwrap();
+        assert_eq!((m.n_states(), m.n_actions(), m.n_observations()), (6, 2, 6));
+        let f = m.state_factors().unwrap();
+        assert_eq!((f.n_x(), f.n_y()), (3, 2));
+        // state 4 is a = 1, b = 1: x = 1, y = 1; its reading o = 1 is observation 1·2 + 1
+        assert_eq!(f.split(4), (1, 1));
+        assert!((m.observation(0).get(4, 3) - 0.8).abs() < 1e-12);
+        assert_eq!(m.observation(0).get(4, 1), 0.0);
+        assert_eq!(m.observation_names().unwrap()[3], "s1_o1");
+        let bad = text.replace(r#"vnameCurr="b1">"#, r#"vnameCurr="b1" fullyObs="yes">"#);
+        let e = read_pomdpx(bad.as_bytes(), "c.pomdpx")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("c.pomdpx:3:") && e.contains("fullyObs"),
+            "{e}"
+        );
     }
 
     fn error_of(text: &str) -> String {
