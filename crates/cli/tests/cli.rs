@@ -73,6 +73,144 @@ fn gen_writes_a_readable_file() {
     fails(&["gen", "chess"], 2);
 }
 
+/// A tiger behind one of two doors, heard well from the left cell and poorly from the right; the
+/// robot's cell is fully observed and walking moves it with probability 0.8 (so only its
+/// observation tells where it is). APPL 0.96's pomdpsol solves it to 28.6275 (precision 1e-4).
+const CORRIDOR: &str = r#"<?xml version="1.0"?>
+<pomdpx version="0.1" id="corridor">
+<Discount>0.95</Discount>
+<Variable>
+<StateVar vnamePrev="pos_0" vnameCurr="pos_1" fullyObs="true"><ValueEnum>left right</ValueEnum></StateVar>
+<StateVar vnamePrev="tiger_0" vnameCurr="tiger_1" fullyObs="false"><ValueEnum>tl tr</ValueEnum></StateVar>
+<ObsVar vname="hear"><ValueEnum>hl hr</ValueEnum></ObsVar>
+<ActionVar vname="act"><ValueEnum>listen open-left open-right walk</ValueEnum></ActionVar>
+<RewardVar vname="r"/>
+</Variable>
+<InitialStateBelief>
+<CondProb><Var>pos_0</Var><Parent>null</Parent><Parameter type="TBL"><Entry><Instance>-</Instance><ProbTable>0 1</ProbTable></Entry></Parameter></CondProb>
+<CondProb><Var>tiger_0</Var><Parent>null</Parent><Parameter type="TBL"><Entry><Instance>-</Instance><ProbTable>uniform</ProbTable></Entry></Parameter></CondProb>
+</InitialStateBelief>
+<StateTransitionFunction>
+<CondProb><Var>pos_1</Var><Parent>act pos_0</Parent><Parameter type="TBL">
+<Entry><Instance>* - -</Instance><ProbTable>identity</ProbTable></Entry>
+<Entry><Instance>walk - -</Instance><ProbTable>0.2 0.8 0.8 0.2</ProbTable></Entry>
+</Parameter></CondProb>
+<CondProb><Var>tiger_1</Var><Parent>act tiger_0</Parent><Parameter type="TBL">
+<Entry><Instance>* - -</Instance><ProbTable>identity</ProbTable></Entry>
+<Entry><Instance>open-left * *</Instance><ProbTable>0.5</ProbTable></Entry>
+<Entry><Instance>open-right * *</Instance><ProbTable>0.5</ProbTable></Entry>
+</Parameter></CondProb>
+</StateTransitionFunction>
+<ObsFunction>
+<CondProb><Var>hear</Var><Parent>act pos_1 tiger_1</Parent><Parameter type="TBL">
+<Entry><Instance>* * * *</Instance><ProbTable>0.5</ProbTable></Entry>
+<Entry><Instance>listen left - -</Instance><ProbTable>0.9 0.1 0.1 0.9</ProbTable></Entry>
+<Entry><Instance>listen right - -</Instance><ProbTable>0.6 0.4 0.4 0.6</ProbTable></Entry>
+</Parameter></CondProb>
+</ObsFunction>
+<RewardFunction>
+<Func><Var>r</Var><Parent>act tiger_0</Parent><Parameter type="TBL">
+<Entry><Instance>listen *</Instance><ValueTable>-1</ValueTable></Entry>
+<Entry><Instance>walk *</Instance><ValueTable>-2</ValueTable></Entry>
+<Entry><Instance>open-left -</Instance><ValueTable>-100 10</ValueTable></Entry>
+<Entry><Instance>open-right -</Instance><ValueTable>10 -100</ValueTable></Entry>
+</Parameter></Func>
+</RewardFunction>
+</pomdpx>
+"#;
+
+#[test]
+fn a_pomdpx_models_policy_is_written_factored_as_appl_writes_it_and_is_worth_its_bound() {
+    let model = tmp("corridor.pomdpx");
+    std::fs::write(&model, CORRIDOR).unwrap();
+    let (model, policy, report) = (
+        model.to_str().unwrap().to_string(),
+        tmp("corridor.policy"),
+        tmp("corridor.json"),
+    );
+    let (policy, report) = (policy.to_str().unwrap(), report.to_str().unwrap());
+    let solve = |form: &str, out: &str| {
+        ok(&[
+            "solve",
+            &model,
+            "--algo",
+            "sarsop",
+            "--precision",
+            "1e-4",
+            "-o",
+            out,
+            "--report",
+            report,
+            "--policy-form",
+            form,
+            "--quiet",
+        ])
+    };
+    let info = json(&ok(&["info", &model, "--json"]));
+    assert_eq!(
+        (
+            info["declared_observed_values"].as_u64(),
+            info["declared_hidden_values"].as_u64(),
+            info["observations"].as_u64()
+        ),
+        (Some(2), Some(2), Some(4))
+    );
+    solve("auto", policy);
+    let r = json(&std::fs::read_to_string(report).unwrap());
+    assert_eq!(r["policy_form"], "factored");
+    let lower = r["lower_bound"].as_f64().unwrap();
+    // the value APPL's pomdpsol finds: the robot's cell is seen at every step
+    assert!((lower - 28.6275).abs() < 1e-3, "{lower}");
+    let text = std::fs::read_to_string(policy).unwrap();
+    assert!(
+        text.contains(r#"vectorLength="2" numObsValue="2""#),
+        "{text}"
+    );
+    let eval = |p: &str| {
+        json(&ok(&[
+            "eval",
+            &model,
+            "--policy",
+            p,
+            "--sim-num",
+            "2000",
+            "--seed",
+            "1",
+            "--json",
+        ]))
+    };
+    let e = eval(policy);
+    let ci = [
+        e["ci95"][0].as_f64().unwrap(),
+        e["ci95"][1].as_f64().unwrap(),
+    ];
+    assert!(ci[0] <= lower && lower <= ci[1], "{ci:?} against {lower}");
+    // the flat form on request: the same policy, four values per vector
+    let flat = tmp("corridor-flat.policy");
+    let flat = flat.to_str().unwrap();
+    solve("flat", flat);
+    let text = std::fs::read_to_string(flat).unwrap();
+    assert!(text.contains(r#"vectorLength="4" numObsValue="1""#));
+    assert_eq!(eval(flat)["mean"], e["mean"]);
+    // a model without fully observed variables can have neither
+    let m = fails(
+        &[
+            "solve",
+            "tiger",
+            "--algo",
+            "sarsop",
+            "--policy-form",
+            "factored",
+            "-o",
+            flat,
+        ],
+        2,
+    );
+    assert!(m.contains("fully observed"), "{m}");
+    let m = fails(&["eval", "tiger", "--policy", policy], 2);
+    assert!(m.contains("numObsValue=2"), "{m}");
+}
+
 #[test]
 fn convert_writes_pomdpx_that_reads_back_as_the_same_model() {
     let x = tmp("rs44.pomdpx");

@@ -1090,6 +1090,61 @@ impl LowerBound {
         xml.finish()
     }
 
+    /// Streams the policy in APPL's factored form for a model whose state splits as `factors`
+    /// (its fully observed variables): each vector over the hidden part, once for every observed
+    /// value its class meets (a whole vector: every one). So a vector kept over one robot cell of
+    /// RockSample 11,11 is written as 2 048 values instead of 247 808, and APPL's `pomdpsim` reads
+    /// the file with the POMDPX model. Values outside a vector's class are [`FLOOR`], as in the
+    /// flat form.
+    pub fn write_policy_factored(
+        &self,
+        w: &mut dyn std::io::Write,
+        model: &str,
+        factors: &barkeep_pomdp::factors::StateFactors,
+    ) -> std::io::Result<()> {
+        crate::solver::mismatch(self.n_states, factors)?;
+        let every: Vec<usize> = (0..factors.n_x()).collect();
+        // the observed values each class meets
+        let met: Vec<Vec<usize>> = self.alphas.classes.as_ref().map_or(Vec::new(), |c| {
+            (0..c.len() as u32)
+                .map(|k| {
+                    let mut xs: Vec<usize> = c
+                        .members(k)
+                        .iter()
+                        .map(|&s| factors.split(s as usize).0)
+                        .collect();
+                    xs.sort_unstable();
+                    xs.dedup();
+                    xs
+                })
+                .collect()
+        });
+        let xs_of = |blocks: &Blocks, i: usize| -> &[usize] {
+            match blocks.class(i) {
+                Some(c) if (c as usize) < met.len() => &met[c as usize],
+                _ => &every,
+            }
+        };
+        let count: usize = [&self.alphas, &self.archive]
+            .iter()
+            .map(|b| (0..b.len()).map(|i| xs_of(b, i).len()).sum::<usize>())
+            .sum();
+        let mut xml =
+            barkeep_pomdp::policy::PolicyWriter::start_factored(w, factors, count, model)?;
+        for blocks in [&self.alphas, &self.archive] {
+            for i in 0..blocks.len() {
+                for &x in xs_of(blocks, i) {
+                    xml.vector_at(
+                        blocks.actions[i],
+                        x,
+                        (0..factors.n_y()).map(|y| blocks.get(i, factors.join(x, y))),
+                    )?;
+                }
+            }
+        }
+        xml.finish()
+    }
+
     /// Bytes of the set's vectors (what a pruning or a replacement may copy to the archive).
     pub fn set_bytes(&self) -> usize {
         self.alphas.value_bytes()

@@ -25,9 +25,12 @@
 //!   directly is worth its bound ([`crate::lower`]);
 //! - trials that stall halve the improvement factor and back up the leaf's corners
 //!   ([`Sarsop`]'s trial), which the paper does not need to say;
-//! - the classes are found in the flat tables rather than read from POMDPX's `fullyObs`
-//!   variables, and the upper bound stays one set of points over the flat states (scanned per
-//!   class).
+//! - the classes are found in the flat tables, also for a POMDPX model that declares `fullyObs`
+//!   variables (whose values the reader adds to the observation, so the detection finds them,
+//!   or a finer split: TagAvoid's 29 robot cells give 58 classes, the tagged states apart); the
+//!   declared split serves the policy file, written in APPL's factored form
+//!   ([`LowerBound::write_policy_factored`]); the upper bound stays one set of points over the
+//!   flat states (scanned per class).
 
 use barkeep_pomdp::bounds::Cancel;
 use barkeep_pomdp::policy::AlphaVectorPolicy;
@@ -709,6 +712,14 @@ impl Solver for Sarsop<'_> {
     }
     fn write_policy(&self, w: &mut dyn std::io::Write, model: &str) -> std::io::Result<()> {
         self.lower.write_policy(w, model)
+    }
+    fn write_policy_factored(
+        &self,
+        w: &mut dyn std::io::Write,
+        model: &str,
+        factors: &barkeep_pomdp::factors::StateFactors,
+    ) -> std::io::Result<()> {
+        self.lower.write_policy_factored(w, model, factors)
     }
     fn policy_len(&self) -> usize {
         self.lower.policy_len()

@@ -107,10 +107,66 @@ pub trait Solver {
     fn write_policy(&self, w: &mut dyn std::io::Write, model: &str) -> std::io::Result<()> {
         barkeep_pomdp::policy::write_policy_to(w, &self.policy(), model)
     }
+    /// Streams the policy in APPL's factored form for a model whose state splits as `factors`
+    /// (see [`barkeep_pomdp::policy::FactoredPolicy`]). This default writes every vector at every
+    /// observed value; solvers that keep vectors over classes of states write each where its
+    /// class lies.
+    fn write_policy_factored(
+        &self,
+        w: &mut dyn std::io::Write,
+        model: &str,
+        factors: &barkeep_pomdp::factors::StateFactors,
+    ) -> std::io::Result<()> {
+        let p = self.policy();
+        write_every_x(w, &p, model, factors)
+    }
     /// Whether the solver has converged by its own criterion although the gap may stay open (a
     /// solver whose upper bound is fixed); the executor then stops with
     /// [`Termination::Converged`](crate::executor::Termination::Converged).
     fn converged(&mut self, _precision: f64) -> bool {
         false
     }
+}
+
+/// Writes every vector of `p` at every observed value of `factors`, over the hidden part.
+pub fn write_every_x(
+    w: &mut dyn std::io::Write,
+    p: &AlphaVectorPolicy,
+    model: &str,
+    factors: &barkeep_pomdp::factors::StateFactors,
+) -> std::io::Result<()> {
+    mismatch(p.n_states(), factors)?;
+    let mut xml = barkeep_pomdp::policy::PolicyWriter::start_factored(
+        w,
+        factors,
+        p.vectors().len() * factors.n_x(),
+        model,
+    )?;
+    for v in p.vectors() {
+        for x in 0..factors.n_x() {
+            xml.vector_at(
+                v.action,
+                x,
+                (0..factors.n_y()).map(|y| v.values[factors.join(x, y)]),
+            )?;
+        }
+    }
+    xml.finish()
+}
+
+/// An error unless `factors` span exactly `n_states` states.
+pub(crate) fn mismatch(
+    n_states: usize,
+    factors: &barkeep_pomdp::factors::StateFactors,
+) -> std::io::Result<()> {
+    if factors.n_states() == n_states {
+        return Ok(());
+    }
+    Err(std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        format!(
+            "the state factors span {} states, the policy's vectors {n_states}",
+            factors.n_states()
+        ),
+    ))
 }

@@ -127,6 +127,7 @@ fn run(args: impl IntoIterator<Item = String>) -> Result<(), Fail> {
         seed: 0,
         progress: ProgressFormat::Table,
         policy_interval: o.policy_interval,
+        policy_form: solve::PolicyForm::Auto,
         quiet: false,
     })
 }

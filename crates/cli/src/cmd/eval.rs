@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use barkeep_pomdp::belief::ExactUpdater;
-use barkeep_pomdp::policy::read_policy_file_named;
+use barkeep_pomdp::policy::read_policy_file_for;
 use barkeep_pomdp::sim::{evaluate, EvalConfig, EvalResult};
 use barkeep_pomdp_solvers::online::evaluate::{
     evaluate_online, LeafName, OnlineConfig, PlannerName,
@@ -140,10 +140,14 @@ pub struct Args {
 /// Warns when the policy's `model="…"` names another model file than the one it is run on (the
 /// sizes already agree: a renamed file is common, so this is no error).
 fn warn_if_other_model(policy: &std::path::Path, named: Option<&str>, model: &str) {
-    let ours = std::path::Path::new(model)
-        .file_name()
-        .map_or(model.to_string(), |n| n.to_string_lossy().into_owned());
-    if let Some(named) = named.filter(|n| !n.is_empty() && *n != ours) {
+    let base = |m: &str| {
+        std::path::Path::new(m)
+            .file_name()
+            .map_or(m.to_string(), |n| n.to_string_lossy().into_owned())
+    };
+    let ours = base(model);
+    // pomdpsol records the path it was given, barkeep the file name: the names are compared
+    if let Some(named) = named.filter(|n| !n.is_empty() && base(n) != ours) {
         crate::out::note(format_args!(
             "barkeep: warning: {} was solved for the model `{named}`, and is run on `{ours}` (their sizes agree)",
             policy.display()
@@ -228,7 +232,9 @@ pub fn run(a: Args) -> Result<(), Fail> {
     let progress = Progress::new(cfg.episodes as u64, "episodes", a.quiet || a.json);
     let (r, report) = match (&a.policy, a.planner) {
         (Some(path), _) => {
-            let (policy, named) = read_policy_file_named(path, m.n_actions()).input()?;
+            // a factored file (APPL's MOMDP form) is read with the model's observed variables
+            let (policy, named) =
+                read_policy_file_for(path, m.n_actions(), m.state_factors()).input()?;
             warn_if_other_model(path, named.as_deref(), &a.model);
             if policy.n_states() != m.n_states() {
                 return Err(Fail::input(format!(

@@ -3,12 +3,14 @@
 
 use std::path::{Path, PathBuf};
 
+use barkeep_pomdp::factors::StateFactors;
 use barkeep_pomdp::policy::AlphaVectorPolicy;
 use barkeep_pomdp::TabularPomdp;
 use barkeep_pomdp_solvers::executor::{Observer, Progress};
 use barkeep_pomdp_solvers::solve::{
     bound_policy, point_based, run_point_based, Algorithm, Report as LibReport, SolveConfig,
 };
+use barkeep_pomdp_solvers::solver::write_every_x;
 use barkeep_pomdp_solvers::Solver;
 use serde::Serialize;
 
@@ -39,6 +41,19 @@ pub enum ProgressFormat {
     Table,
     /// One JSON object per iteration.
     Jsonl,
+}
+
+/// How the policy file lays its vectors out.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PolicyForm {
+    /// Factored when the model declares fully observed variables (a POMDPX file's `fullyObs`),
+    /// as APPL's pomdpsol writes it; flat otherwise.
+    Auto,
+    /// Every vector over every state (`numObsValue="1"`).
+    Flat,
+    /// APPL's MOMDP form: vectors over the hidden variables, one set per value of the observed
+    /// ones (the model must declare some).
+    Factored,
 }
 
 /// Arguments of `solve`.
@@ -94,6 +109,10 @@ pub struct Args {
     /// Write a snapshot of the policy to --output every this many CPU seconds (at least 0.5).
     #[arg(long, value_name = "S")]
     pub policy_interval: Option<f64>,
+    /// The policy file's layout: factored by the model's fully observed variables (APPL's form
+    /// for POMDPX models, |X| times smaller per vector) or flat.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub policy_form: PolicyForm,
     /// No progress and no summary on stdout.
     #[arg(short, long)]
     pub quiet: bool,
@@ -111,6 +130,8 @@ struct Report {
     value_convention: &'static str,
     /// Policy snapshots (and the final policy) that could not be written, with why.
     snapshot_errors: Vec<String>,
+    /// The written policy's layout: "flat" or "factored" (by the model's observed variables).
+    policy_form: &'static str,
     /// The process's peak resident memory (VmHWM), MB.
     peak_rss_mb: Option<f64>,
     /// The memory budget in force, MB (`--memory`, or derived from the available memory).
@@ -128,6 +149,8 @@ struct Show {
     format: Option<ProgressFormat>,
     next_row: f64,
     snapshot: Option<(PathBuf, String, f64)>,
+    /// The factors the policy is written with (`None`: flat).
+    factors: Option<StateFactors>,
     next_snapshot: f64,
     header: bool,
     /// Snapshots that could not be written (told on stderr at once, and in the report).
@@ -183,8 +206,10 @@ impl Observer for Show {
         }
         if let Some((path, model, every)) = &self.snapshot {
             if !last && p.cpu_s >= self.next_snapshot {
-                let written =
-                    barkeep_pomdp::io::write_with(path, |w| solver.write_policy(w, model));
+                let written = barkeep_pomdp::io::write_with(path, |w| match &self.factors {
+                    Some(f) => solver.write_policy_factored(w, model, f),
+                    None => solver.write_policy(w, model),
+                });
                 if let Err(e) = written {
                     let text = format!("snapshot at {:.2} s CPU not written: {e}", p.cpu_s);
                     crate::out::note(format_args!("barkeep: {text}"));
@@ -217,6 +242,7 @@ fn report(model: &str, r: LibReport) -> Report {
         policy_alphas: 0,
         value_convention: "",
         snapshot_errors: Vec::new(),
+        policy_form: "flat",
         peak_rss_mb: None,
         memory_budget_mb: None,
     }
@@ -294,6 +320,7 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
     if matches!(a.algo, Algo::Sarsop | Algo::Perseus | Algo::Pbvi) {
         super::check_footprint(&m, budget, a.memory.is_some())?;
     }
+    let factors = policy_factors(a.policy_form, &m)?;
     // the solve's result, and a failure to print its progress (reported once it is saved)
     let config = SolveConfig {
         algorithm: algorithm(a.algo),
@@ -325,6 +352,7 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
                 snapshot: a
                     .policy_interval
                     .and_then(|every| a.output.clone().map(|p| (p, model_name(&a.model), every))),
+                factors: factors.clone(),
                 next_snapshot: a.policy_interval.unwrap_or(0.0),
                 header: false,
                 snapshot_errors: Vec::new(),
@@ -338,7 +366,19 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
             (Written::Solver(solver), report, show.stdout_error.take())
         }
     };
-    finish(&a, &m, written, report, stdout_error)
+    finish(&a, &m, factors.as_ref(), written, report, stdout_error)
+}
+
+/// The factors the policy is written with (`None`: flat), or why `form` cannot be had.
+fn policy_factors(form: PolicyForm, m: &TabularPomdp) -> Result<Option<StateFactors>, Fail> {
+    let declared = m.state_factors().filter(|f| f.is_mixed()).cloned();
+    match form {
+        PolicyForm::Auto => Ok(declared),
+        PolicyForm::Flat => Ok(None),
+        PolicyForm::Factored => declared.map(Some).ok_or_else(|| {
+            Fail::input("--policy-form factored: the model declares no fully observed state variables (a POMDPX file's fullyObs=\"true\")")
+        }),
+    }
 }
 
 /// What `solve` writes its policy from.
@@ -354,10 +394,17 @@ impl Written<'_> {
             Written::Solver(s) => s.policy_len(),
         }
     }
-    fn write(&self, w: &mut dyn std::io::Write, model: &str) -> std::io::Result<()> {
-        match self {
-            Written::Policy(p) => barkeep_pomdp::policy::write_policy_to(w, p, model),
-            Written::Solver(s) => s.write_policy(w, model),
+    fn write(
+        &self,
+        w: &mut dyn std::io::Write,
+        model: &str,
+        factors: Option<&StateFactors>,
+    ) -> std::io::Result<()> {
+        match (self, factors) {
+            (Written::Policy(p), None) => barkeep_pomdp::policy::write_policy_to(w, p, model),
+            (Written::Policy(p), Some(f)) => write_every_x(w, p, model, f),
+            (Written::Solver(s), None) => s.write_policy(w, model),
+            (Written::Solver(s), Some(f)) => s.write_policy_factored(w, model, f),
         }
     }
 }
@@ -367,6 +414,7 @@ impl Written<'_> {
 fn finish(
     a: &Args,
     m: &TabularPomdp,
+    factors: Option<&StateFactors>,
     written: Written<'_>,
     mut report: Report,
     earlier: Option<Fail>,
@@ -376,10 +424,16 @@ fn finish(
         barkeep_pomdp::ValueKind::Cost => "reward (the model's costs negated)",
     };
     report.policy_alphas = written.vectors();
+    report.policy_form = if factors.is_some() {
+        "factored"
+    } else {
+        "flat"
+    };
     let mut failure = earlier;
     if let Some(p) = &a.output {
         let name = model_name(&a.model);
-        if let Err(e) = barkeep_pomdp::io::write_with(p, |w| written.write(w, &name)) {
+        let writing = |w: &mut dyn std::io::Write| written.write(w, &name, factors);
+        if let Err(e) = barkeep_pomdp::io::write_with(p, writing) {
             let f = Fail::pomdp(e);
             report
                 .snapshot_errors

@@ -9,8 +9,9 @@ use quick_xml::Reader;
 
 use crate::xml::{read_located, XmlCtx};
 
-use super::{AlphaVector, AlphaVectorPolicy};
+use super::{AlphaVector, AlphaVectorPolicy, FactoredPolicy, LoadedPolicy};
 use crate::error::Result;
+use crate::factors::StateFactors;
 
 /// Writes `policy` as APPL policy XML. `model` is the model's file name, recorded as pomdpsol
 /// records it.
@@ -34,6 +35,24 @@ pub fn write_policy_to(
     xml.finish()
 }
 
+/// Streams `policy` in APPL's factored form for a model whose state splits as `factors`: each
+/// vector once for every observed value `x`, over the hidden part (APPL's `pomdpsim` reads it
+/// with the POMDPX model). A flat file holds |X| times the values of each of these.
+pub fn write_factored_policy_to(
+    w: &mut dyn std::io::Write,
+    policy: &FactoredPolicy,
+    model: &str,
+) -> std::io::Result<()> {
+    let f = policy.factors();
+    let mut xml = PolicyWriter::start_factored(w, f, policy.len(), model)?;
+    for x in 0..f.n_x() {
+        for (a, v) in policy.vectors_at(x) {
+            xml.vector_at(a, x, v.iter().copied())?;
+        }
+    }
+    xml.finish()
+}
+
 /// Writes APPL policy XML one vector at a time, so that a solver can stream its vectors from
 /// its own storage without building a policy first.
 pub struct PolicyWriter<'w> {
@@ -47,6 +66,28 @@ impl<'w> PolicyWriter<'w> {
     pub fn start(
         w: &'w mut dyn std::io::Write,
         n_states: usize,
+        vectors: usize,
+        model: &str,
+    ) -> std::io::Result<Self> {
+        Self::header(w, n_states, 1, vectors, model)
+    }
+
+    /// Writes the header of a factored policy (APPL's MOMDP form): `vectors` vectors of `n_y`
+    /// values each, for `n_x` values of the observed part ([`StateFactors`]). Each is then
+    /// written with [`PolicyWriter::vector_at`].
+    pub fn start_factored(
+        w: &'w mut dyn std::io::Write,
+        factors: &StateFactors,
+        vectors: usize,
+        model: &str,
+    ) -> std::io::Result<Self> {
+        Self::header(w, factors.n_y(), factors.n_x(), vectors, model)
+    }
+
+    fn header(
+        w: &'w mut dyn std::io::Write,
+        length: usize,
+        n_obs_values: usize,
         vectors: usize,
         model: &str,
     ) -> std::io::Result<Self> {
@@ -70,7 +111,7 @@ impl<'w> PolicyWriter<'w> {
         )?;
         writeln!(
             w,
-            "<AlphaVector vectorLength=\"{n_states}\" numObsValue=\"1\" numVectors=\"{vectors}\">"
+            "<AlphaVector vectorLength=\"{length}\" numObsValue=\"{n_obs_values}\" numVectors=\"{vectors}\">"
         )?;
         Ok(PolicyWriter { w })
     }
@@ -81,7 +122,20 @@ impl<'w> PolicyWriter<'w> {
         action: usize,
         values: impl Iterator<Item = f64>,
     ) -> std::io::Result<()> {
-        write!(self.w, "<Vector action=\"{action}\" obsValue=\"0\">")?;
+        self.vector_at(action, 0, values)
+    }
+
+    /// Writes one vector for the observed value `obs_value` (0 in a flat policy).
+    pub fn vector_at(
+        &mut self,
+        action: usize,
+        obs_value: usize,
+        values: impl Iterator<Item = f64>,
+    ) -> std::io::Result<()> {
+        write!(
+            self.w,
+            "<Vector action=\"{action}\" obsValue=\"{obs_value}\">"
+        )?;
         for x in values {
             write!(self.w, "{x:?} ")?;
         }
@@ -160,7 +214,30 @@ pub fn read_policy_named(
     file: &str,
     n_actions: usize,
 ) -> Result<(AlphaVectorPolicy, Option<String>)> {
+    match read_policy_for(text, file, n_actions, None)? {
+        (LoadedPolicy::Flat(p), model) => Ok((p, model)),
+        // without factors a factored file is refused while it is read; this is not reached
+        (LoadedPolicy::Factored(_), _) => Err(crate::error::PomdpError::invalid(
+            "policy",
+            format!("{file}: a factored policy needs the model's factors"),
+        )),
+    }
+}
+
+/// Reads APPL policy XML for a model whose state may split as `factors` (a POMDPX model's
+/// `fullyObs` variables): a flat file (`numObsValue="1"`, vectors over every state) gives
+/// [`LoadedPolicy::Flat`], a factored one (`numObsValue="|X|"`, vectors over the hidden part,
+/// each for one `obsValue`) [`LoadedPolicy::Factored`]. Without `factors` a factored file is
+/// refused. Also returns the `model="…"` the file names.
+pub fn read_policy_for(
+    text: &str,
+    file: &str,
+    n_actions: usize,
+    factors: Option<&StateFactors>,
+) -> Result<(LoadedPolicy, Option<String>)> {
     let ctx = Ctx { file, text };
+    let mut n_obs: usize = 1;
+    let mut obs_of: Vec<usize> = Vec::new();
     let mut model: Option<String> = None;
     let mut reader = Reader::from_str(text);
     reader.config_mut().trim_text(true);
@@ -193,11 +270,16 @@ pub fn read_policy_named(
                         let n = attr_usize(&ctx, pos, &e, "vectorLength")?.ok_or_else(|| {
                             ctx.err(pos, "<AlphaVector> needs a `vectorLength` attribute")
                         })?;
-                        if let Some(k) = attr_usize(&ctx, pos, &e, "numObsValue")? {
-                            if k > 1 {
-                                return Err(ctx.err(pos, format!("numObsValue={k}: policies of factored (MOMDP) models with observed variables are not supported; expected 1")));
+                        let k = attr_usize(&ctx, pos, &e, "numObsValue")?.unwrap_or(1);
+                        if k > 1 {
+                            match factors.filter(|f| f.is_mixed()) {
+                                None => return Err(ctx.err(pos, format!("numObsValue={k}: this policy is factored by a model's fully observed variables (APPL's MOMDP form), and the model declares none; read it with the POMDPX model it was solved for"))),
+                                Some(f) if k != f.n_x() => return Err(ctx.err(pos, format!("numObsValue={k}, but the model's fully observed variables take {} values", f.n_x()))),
+                                Some(f) if n != f.n_y() => return Err(ctx.err(pos, format!("vectorLength={n}, but the model's hidden variables take {} values", f.n_y()))),
+                                Some(_) => {}
                             }
                         }
+                        n_obs = k.max(1);
                         length = Some(n);
                         declared = attr_usize(&ctx, pos, &e, "numVectors")?;
                     }
@@ -212,11 +294,15 @@ pub fn read_policy_named(
                         if action >= n_actions {
                             return Err(ctx.err(pos, format!("action {action} is out of range: the model has {n_actions} actions")));
                         }
-                        if let Some(x) = attr_usize(&ctx, pos, &e, "obsValue")? {
-                            if x != 0 {
-                                return Err(ctx.err(pos, format!("obsValue={x}: only plain POMDP policies (obsValue 0) are supported")));
-                            }
+                        let x = attr_usize(&ctx, pos, &e, "obsValue")?.unwrap_or(0);
+                        if x >= n_obs {
+                            return Err(ctx.err(pos, if n_obs == 1 {
+                                format!("obsValue={x}: the file declares numObsValue=1, a plain POMDP policy (obsValue 0)")
+                            } else {
+                                format!("obsValue={x} is out of range: numObsValue is {n_obs}")
+                            }));
                         }
+                        obs_of.push(x);
                         let dense = name == b"Vector";
                         let o = if dense {
                             Open::Dense {
@@ -303,8 +389,16 @@ pub fn read_policy_named(
             ));
         }
     }
-    let policy =
-        AlphaVectorPolicy::new(n, n_actions, vectors).map_err(|e| ctx.err(end, e.to_string()))?;
+    let policy = match factors {
+        Some(f) if n_obs > 1 => LoadedPolicy::Factored(
+            FactoredPolicy::new(f.clone(), n_actions, obs_of.into_iter().zip(vectors))
+                .map_err(|e| ctx.err(end, e.to_string()))?,
+        ),
+        _ => LoadedPolicy::Flat(
+            AlphaVectorPolicy::new(n, n_actions, vectors)
+                .map_err(|e| ctx.err(end, e.to_string()))?,
+        ),
+    };
     Ok((policy, model))
 }
 
@@ -358,6 +452,26 @@ pub fn read_policy_file_named(
     n_actions: usize,
 ) -> Result<(AlphaVectorPolicy, Option<String>)> {
     let path = path.as_ref();
+    read_policy_named(&policy_text(path)?, &path.display().to_string(), n_actions)
+}
+
+/// [`read_policy_for`] on a file (UTF-8, or Latin-1 when its XML declaration says ISO-8859-1).
+pub fn read_policy_file_for(
+    path: impl AsRef<std::path::Path>,
+    n_actions: usize,
+    factors: Option<&StateFactors>,
+) -> Result<(LoadedPolicy, Option<String>)> {
+    let path = path.as_ref();
+    read_policy_for(
+        &policy_text(path)?,
+        &path.display().to_string(),
+        n_actions,
+        factors,
+    )
+}
+
+/// A policy file's text, capped at [`crate::io::DEFAULT_READ_CAP`].
+fn policy_text(path: &std::path::Path) -> Result<String> {
     let bytes = crate::io::read_bytes_capped(path, crate::io::DEFAULT_READ_CAP)?;
     let text = match String::from_utf8(bytes) {
         Ok(t) => t,
@@ -367,7 +481,7 @@ pub fn read_policy_file_named(
         }
         Err(e) => return Err(crate::io::not_utf8(path, e)),
     };
-    read_policy_named(&text, &path.display().to_string(), n_actions)
+    Ok(text)
 }
 
 #[cfg(test)]
@@ -423,6 +537,55 @@ mod tests {
         let p = read_policy(text, "s.policy", 2).unwrap();
         assert_eq!(p.vectors()[0].values, vec![1.0, 0.0, -4.5]);
         assert_eq!(p.vectors()[1].values, vec![0.0; 3]);
+    }
+
+    #[test]
+    fn factored_policies_round_trip_and_need_the_models_factors() {
+        let f = StateFactors::new(vec![2, 3], vec![true, false]).unwrap();
+        let flat = AlphaVectorPolicy::new(
+            6,
+            2,
+            vec![
+                AlphaVector {
+                    action: 1,
+                    values: vec![1.0, 2.0, 3.0, -1e300, -1e300, -1e300],
+                },
+                AlphaVector {
+                    action: 0,
+                    values: vec![0.5, -2.0, 7.25, 4.0, 5.0, 6.0],
+                },
+            ],
+        )
+        .unwrap();
+        let p = FactoredPolicy::from_flat(&flat, f.clone(), -1e299).unwrap();
+        let mut out = Vec::new();
+        write_factored_policy_to(&mut out, &p, "m.pomdpx").unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert!(text.contains(r#"<AlphaVector vectorLength="3" numObsValue="2" numVectors="3">"#));
+        assert!(text.contains(r#"<Vector action="0" obsValue="1">4.0 5.0 6.0 </Vector>"#));
+        let (q, model) = read_policy_for(&text, "m.policy", 2, Some(&f)).unwrap();
+        assert_eq!(q, LoadedPolicy::Factored(p));
+        assert_eq!(model.as_deref(), Some("m.pomdpx"));
+        // a flat reader, or a model without observed variables, refuses it by name
+        let e = read_policy(&text, "m.policy", 2).unwrap_err().to_string();
+        assert!(
+            e.starts_with("m.policy:") && e.contains("numObsValue=2"),
+            "{e}"
+        );
+        // a model whose observed part has another size
+        let g = StateFactors::new(vec![3, 2], vec![true, false]).unwrap();
+        let e = read_policy_for(&text, "m.policy", 2, Some(&g))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("take 3 values"), "{e}");
+        let bad = text.replace(r#"obsValue="1""#, r#"obsValue="2""#);
+        let e = read_policy_for(&bad, "m.policy", 2, Some(&f))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("obsValue=2 is out of range"), "{e}");
+        // a flat file still reads as flat for a factored model
+        let (q, _) = read_policy_for(&write_policy(&flat, "m"), "f", 2, Some(&f)).unwrap();
+        assert_eq!(q, LoadedPolicy::Flat(flat));
     }
 
     #[test]

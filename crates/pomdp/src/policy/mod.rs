@@ -1,16 +1,19 @@
 //! Policies: alpha-vector value functions and the files they are stored in (APPL's `.policy`
-//! XML, pomdp-solve's `.alpha`).
+//! XML, flat or factored by a model's fully observed variables; pomdp-solve's `.alpha`).
 
 mod alpha;
 mod alpha_file;
 mod appl;
+mod factored;
 
 pub use alpha::{AlphaVector, AlphaVectorPolicy};
 pub use alpha_file::{read_alpha, write_alpha};
 pub use appl::{
-    read_policy, read_policy_file, read_policy_file_named, read_policy_named, write_policy,
-    write_policy_file, write_policy_to, PolicyWriter,
+    read_policy, read_policy_file, read_policy_file_for, read_policy_file_named, read_policy_for,
+    read_policy_named, write_factored_policy_to, write_policy, write_policy_file, write_policy_to,
+    PolicyWriter,
 };
+pub use factored::{FactoredPolicy, LoadedPolicy};
 
 use crate::rng::SimRng;
 
