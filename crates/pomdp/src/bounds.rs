@@ -115,6 +115,14 @@ fn into_policy(
 
 /// The blind-policy lower bound: for each action, the value of repeating it forever,
 /// `α_a = R_a + γ T_a α_a`.
+///
+/// Solved per action by Gauss–Seidel sweeps from below, the states in an order that puts each
+/// state's successors before it (a depth-first post-order of `T_a`'s graph) and each state's
+/// self-loop solved in closed form, `α(s) = (R(s) + γ Σ_{s'≠s} T(s'|s) α(s')) / (1 − γ T(s|s))`.
+/// Where `T_a` has no cycles but self-loops (RockSample's moves and checks) one sweep is exact;
+/// elsewhere the sweeps converge at least as fast as plain iteration. The operator is monotone
+/// and the start lies below its fixed point, so every sweep stays below it: an early stop is
+/// still a valid lower bound. `iterations` counts the most sweeps any action needed.
 pub fn blind_lower_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundResult> {
     let g = check_discount(m)?;
     let (ns, na) = (m.n_states(), m.n_actions());
@@ -128,47 +136,108 @@ pub fn blind_lower_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundR
             vec![lo / (1.0 - g); ns]
         })
         .collect();
-    let mut next = vec![0.0; ns];
-    let (mut it, mut residual) = (0, f64::INFINITY);
-    while it < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
-        residual = 0.0;
-        for (a, alpha) in alphas.iter_mut().enumerate() {
-            m.transition(a).mul_vec(alpha, &mut next);
-            let r = m.reward_vector(a);
-            for s in 0..ns {
-                let v = r[s] + g * next[s];
-                residual = f64::max(residual, (v - alpha[s]).abs());
-                next[s] = v;
+    let (mut sweeps, mut worst) = (0, 0.0f64);
+    for (a, alpha) in alphas.iter_mut().enumerate() {
+        let t = m.transition(a);
+        let r = m.reward_vector(a);
+        let order = successors_first(&[t]);
+        let (mut k, mut residual) = (0, f64::INFINITY);
+        while k < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
+            residual = 0.0;
+            for &s in &order {
+                let (mut stay, mut rest) = (0.0, 0.0);
+                for (s2, p) in t.row_iter(s) {
+                    if s2 == s {
+                        stay += p;
+                    } else {
+                        rest += p * alpha[s2];
+                    }
+                }
+                let v = (r[s] + g * rest) / (1.0 - g * stay);
+                residual = residual.max((v - alpha[s]).abs());
+                alpha[s] = v;
             }
-            std::mem::swap(alpha, &mut next);
+            k += 1;
         }
-        it += 1;
+        sweeps = sweeps.max(k);
+        worst = worst.max(residual);
     }
-    into_policy(m, alphas, it, residual, opts)
+    into_policy(m, alphas, sweeps, worst, opts)
 }
 
-/// The MDP value function under full observability, by value iteration from above.
+/// The states of the graph with an edge `s → s'` wherever one of `ts` has `T(s'|s) > 0`, in
+/// depth-first post-order: outside cycles, every state comes after its successors.
+fn successors_first(ts: &[&crate::SparseMatrix]) -> Vec<usize> {
+    let n = ts.first().map_or(0, |t| t.n_rows());
+    // 0: not reached, 1: on the path, 2: placed
+    let mut mark = vec![0u8; n];
+    let mut order = Vec::with_capacity(n);
+    // (state, matrix, entry of its row) of each state on the path
+    let mut path: Vec<(usize, usize, usize)> = Vec::new();
+    for root in 0..n {
+        if mark[root] != 0 {
+            continue;
+        }
+        mark[root] = 1;
+        path.push((root, 0, 0));
+        while let Some(&(s, k, e)) = path.last() {
+            if k == ts.len() {
+                mark[s] = 2;
+                order.push(s);
+                path.pop();
+                continue;
+            }
+            let (cols, _) = ts[k].row(s);
+            if let Some(top) = path.last_mut() {
+                *top = if e + 1 < cols.len() {
+                    (s, k, e + 1)
+                } else {
+                    (s, k + 1, 0)
+                };
+            }
+            if let Some(&c) = cols.get(e) {
+                let s2 = c as usize;
+                if s2 < n && mark[s2] == 0 {
+                    mark[s2] = 1;
+                    path.push((s2, 0, 0));
+                }
+            }
+        }
+    }
+    order
+}
+
+/// The MDP value function under full observability, by Gauss–Seidel sweeps from above in the
+/// states' order (a depth-first order scatters the reads: on RockSample 11,11 it took 101 sweeps
+/// of 200 ms against 63 of 40 ms), each update solving the state's self-loops in closed form
+/// (`max_a (R(s,a) + γ Σ_{s'≠s} T v(s')) / (1 − γ T(s|s,a))`, the fixed point of the state's own
+/// equation with the others held). The start lies above the values and the operator is monotone,
+/// so every sweep stays above them: an early stop is still an upper bound.
 fn mdp_values(m: &TabularPomdp, opts: &BoundOptions) -> Result<(Vec<f64>, usize, f64)> {
     let g = check_discount(m)?;
     let (ns, na) = (m.n_states(), m.n_actions());
     let (_, hi) = m.reward_range();
     let mut v = vec![hi / (1.0 - g); ns];
-    let mut q = vec![0.0; ns];
+    let ts: Vec<&crate::SparseMatrix> = (0..na).map(|a| m.transition(a)).collect();
     let (mut it, mut residual) = (0, f64::INFINITY);
     while it < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
-        let mut best = vec![f64::NEG_INFINITY; ns];
-        for a in 0..na {
-            m.transition(a).mul_vec(&v, &mut q);
-            for s in 0..ns {
-                best[s] = best[s].max(m.reward(s, a) + g * q[s]);
+        residual = 0.0;
+        for s in 0..ns {
+            let mut best = f64::NEG_INFINITY;
+            for (a, t) in ts.iter().enumerate() {
+                let (mut stay, mut rest) = (0.0, 0.0);
+                for (s2, p) in t.row_iter(s) {
+                    if s2 == s {
+                        stay += p;
+                    } else {
+                        rest += p * v[s2];
+                    }
+                }
+                best = best.max((m.reward(s, a) + g * rest) / (1.0 - g * stay));
             }
+            residual = residual.max((best - v[s]).abs());
+            v[s] = best;
         }
-        residual = best
-            .iter()
-            .zip(&v)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
-        v = best;
         it += 1;
     }
     Ok((v, it, residual))
@@ -268,6 +337,97 @@ mod tests {
         assert!(fb >= 19.3721 && fb <= ub + 1e-9, "fib {fb} qmdp {ub}");
         // the blind value of listening forever is -1 / (1 - 0.95) = -20
         assert!((blind.policy.vectors()[0].values[0] + 20.0).abs() < 1e-6);
+    }
+
+    /// Plain value iteration of `α_a = R_a + γ T_a α_a`, to `tol`.
+    fn blind_by_plain_iteration(m: &TabularPomdp, tol: f64) -> Vec<Vec<f64>> {
+        let (ns, g) = (m.n_states(), m.discount());
+        (0..m.n_actions())
+            .map(|a| {
+                let mut v = vec![0.0; ns];
+                let mut next = vec![0.0; ns];
+                loop {
+                    m.transition(a).mul_vec(&v, &mut next);
+                    let mut res = 0.0f64;
+                    for s in 0..ns {
+                        let x = m.reward(s, a) + g * next[s];
+                        res = res.max((x - v[s]).abs());
+                        v[s] = x;
+                    }
+                    if res < tol {
+                        return v;
+                    }
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_ordered_sweeps_reach_the_blind_values_from_below_and_rocksample_in_one_sweep() {
+        let tight = BoundOptions {
+            tolerance: 1e-10,
+            ..BoundOptions::default()
+        };
+        let models = [
+            crate::gen::random::random_pomdp(7, 40, 3, 4, 0.9).unwrap(),
+            Builtin::Tag.build().unwrap(),
+            Builtin::RockSample(4, 4).build().unwrap(),
+        ];
+        for m in &models {
+            let exact = blind_by_plain_iteration(m, 1e-12);
+            let ours = blind_lower_bound(m, &tight).unwrap();
+            assert!(ours.converged);
+            for (v, e) in ours.policy.vectors().iter().zip(&exact) {
+                for (x, y) in v.values.iter().zip(e) {
+                    assert!((x - y).abs() < 1e-7, "{x} against {y}");
+                }
+            }
+            // stopped after one sweep, the vectors lie below the values
+            let one = BoundOptions {
+                max_iterations: 1,
+                ..tight
+            };
+            let early = blind_lower_bound(m, &one).unwrap();
+            for (v, e) in early.policy.vectors().iter().zip(&exact) {
+                assert!(v.values.iter().zip(e).all(|(x, y)| *x <= y + 1e-9));
+            }
+        }
+        // the MDP values behind QMDP, from above, against plain value iteration
+        for m in &models {
+            let (ns, g) = (m.n_states(), m.discount());
+            let mut v = vec![0.0; ns];
+            let mut q = vec![0.0; ns];
+            loop {
+                let mut best = vec![f64::NEG_INFINITY; ns];
+                for a in 0..m.n_actions() {
+                    m.transition(a).mul_vec(&v, &mut q);
+                    for s in 0..ns {
+                        best[s] = best[s].max(m.reward(s, a) + g * q[s]);
+                    }
+                }
+                let res = best
+                    .iter()
+                    .zip(&v)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f64::max);
+                v = best;
+                if res < 1e-12 {
+                    break;
+                }
+            }
+            let (ours, _, _) = mdp_values(m, &tight).unwrap();
+            assert!(ours.iter().zip(&v).all(|(x, y)| (x - y).abs() < 1e-7));
+            let one = BoundOptions {
+                max_iterations: 1,
+                ..tight
+            };
+            let (early, _, _) = mdp_values(m, &one).unwrap();
+            assert!(early.iter().zip(&v).all(|(x, y)| *x >= y - 1e-9));
+        }
+        // RockSample's blind chains have no cycles but self-loops: the first sweep is exact and
+        // the second only confirms it
+        let rs = blind_lower_bound(&models[2], &tight).unwrap();
+        assert!(rs.iterations <= 2, "{} sweeps", rs.iterations);
     }
 
     #[test]
