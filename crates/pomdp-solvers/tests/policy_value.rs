@@ -112,6 +112,79 @@ fn shared_benchmark_policies_are_worth_their_bounds() {
     }
 }
 
+/// The same for POMDPX models with fully observed variables, through the factored file: SARSOP's
+/// policy written in APPL's factored form, read back with the model's factors and followed
+/// directly. RockSample 7,8 starts in one robot cell; TagAvoid's robot starts anywhere, so its
+/// first action comes from the rule for beliefs over several observed values.
+#[test]
+fn factored_pomdpx_policies_read_back_are_worth_their_bounds() {
+    let Some(dir) =
+        common::shared_benchmarks("factored_pomdpx_policies_read_back_are_worth_their_bounds")
+    else {
+        return;
+    };
+    for (file, iterations) in [("RockSample_7_8.pomdpx", 60), ("TagAvoid.pomdpx", 60)] {
+        let path = dir.join(file);
+        let text = std::fs::read(&path).unwrap();
+        let m = barkeep_pomdp::format::read_pomdpx(&text, file).unwrap();
+        let factors = m.state_factors().expect("fullyObs variables").clone();
+        let mut s = Sarsop::new(&m, SarsopConfig::default()).unwrap();
+        let (bound, flat) = solve(&mut s, iterations);
+        let mut out = Vec::new();
+        s.write_policy_factored(&mut out, file, &factors).unwrap();
+        let xml = String::from_utf8(out).unwrap();
+        let (read, _) =
+            barkeep_pomdp::policy::read_policy_for(&xml, file, m.n_actions(), Some(&factors))
+                .unwrap();
+        let barkeep_pomdp::policy::LoadedPolicy::Factored(policy) = read else {
+            panic!("{file}: the file was not read as factored");
+        };
+        // inside one observed value it acts and values as the flat policy does
+        let mut rng = barkeep_pomdp::rng::rng_for(3, 0);
+        for _ in 0..50 {
+            let x = rng.random_range(0..factors.n_x());
+            let mut b = vec![0.0; m.n_states()];
+            for y in 0..factors.n_y() {
+                b[factors.join(x, y)] = rng.random::<f64>();
+            }
+            let total: f64 = b.iter().sum();
+            b.iter_mut().for_each(|p| *p /= total);
+            let (i, v) = flat.best(&b);
+            assert!(
+                (policy.value(&b) - v).abs() <= 1e-9 * v.abs().max(1.0),
+                "{file}"
+            );
+            let a = policy.action(&b);
+            // the same action, or one whose vector ties there
+            assert!(
+                a == flat.vectors()[i].action
+                    || (flat.action_values(&b)[a] - v).abs() <= 1e-9 * v.abs().max(1.0),
+                "{file}: action {a} against {}",
+                flat.vectors()[i].action
+            );
+        }
+        let steps = ((1e-4f64).ln() / m.discount().ln()).ceil() as usize;
+        let cfg = EvalConfig {
+            episodes: 400,
+            max_steps: steps.min(400),
+            seed: 5,
+        };
+        let up = ExactUpdater::new(&m);
+        let r = evaluate(&m, |_| &policy, &up, &cfg, &|| {}).unwrap();
+        eprintln!(
+            "{file} ({iterations} trials): bound {bound:.4}, factored policy {:.4} [{:.4}, {:.4}]",
+            r.mean, r.ci95[0], r.ci95[1]
+        );
+        assert!(
+            r.ci95[1] >= bound,
+            "{file}: the factored policy simulates to {:.4} [{:.4}, {:.4}], below its bound {bound:.4}",
+            r.mean,
+            r.ci95[0],
+            r.ci95[1]
+        );
+    }
+}
+
 /// The inequality behind the guarantee, checked where it is cheap: at any belief, the policy's
 /// value function `V(b) = max_α α · b` is at most `R(b, a) + γ Σ_o P(o | b, a) V(b_ao)` for the
 /// action `a` of the best vector. Pruning by beliefs alone breaks it away from the pruning beliefs.
