@@ -145,15 +145,7 @@ pub fn blind_lower_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundR
         while k < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
             residual = 0.0;
             for &s in &order {
-                let (mut stay, mut rest) = (0.0, 0.0);
-                for (s2, p) in t.row_iter(s) {
-                    if s2 == s {
-                        stay += p;
-                    } else {
-                        rest += p * alpha[s2];
-                    }
-                }
-                let v = (r[s] + g * rest) / (1.0 - g * stay);
+                let v = solve_own(t, s, alpha, r[s], g);
                 residual = residual.max((v - alpha[s]).abs());
                 alpha[s] = v;
             }
@@ -163,6 +155,21 @@ pub fn blind_lower_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundR
         worst = worst.max(residual);
     }
     into_policy(m, alphas, sweeps, worst, opts)
+}
+
+/// State `s`'s own equation `x = r + γ Σ_s' T(s'|s) v(s')` solved for `x = v(s)` with the other
+/// values held: `(r + γ Σ_{s'≠s} T(s'|s) v(s')) / (1 − γ T(s|s))` (γ < 1, so it is defined).
+#[inline]
+fn solve_own(t: &crate::SparseMatrix, s: usize, v: &[f64], r: f64, g: f64) -> f64 {
+    let (mut stay, mut rest) = (0.0, 0.0);
+    for (s2, p) in t.row_iter(s) {
+        if s2 == s {
+            stay += p;
+        } else {
+            rest += p * v[s2];
+        }
+    }
+    (r + g * rest) / (1.0 - g * stay)
 }
 
 /// The states of the graph with an edge `s → s'` wherever one of `ts` has `T(s'|s) > 0`, in
@@ -225,15 +232,7 @@ fn mdp_values(m: &TabularPomdp, opts: &BoundOptions) -> Result<(Vec<f64>, usize,
         for s in 0..ns {
             let mut best = f64::NEG_INFINITY;
             for (a, t) in ts.iter().enumerate() {
-                let (mut stay, mut rest) = (0.0, 0.0);
-                for (s2, p) in t.row_iter(s) {
-                    if s2 == s {
-                        stay += p;
-                    } else {
-                        rest += p * v[s2];
-                    }
-                }
-                best = best.max((m.reward(s, a) + g * rest) / (1.0 - g * stay));
+                best = best.max(solve_own(t, s, &v, m.reward(s, a), g));
             }
             residual = residual.max((best - v[s]).abs());
             v[s] = best;
