@@ -148,15 +148,18 @@ impl FactoredPolicy {
     /// The belief's support grouped by `x`: (x, [(y, b(x, y))]), in increasing `x`.
     fn by_x(&self, b: &[f64]) -> Vec<(usize, Vec<(usize, f64)>)> {
         let mut groups: Vec<(usize, Vec<(usize, f64)>)> = Vec::new();
+        // the group of each x met so far (a belief meets few, but may meet every one)
+        let mut group_of: std::collections::HashMap<usize, usize> = Default::default();
         for (s, &p) in b.iter().enumerate() {
             if p == 0.0 || s >= self.factors.n_states() {
                 continue;
             }
             let (x, y) = self.factors.split(s);
-            match groups.iter_mut().find(|(g, _)| *g == x) {
-                Some((_, entries)) => entries.push((y, p)),
-                None => groups.push((x, vec![(y, p)])),
-            }
+            let g = *group_of.entry(x).or_insert_with(|| {
+                groups.push((x, Vec::new()));
+                groups.len() - 1
+            });
+            groups[g].1.push((y, p));
         }
         groups.sort_by_key(|(x, _)| *x);
         groups
