@@ -140,7 +140,7 @@ pub fn blind_lower_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundR
     for (a, alpha) in alphas.iter_mut().enumerate() {
         let t = m.transition(a);
         let r = m.reward_vector(a);
-        let order = successors_first(&[t]);
+        let order = successors_first(t);
         let (mut k, mut residual) = (0, f64::INFINITY);
         while k < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
             residual = 0.0;
@@ -172,42 +172,33 @@ fn solve_own(t: &crate::SparseMatrix, s: usize, v: &[f64], r: f64, g: f64) -> f6
     (r + g * rest) / (1.0 - g * stay)
 }
 
-/// The states of the graph with an edge `s → s'` wherever one of `ts` has `T(s'|s) > 0`, in
-/// depth-first post-order: outside cycles, every state comes after its successors.
-fn successors_first(ts: &[&crate::SparseMatrix]) -> Vec<usize> {
-    let n = ts.first().map_or(0, |t| t.n_rows());
-    // 0: not reached, 1: on the path, 2: placed
-    let mut mark = vec![0u8; n];
+/// The states of `t`'s graph (an edge `s → s'` where `T(s'|s) > 0`) in depth-first post-order:
+/// outside cycles, every state comes after its successors.
+fn successors_first(t: &crate::SparseMatrix) -> Vec<usize> {
+    let n = t.n_rows();
+    let mut reached = vec![false; n];
     let mut order = Vec::with_capacity(n);
-    // (state, matrix, entry of its row) of each state on the path
-    let mut path: Vec<(usize, usize, usize)> = Vec::new();
+    // (state, next entry of its row) of each state on the path
+    let mut path: Vec<(usize, usize)> = Vec::new();
     for root in 0..n {
-        if mark[root] != 0 {
+        if reached[root] {
             continue;
         }
-        mark[root] = 1;
-        path.push((root, 0, 0));
-        while let Some(&(s, k, e)) = path.last() {
-            if k == ts.len() {
-                mark[s] = 2;
+        reached[root] = true;
+        path.push((root, 0));
+        while let Some(top) = path.last_mut() {
+            let (s, e) = *top;
+            let (cols, _) = t.row(s);
+            let Some(&c) = cols.get(e) else {
                 order.push(s);
                 path.pop();
                 continue;
-            }
-            let (cols, _) = ts[k].row(s);
-            if let Some(top) = path.last_mut() {
-                *top = if e + 1 < cols.len() {
-                    (s, k, e + 1)
-                } else {
-                    (s, k + 1, 0)
-                };
-            }
-            if let Some(&c) = cols.get(e) {
-                let s2 = c as usize;
-                if s2 < n && mark[s2] == 0 {
-                    mark[s2] = 1;
-                    path.push((s2, 0, 0));
-                }
+            };
+            top.1 += 1;
+            let s2 = c as usize;
+            if s2 < n && !reached[s2] {
+                reached[s2] = true;
+                path.push((s2, 0));
             }
         }
     }

@@ -168,14 +168,19 @@ impl FactoredPolicy {
     /// For each action, `Σ_x max_{α ∈ Γ_x, α's action a} α · b(x, ·)` over the values of `x` in
     /// the belief that have vectors (−∞ for an action missing from one of them).
     pub fn action_values(&self, b: &[f64]) -> Vec<f64> {
+        self.action_values_of(&self.by_x(b))
+    }
+
+    /// [`FactoredPolicy::action_values`] of a belief grouped by [`FactoredPolicy::by_x`].
+    fn action_values_of(&self, groups: &[(usize, Vec<(usize, f64)>)]) -> Vec<f64> {
         let mut total = vec![0.0; self.n_actions];
-        for (x, entries) in self.by_x(b) {
-            if self.per_x[x].actions.is_empty() {
+        for (x, entries) in groups {
+            if self.per_x[*x].actions.is_empty() {
                 continue;
             }
             let mut best = vec![f64::NEG_INFINITY; self.n_actions];
-            for (a, v) in self.vectors_at(x) {
-                let d: f64 = entries.iter().map(|&(y, p)| v[y] * p).sum();
+            for (a, v) in self.vectors_at(*x) {
+                let d = dot(v, entries);
                 if d > best[a] {
                     best[a] = d;
                 }
@@ -191,7 +196,7 @@ impl FactoredPolicy {
     fn best_at(&self, x: usize, entries: &[(usize, f64)]) -> Option<(usize, f64)> {
         let mut best: Option<(usize, f64)> = None;
         for (a, v) in self.vectors_at(x) {
-            let d: f64 = entries.iter().map(|&(y, p)| v[y] * p).sum();
+            let d = dot(v, entries);
             if best.is_none_or(|(_, m)| d > m) {
                 best = Some((a, d));
             }
@@ -207,7 +212,7 @@ impl FactoredPolicy {
                 return a;
             }
         }
-        let q = self.action_values(b);
+        let q = self.action_values_of(&groups);
         let mut best = (None, f64::NEG_INFINITY);
         for (a, &v) in q.iter().enumerate() {
             if v > best.1 {
@@ -241,6 +246,11 @@ impl FactoredPolicy {
             })
             .sum()
     }
+}
+
+/// `v · b(x, ·)` over the entries `(y, b(x, y))`.
+fn dot(v: &[f64], entries: &[(usize, f64)]) -> f64 {
+    entries.iter().map(|&(y, p)| v[y] * p).sum()
 }
 
 impl Policy<Vec<f64>> for &FactoredPolicy {
