@@ -149,6 +149,16 @@ impl BeliefIndex {
             }
         }
     }
+
+    /// Bytes held (the tables' buckets, at a byte of control each).
+    pub fn memory_bytes(&self) -> usize {
+        self.first.capacity() * 17
+            + self
+                .more
+                .values()
+                .map(|v| 17 + 24 + v.capacity() * 4)
+                .sum::<usize>()
+    }
 }
 
 /// Scratch space for successor computations over a model with `n` states.

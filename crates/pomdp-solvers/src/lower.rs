@@ -465,14 +465,21 @@ pub struct LowerBound {
 /// ids, so while the recorded vector is still in the set the best now is the better of it and
 /// the best of those added since: a record is brought up to date reading only the new vectors,
 /// whatever was removed in between (only the recorded vector's own removal forces a full scan).
+///
+/// Ids are held in 32 bits (16 bytes a record, a solver keeps one per belief of its tree and
+/// per posterior of a revisited one); a record whose ids do not fit names no vector, and
+/// its refresh reads every vector, as a first record would.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Record {
-    id: u64,
+    id: u32,
+    newest: u32,
     value: f64,
-    newest: u64,
 }
 
 impl Record {
+    /// The id of a record that names no vector (its ids did not fit in 32 bits).
+    const UNKNOWN: u32 = u32::MAX;
+
     /// The value recorded.
     pub fn value(&self) -> f64 {
         self.value
@@ -526,19 +533,27 @@ impl Snapshot {
         }
     }
 
-    /// The record at the belief alone, the posteriors' left out (a later refresh records them
-    /// afresh: the same records, for more work).
-    pub fn only_at(self) -> Self {
+    /// A snapshot of the record at the belief alone, the posteriors' left out (a later refresh
+    /// records them afresh: the same records, for more work).
+    pub fn at_only(at: Record) -> Self {
         Snapshot {
-            at: self.at,
+            at,
             records: Box::new([]),
             spans: Box::new([]),
         }
     }
 
+    /// This snapshot with `at` as the record at the belief (one brought up to date since).
+    pub fn with_at(mut self, at: Record) -> Self {
+        self.at = at;
+        self
+    }
+
     /// Bytes held.
     pub fn bytes(&self) -> usize {
-        std::mem::size_of::<Self>() + self.records.len() * 24 + self.spans.len() * 8
+        std::mem::size_of::<Self>()
+            + std::mem::size_of_val(&*self.records)
+            + std::mem::size_of_val(&*self.spans)
     }
 }
 
@@ -755,18 +770,24 @@ impl LowerBound {
 
     /// The record of vector `i` worth `value` at a belief, now.
     fn record_of(&self, (i, value): (usize, f64)) -> Record {
-        Record {
-            id: self.alphas.ids[i],
-            value,
-            newest: self.alphas.newest(),
+        match (
+            u32::try_from(self.alphas.ids[i]),
+            u32::try_from(self.alphas.newest()),
+        ) {
+            (Ok(id), Ok(newest)) if id != Record::UNKNOWN => Record { id, newest, value },
+            _ => Record {
+                id: Record::UNKNOWN,
+                newest: 0,
+                value,
+            },
         }
     }
 
     /// The best vector (its index now) and value at `b`, and the record brought up to date,
     /// from a record taken at `b` (exactly what [`LowerBound::best`] gives, ties included).
     pub fn refresh(&self, b: &SparseBelief, r: &Record) -> ((usize, f64), Record) {
-        let found = if self.alphas.sorted {
-            self.alphas.ids.binary_search(&r.id).ok()
+        let found = if self.alphas.sorted && r.id != Record::UNKNOWN {
+            self.alphas.ids.binary_search(&u64::from(r.id)).ok()
         } else {
             None
         };
@@ -774,7 +795,10 @@ impl LowerBound {
             let best = self.best(b);
             return (best, self.record_of(best));
         };
-        let start = self.alphas.ids.partition_point(|&id| id <= r.newest);
+        let start = self
+            .alphas
+            .ids
+            .partition_point(|&id| id <= u64::from(r.newest));
         self.work
             .set(self.work.get() + ((self.len() - start) * b.entries.len()) as u64);
         let new = self.alphas.best_from(b, start);

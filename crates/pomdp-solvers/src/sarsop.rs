@@ -45,7 +45,7 @@ use barkeep_pomdp::TabularPomdp;
 use crate::belief::{BeliefIndex, SparseBelief, Successors, Workspace};
 use crate::classes::StateClasses;
 use crate::error::{Result, SolverError};
-use crate::lower::{LowerBound, Snapshot};
+use crate::lower::{LowerBound, Record, Snapshot};
 use crate::solver::{Solver, Stats};
 use crate::upper::UpperBound;
 use std::sync::Arc;
@@ -169,7 +169,7 @@ pub struct Sarsop<'m> {
     b0: SparseBelief,
     /// The beliefs the trials went on from, once each (by their rounded key): the vectors are
     /// pruned at these.
-    sampled: Vec<Sampled>,
+    sampled: SampledSet,
     /// The sampled beliefs by a hash of their rounded key (compared on a match: no copy).
     sampled_keys: BeliefIndex,
     tree: Tree,
@@ -288,37 +288,62 @@ impl Bins {
     }
 }
 
-/// A sampled belief: in the tree, or by itself.
-enum Sampled {
-    Node(usize),
-    Belief(SparseBelief),
+/// The beliefs the trials went on from: tree nodes with the tree, copies without it.
+enum SampledSet {
+    Nodes(Vec<u32>),
+    Beliefs(Vec<SparseBelief>),
+}
+
+impl SampledSet {
+    fn len(&self) -> usize {
+        match self {
+            SampledSet::Nodes(v) => v.len(),
+            SampledSet::Beliefs(v) => v.len(),
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
 }
 
 /// SARSOP's belief tree: every belief a trial reached, once (equal beliefs share a node, so it
-/// is a graph). Nodes are found by a hash of the belief's exact bits, then compared.
+/// is a graph). Nodes are found by a hash of the belief's exact bits, then compared. What a
+/// node holds beyond its belief is kept small and out of line (the tree is most of a long
+/// solve's memory: a node per belief reached, most of them reached once).
 #[derive(Default)]
 struct Tree {
     nodes: Vec<TreeNode>,
     index: BeliefIndex,
+    /// The actions pruned at each node, as bits: `words` words per node.
+    pruned: Vec<u64>,
+    words: usize,
+    /// For each pruned branch (node, action), the best lower Q it was found below (what
+    /// [`Sarsop::pruning_is_justified`] checks).
+    floors: Vec<(u32, u32, f64)>,
 }
 
 /// A node of the belief tree.
 struct TreeNode {
     /// The belief (shared with the upper bound's point there, if it has one).
     b: Arc<SparseBelief>,
-    /// The lower bound's records at the belief and its posteriors, from the last visit (taken
-    /// out during a visit).
-    snap: Option<Snapshot>,
-    /// The actions pruned here.
-    pruned: Vec<bool>,
-    /// For each pruned action, the best lower Q it was found below (what
-    /// [`Sarsop::pruning_is_justified`] checks).
-    floors: Vec<(usize, f64)>,
+    /// The lower bound's record at the belief from the last visit (none before the first).
+    at: Option<Record>,
+    /// Its records at the posteriors too, once the belief has been reached twice (most beliefs
+    /// are never reached again; their posteriors' records would be most of the tree).
+    posts: Option<Box<Snapshot>>,
 }
 
 impl Tree {
+    fn new(n_actions: usize) -> Self {
+        Tree {
+            words: n_actions.div_ceil(64),
+            ..Tree::default()
+        }
+    }
+
     /// The node of `b`, made if there is none.
-    fn node(&mut self, b: &SparseBelief, n_actions: usize) -> usize {
+    fn node(&mut self, b: &SparseBelief) -> usize {
         let nodes = &self.nodes;
         if let Some(i) = self.index.find(b, |i| nodes[i as usize].b.same_bits(b)) {
             return i as usize;
@@ -327,22 +352,62 @@ impl Tree {
         self.index.insert(b, i as u32);
         self.nodes.push(TreeNode {
             b: Arc::new(b.clone()),
-            snap: None,
-            pruned: vec![false; n_actions],
-            floors: Vec::new(),
+            at: None,
+            posts: None,
         });
+        self.pruned.resize(self.pruned.len() + self.words, 0);
         i
     }
 
+    fn is_pruned(&self, id: usize, a: usize) -> bool {
+        self.pruned[id * self.words + a / 64] >> (a % 64) & 1 == 1
+    }
+
+    /// The actions pruned at node `id`, as flags.
+    fn pruned_flags(&self, id: usize, n_actions: usize) -> Vec<bool> {
+        (0..n_actions).map(|a| self.is_pruned(id, a)).collect()
+    }
+
+    /// Marks `a` pruned at node `id`, below the lower Q `floor`.
+    fn prune(&mut self, id: usize, a: usize, floor: f64) {
+        self.pruned[id * self.words + a / 64] |= 1 << (a % 64);
+        self.floors.push((id as u32, a as u32, floor));
+    }
+
+    /// The records from node `id`'s last visit, taken out for a visit.
+    fn take_snapshot(&mut self, id: usize) -> Option<Snapshot> {
+        let node = &mut self.nodes[id];
+        let at = node.at.take()?;
+        Some(match node.posts.take() {
+            Some(posts) => posts.with_at(at),
+            None => Snapshot::at_only(at),
+        })
+    }
+
+    /// Puts back the records of a visit to node `id`: after a first visit only the belief's own
+    /// (what the pruning of vectors reads); a second visit records the posteriors afresh, the
+    /// same records for more work.
+    fn put_snapshot(&mut self, id: usize, snap: Snapshot, first_visit: bool) {
+        let node = &mut self.nodes[id];
+        node.at = Some(snap.at);
+        node.posts = (!first_visit).then(|| Box::new(snap));
+    }
+
     fn memory_bytes(&self) -> usize {
-        self.nodes
+        let nodes: usize = self
+            .nodes
             .iter()
             .map(|n| {
-                let posts: usize = n.snap.as_ref().map_or(0, |s| s.bytes());
-                // the belief, the records, the flags, the index
-                n.b.entries.len() * 16 + posts + n.pruned.len() + n.floors.len() * 16 + 184
+                let posts = n.posts.as_ref().map_or(0, |s| s.bytes());
+                // the belief (its Arc and Vec headers too), the records
+                n.b.entries.len() * 16 + 56 + posts
             })
-            .sum()
+            .sum();
+        nodes
+            + self.index.memory_bytes()
+            + self.nodes.capacity() * std::mem::size_of::<TreeNode>()
+            + self.pruned.capacity() * 8
+            + self.floors.capacity() * 16
     }
 }
 
@@ -395,9 +460,13 @@ impl<'m> Sarsop<'m> {
             upper,
             ws: Workspace::new(m),
             b0,
-            sampled: Vec::new(),
+            sampled: if cfg.belief_tree {
+                SampledSet::Nodes(Vec::new())
+            } else {
+                SampledSet::Beliefs(Vec::new())
+            },
             sampled_keys: BeliefIndex::default(),
-            tree: Tree::default(),
+            tree: Tree::new(m.n_actions()),
             pruned_branches: 0,
             memory: std::cell::Cell::new((0, 0)),
             trials: 0,
@@ -420,14 +489,11 @@ impl<'m> Sarsop<'m> {
         }
         let bytes = self.lower.memory_bytes()
             + self.upper.memory_bytes()
-            + self
-                .sampled
-                .iter()
-                .map(|s| match s {
-                    Sampled::Belief(b) => b.entries.len() * 16 * 3 + 64,
-                    Sampled::Node(_) => 64,
-                })
-                .sum::<usize>()
+            + match &self.sampled {
+                SampledSet::Beliefs(v) => v.iter().map(|b| b.entries.len() * 16 * 3 + 64).sum(),
+                SampledSet::Nodes(v) => v.capacity() * 4,
+            }
+            + self.sampled_keys.memory_bytes()
             + self.tree.memory_bytes()
             + self.bins.as_ref().map_or(0, Bins::memory_bytes);
         self.memory.set((self.trials, bytes));
@@ -454,17 +520,15 @@ impl<'m> Sarsop<'m> {
     /// values only fall, so an upper Q that was a valid bound when it pruned must still be below;
     /// a check for tests.
     pub fn pruning_is_justified(&mut self) -> bool {
-        for id in 0..self.tree.nodes.len() {
-            if self.tree.nodes[id].floors.is_empty() {
-                continue;
-            }
-            let b = self.tree.nodes[id].b.clone();
+        let mut floors = self.tree.floors.clone();
+        floors.sort_by_key(|&(id, a, _)| (id, a));
+        for branches in floors.chunk_by(|x, y| x.0 == y.0) {
+            let b = self.tree.nodes[branches[0].0 as usize].b.clone();
             let succ = self.ws.all_successors(self.m, &b);
             let q_upper = self.upper.q_values(self.m, &b, &succ);
-            if self.tree.nodes[id]
-                .floors
+            if branches
                 .iter()
-                .any(|&(a, floor)| q_upper[a] >= floor)
+                .any(|&(_, a, floor)| q_upper[a as usize] >= floor)
             {
                 return false;
             }
@@ -477,13 +541,12 @@ impl<'m> Sarsop<'m> {
     fn expand(&mut self, b: SparseBelief) -> Node {
         let n_actions = self.m.n_actions();
         let (id, b, pruned, old) = if self.cfg.belief_tree {
-            let id = self.tree.node(&b, n_actions);
-            let node = &mut self.tree.nodes[id];
+            let id = self.tree.node(&b);
             (
                 Some(id),
-                node.b.clone(),
-                node.pruned.clone(),
-                node.snap.take(),
+                self.tree.nodes[id].b.clone(),
+                self.tree.pruned_flags(id, n_actions),
+                self.tree.take_snapshot(id),
             )
         } else {
             (None, Arc::new(b), vec![false; n_actions], None)
@@ -559,11 +622,11 @@ impl<'m> Sarsop<'m> {
         }
     }
 
-    /// The belief of a sampled entry.
-    fn sampled_belief<'a>(&'a self, s: &'a Sampled) -> &'a SparseBelief {
-        match s {
-            Sampled::Node(id) => &self.tree.nodes[*id].b,
-            Sampled::Belief(b) => b,
+    /// The belief of sampled entry `i`.
+    fn sampled_belief(&self, i: usize) -> &SparseBelief {
+        match &self.sampled {
+            SampledSet::Nodes(v) => &self.tree.nodes[v[i] as usize].b,
+            SampledSet::Beliefs(v) => &v[i],
         }
     }
 
@@ -572,16 +635,18 @@ impl<'m> Sarsop<'m> {
         let mut h = std::hash::DefaultHasher::new();
         std::hash::Hash::hash(&key, &mut h);
         let h = std::hash::Hasher::finish(&h);
-        let seen = self.sampled_keys.find_hashed(h, |i| {
-            self.sampled_belief(&self.sampled[i as usize]).key() == key
-        });
+        let seen = self
+            .sampled_keys
+            .find_hashed(h, |i| self.sampled_belief(i as usize).key() == key);
         if seen.is_none() {
             self.sampled_keys
                 .insert_hashed(h, self.sampled.len() as u32);
-            self.sampled.push(match node.id {
-                Some(id) => Sampled::Node(id),
-                None => Sampled::Belief((*node.b).clone()),
-            });
+            match (&mut self.sampled, node.id) {
+                (SampledSet::Nodes(v), Some(id)) => v.push(id as u32),
+                (SampledSet::Beliefs(v), _) => v.push((*node.b).clone()),
+                // a node id exists exactly when there is a tree, which samples nodes
+                (SampledSet::Nodes(_), None) => {}
+            }
         }
     }
 
@@ -589,34 +654,24 @@ impl<'m> Sarsop<'m> {
     /// is brought up to date (reading only the vectors added since its last visit) instead of
     /// every vector being read at every belief.
     fn prune_vectors(&mut self) {
-        if !self.cfg.belief_tree {
-            let mut beliefs: Vec<SparseBelief> = self
-                .sampled
-                .iter()
-                .map(|s| self.sampled_belief(s).clone())
-                .collect();
-            beliefs.push(self.b0.clone());
-            self.lower.prune(&beliefs);
-            return;
-        }
+        let ids: Vec<usize> = match &self.sampled {
+            SampledSet::Beliefs(v) => {
+                let mut beliefs = v.clone();
+                beliefs.push(self.b0.clone());
+                self.lower.prune(&beliefs);
+                return;
+            }
+            SampledSet::Nodes(v) => v.iter().map(|&id| id as usize).collect(),
+        };
         self.lower.compact();
-        let root = self.tree.node(&self.b0, self.m.n_actions());
-        let mut ids: Vec<usize> = self
-            .sampled
-            .iter()
-            .filter_map(|s| match s {
-                Sampled::Node(id) => Some(*id),
-                Sampled::Belief(_) => None,
-            })
-            .collect();
-        ids.push(root);
-        let mut keep = Vec::with_capacity(ids.len());
-        for id in ids {
+        let root = self.tree.node(&self.b0);
+        let mut keep = Vec::with_capacity(ids.len() + 1);
+        for id in ids.into_iter().chain([root]) {
             let node = &mut self.tree.nodes[id];
-            let best = match node.snap.as_mut() {
-                Some(snap) => {
-                    let (best, at) = self.lower.refresh(&node.b, &snap.at);
-                    snap.at = at;
+            let best = match node.at.as_mut() {
+                Some(at) => {
+                    let (best, now) = self.lower.refresh(&node.b, at);
+                    *at = now;
                     best
                 }
                 None => self.lower.best(&node.b),
@@ -673,11 +728,9 @@ impl<'m> Sarsop<'m> {
             return;
         };
         let tolerance = 1e-9 * (1.0 + ql.abs());
-        let node = &mut self.tree.nodes[id];
         for (a, &q) in q_upper.iter().enumerate() {
-            if !node.pruned[a] && q < ql - tolerance {
-                node.pruned[a] = true;
-                node.floors.push((a, ql));
+            if !self.tree.is_pruned(id, a) && q < ql - tolerance {
+                self.tree.prune(id, a, ql);
                 self.pruned_branches += 1;
             }
         }
@@ -808,7 +861,7 @@ impl<'m> Sarsop<'m> {
                 break;
             }
             let i = rand::Rng::random_range(&mut self.rng, 0..self.sampled.len());
-            let b = self.sampled_belief(&self.sampled[i]).clone();
+            let b = self.sampled_belief(i).clone();
             let succ = self.ws.all_successors(self.m, &b);
             self.improve_lower(&b, &succ, None);
             self.backups += 1;
@@ -844,16 +897,10 @@ impl<'m> Sarsop<'m> {
         self.stalled = !progressed;
         // the raw bounds: if they ever crossed, the executor says so instead of a zero gap
         self.bounds = (l, u);
-        // the records go back to the tree for the next visit; after a first visit only the
-        // belief's own (what the pruning of vectors reads): most beliefs are never reached
-        // again, and a second visit records the posteriors afresh, the same records for more work
+        // the records go back to the tree for the next visit
         for node in path {
             if let Some(id) = node.id {
-                self.tree.nodes[id].snap = Some(if node.first_visit {
-                    node.lower.only_at()
-                } else {
-                    node.lower
-                });
+                self.tree.put_snapshot(id, node.lower, node.first_visit);
             }
         }
     }

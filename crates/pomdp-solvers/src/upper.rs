@@ -18,19 +18,23 @@ pub struct UpperBound {
     points: Vec<(Arc<SparseBelief>, f64, f64)>,
     /// The points by `δ_i = value − corners(b_i)`, most negative first (a point whose δ is not
     /// below the best candidate so far cannot improve it, nor can any after it), with what the
-    /// scan reads before the point's entries, so that the scan runs through one array.
+    /// scan reads before the point's entries, so that the scan runs through one array. With
+    /// classes, only the points inside no class (the others are in `by_class`).
     order: Vec<ScanEntry>,
     /// For each point, the positions of its support entries, most likely states first (the
     /// scan reads them in this order: their ratios tend to be the smallest, so the scan of a point
     /// that cannot win stops sooner). Positions, not a second copy with inverse probabilities:
     /// a quarter of the bytes, for a division in the scan (the same values: RockSample 7,8's
-    /// 1500 trials end at the same bounds to the last bit, 15 % slower).
-    by_likelihood: Vec<Box<[u32]>>,
+    /// 1500 trials end at the same bounds to the last bit, 15 % slower). Point `i`'s are at
+    /// `by_likelihood_start[i]..`, as many as its entries.
+    by_likelihood: Positions,
+    by_likelihood_start: Vec<usize>,
     /// The points by [`SparseBelief::exact_hash`] (compared on a match).
     index: BeliefIndex,
-    /// With [`StateClasses`]: per class, the entries of the points inside it, in `order`'s
-    /// order. A belief inside a class is scanned against its class's points only: every other
-    /// point's support leaves the belief's, so its ratio is zero and it cannot win.
+    /// With [`StateClasses`]: per class, the entries of the points inside it, by δ as in
+    /// `order`. A belief inside a class is scanned against its class's points only: every other
+    /// point's support leaves the belief's, so its ratio is zero and it cannot win. A belief
+    /// across classes is scanned against every list (each point is in one list only).
     classes: Option<Arc<StateClasses>>,
     by_class: Vec<Vec<ScanEntry>>,
     scratch: Vec<f64>,
@@ -47,6 +51,70 @@ struct ScanEntry {
     /// zero and it is skipped without reading its entries.
     signature: u128,
     point: u32,
+}
+
+/// Positions inside a belief's entries, in one array for all points: 16 bits each when no belief
+/// can hold more entries than that (models of at most 65 536 states), 32 otherwise.
+#[derive(Debug, Clone)]
+enum Positions {
+    Short(Vec<u16>),
+    Long(Vec<u32>),
+}
+
+impl Positions {
+    fn for_states(n: usize) -> Self {
+        if n <= 1 << 16 {
+            Positions::Short(Vec::new())
+        } else {
+            Positions::Long(Vec::new())
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Positions::Short(v) => v.len(),
+            Positions::Long(v) => v.len(),
+        }
+    }
+
+    fn extend(&mut self, order: &[u32]) {
+        match self {
+            Positions::Short(v) => v.extend(order.iter().map(|&k| k as u16)),
+            Positions::Long(v) => v.extend_from_slice(order),
+        }
+    }
+
+    fn bytes(&self) -> usize {
+        match self {
+            Positions::Short(v) => v.capacity() * 2,
+            Positions::Long(v) => v.capacity() * 4,
+        }
+    }
+}
+
+/// `φ = min_s b(s) / b_i(s)` over a point's entries (read most likely first, through `order`),
+/// `scratch` holding the query belief densely; the scan stops once `φ δ` cannot be below `best`.
+fn sawtooth_ratio<K: Copy + Into<u32>>(
+    order: &[K],
+    entries: &[(u32, f64)],
+    scratch: &[f64],
+    delta: f64,
+    best: f64,
+) -> f64 {
+    let mut phi = f64::INFINITY;
+    for &k in order {
+        let (s, p) = entries[k.into() as usize];
+        let r = scratch[s as usize] / p;
+        if r < phi {
+            phi = r;
+            // φ only falls from here, so φ·δ only rises: once it is no better than the best
+            // candidate, this point cannot win
+            if phi * delta >= best {
+                break;
+            }
+        }
+    }
+    phi
 }
 
 /// The support of `b` as 128 bits (bit `s mod 128` for each state `s` it holds).
@@ -101,7 +169,8 @@ impl UpperBound {
             corners,
             points: Vec::new(),
             order: Vec::new(),
-            by_likelihood: Vec::new(),
+            by_likelihood: Positions::for_states(n),
+            by_likelihood_start: Vec::new(),
             index: BeliefIndex::default(),
             classes: None,
             by_class: Vec::new(),
@@ -155,38 +224,39 @@ impl UpperBound {
         }
         let sig = support_signature(b);
         let mut best = 0.0f64;
-        let order = match self.classes.as_ref().and_then(|c| c.class_of(b)) {
-            Some(c) => &self.by_class[c as usize],
-            None => &self.order,
-        };
-        for e in order {
-            let delta = e.delta;
-            if delta >= best {
-                break;
-            }
-            self.work += 1;
-            if e.signature & !sig != 0 {
-                continue;
-            }
-            let entries = &self.points[e.point as usize].0.entries;
-            let order = &self.by_likelihood[e.point as usize];
-            let mut phi = f64::INFINITY;
-            self.work += order.len() as u64;
-            for &k in order.iter() {
-                let (s, p) = entries[k as usize];
-                let r = self.scratch[s as usize] / p;
-                if r < phi {
-                    phi = r;
-                    // φ only falls from here, so φ·δ only rises: once it is no better than the
-                    // best candidate, this point cannot win
-                    if phi * delta >= best {
-                        break;
-                    }
+        // a belief across classes reads every class's list after the points across classes
+        let (first, rest): (&[ScanEntry], &[Vec<ScanEntry>]) =
+            match self.classes.as_ref().and_then(|c| c.class_of(b)) {
+                Some(c) => (&self.by_class[c as usize], &[]),
+                None => (&self.order, &self.by_class),
+            };
+        for list in std::iter::once(first).chain(rest.iter().map(Vec::as_slice)) {
+            for e in list {
+                let delta = e.delta;
+                if delta >= best {
+                    break;
                 }
-            }
-            let cand = phi * delta;
-            if cand < best {
-                best = cand;
+                self.work += 1;
+                if e.signature & !sig != 0 {
+                    continue;
+                }
+                let i = e.point as usize;
+                let entries = &self.points[i].0.entries;
+                let start = self.by_likelihood_start[i];
+                let end = start + entries.len();
+                self.work += entries.len() as u64;
+                let phi = match &self.by_likelihood {
+                    Positions::Short(v) => {
+                        sawtooth_ratio(&v[start..end], entries, &self.scratch, delta, best)
+                    }
+                    Positions::Long(v) => {
+                        sawtooth_ratio(&v[start..end], entries, &self.scratch, delta, best)
+                    }
+                };
+                let cand = phi * delta;
+                if cand < best {
+                    best = cand;
+                }
             }
         }
         for &(s, _) in &b.entries {
@@ -353,10 +423,7 @@ impl UpperBound {
         let i = match found {
             Some(i) => {
                 self.points[i].1 = v;
-                self.order.retain(|e| e.point as usize != i);
-                if let Some(c) = self.class_of_point(i) {
-                    self.by_class[c].retain(|e| e.point as usize != i);
-                }
+                self.list_of(i).retain(|e| e.point as usize != i);
                 i
             }
             None => {
@@ -364,7 +431,8 @@ impl UpperBound {
                 self.index.insert(b, i as u32);
                 let mut order: Vec<u32> = (0..b.entries.len() as u32).collect();
                 order.sort_by(|&x, &y| b.entries[y as usize].1.total_cmp(&b.entries[x as usize].1));
-                self.by_likelihood.push(order.into_boxed_slice());
+                self.by_likelihood_start.push(self.by_likelihood.len());
+                self.by_likelihood.extend(&order);
                 self.points.push((share(), v, corner));
                 i
             }
@@ -375,13 +443,9 @@ impl UpperBound {
             signature,
             point: i as u32,
         };
-        let at = self.order.partition_point(|e| e.delta < delta);
-        self.order.insert(at, entry);
-        if let Some(c) = self.class_of_point(i) {
-            let list = &mut self.by_class[c];
-            let at = list.partition_point(|e| e.delta < delta);
-            list.insert(at, entry);
-        }
+        let list = self.list_of(i);
+        let at = list.partition_point(|e| e.delta < delta);
+        list.insert(at, entry);
         v
     }
 
@@ -410,34 +474,48 @@ impl UpperBound {
         fell
     }
 
+    /// The scan list that holds point `i`: its class's, or the list of points across classes.
+    fn list_of(&mut self, i: usize) -> &mut Vec<ScanEntry> {
+        match self.class_of_point(i) {
+            Some(c) => &mut self.by_class[c],
+            None => &mut self.order,
+        }
+    }
+
     fn resort(&mut self) {
-        for e in &mut self.order {
+        let mut all = std::mem::take(&mut self.order);
+        for list in &mut self.by_class {
+            all.append(list);
+        }
+        for e in &mut all {
             let (_, v, c) = &self.points[e.point as usize];
             e.delta = v - c;
         }
-        self.order.sort_by(|a, b| a.delta.total_cmp(&b.delta));
-        if self.classes.is_some() {
-            for list in &mut self.by_class {
-                list.clear();
-            }
-            for k in 0..self.order.len() {
-                let e = self.order[k];
-                if let Some(c) = self.class_of_point(e.point as usize) {
-                    self.by_class[c].push(e);
-                }
-            }
+        all.sort_by(|a, b| a.delta.total_cmp(&b.delta));
+        if self.classes.is_none() {
+            self.order = all;
+            return;
+        }
+        for e in all {
+            self.list_of(e.point as usize).push(e);
         }
     }
 
     /// Bytes held.
     pub fn memory_bytes(&self) -> usize {
+        let lists: usize =
+            self.order.capacity() + self.by_class.iter().map(Vec::capacity).sum::<usize>();
         self.corners.len() * 8
             + self
                 .points
                 .iter()
-                .map(|(b, _, _)| b.entries.len() * (16 + 4) + 64)
+                .map(|(b, _, _)| b.entries.len() * 16 + 64)
                 .sum::<usize>()
-            + self.points.len() * 40
+            + self.points.capacity() * std::mem::size_of::<(Arc<SparseBelief>, f64, f64)>()
+            + lists * std::mem::size_of::<ScanEntry>()
+            + self.by_likelihood.bytes()
+            + self.by_likelihood_start.capacity() * 8
+            + self.index.memory_bytes()
     }
 }
 
