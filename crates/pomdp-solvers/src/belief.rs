@@ -108,6 +108,110 @@ impl SparseBelief {
     }
 }
 
+/// A belief as a solver keeps it for long (SARSOP's tree nodes and upper-bound points, shared):
+/// one allocation of 64-bit words, the probabilities' bits followed by the states packed four to
+/// a word (two when a state passes 65 535). 10 bytes an entry instead of [`SparseBelief`]'s 16,
+/// and no second allocation; the same entries in the same order, so sums over it are the same to
+/// the bit.
+#[derive(Debug, Clone)]
+pub struct PackedBelief(std::sync::Arc<[u64]>);
+
+impl PackedBelief {
+    /// The bit of the header word saying the states are 32-bit.
+    const WIDE: u64 = 1 << 63;
+
+    /// `b`, packed.
+    pub fn new(b: &SparseBelief) -> Self {
+        let n = b.entries.len();
+        let wide = b.entries.iter().any(|e| e.0 > u32::from(u16::MAX));
+        let per = if wide { 2 } else { 4 };
+        let mut words = Vec::with_capacity(1 + n + n.div_ceil(per));
+        words.push(n as u64 | if wide { Self::WIDE } else { 0 });
+        words.extend(b.entries.iter().map(|e| e.1.to_bits()));
+        for chunk in b.entries.chunks(per) {
+            let bits = 64 / per;
+            words.push(
+                chunk
+                    .iter()
+                    .enumerate()
+                    .fold(0u64, |w, (j, &(s, _))| w | u64::from(s) << (j * bits)),
+            );
+        }
+        PackedBelief(words.into())
+    }
+
+    /// Entries in the support.
+    #[inline]
+    pub fn len(&self) -> usize {
+        (self.0[0] & !Self::WIDE) as usize
+    }
+
+    /// True when the support is empty.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The `k`-th entry's probability.
+    #[inline]
+    pub fn prob(&self, k: usize) -> f64 {
+        f64::from_bits(self.0[1 + k])
+    }
+
+    /// The `k`-th entry's state.
+    #[inline]
+    pub fn state(&self, k: usize) -> u32 {
+        let states = 1 + self.len();
+        if self.0[0] & Self::WIDE != 0 {
+            (self.0[states + k / 2] >> (32 * (k % 2))) as u32
+        } else {
+            u32::from((self.0[states + k / 4] >> (16 * (k % 4))) as u16)
+        }
+    }
+
+    /// The probabilities' bits, the packed states and whether they are 32-bit (for loops that
+    /// read entries out of order).
+    #[inline]
+    pub(crate) fn parts(&self) -> (&[u64], &[u64], bool) {
+        let n = self.len();
+        (
+            &self.0[1..1 + n],
+            &self.0[1 + n..],
+            self.0[0] & Self::WIDE != 0,
+        )
+    }
+
+    /// The entries, `(state, probability)`, in order.
+    pub fn iter(&self) -> impl Iterator<Item = (u32, f64)> + '_ {
+        (0..self.len()).map(|k| (self.state(k), self.prob(k)))
+    }
+
+    /// Unpacked.
+    pub fn to_sparse(&self) -> SparseBelief {
+        SparseBelief {
+            entries: self.iter().collect(),
+        }
+    }
+
+    /// `Σ b(s) v(s)`, summed as [`SparseBelief::dot`] sums.
+    pub fn dot(&self, v: &[f64]) -> f64 {
+        self.iter().map(|(s, p)| p * v[s as usize]).sum()
+    }
+
+    /// Whether it holds exactly `b` (the same support, the same bits).
+    pub fn same_bits(&self, b: &SparseBelief) -> bool {
+        self.len() == b.entries.len()
+            && b.entries
+                .iter()
+                .enumerate()
+                .all(|(k, &(s, p))| self.state(k) == s && self.0[1 + k] == p.to_bits())
+    }
+
+    /// Bytes held (the shared allocation's counts included).
+    pub fn bytes(&self) -> usize {
+        16 + self.0.len() * 8
+    }
+}
+
 /// Beliefs kept elsewhere (a solver's points or nodes, by number), found by
 /// [`SparseBelief::exact_hash`] and then compared by the caller: the index holds no copy of them.
 #[derive(Debug, Clone, Default)]
@@ -326,6 +430,33 @@ pub(crate) fn random_belief(
 mod tests {
     use super::*;
     use barkeep_pomdp::gen::Builtin;
+
+    #[test]
+    fn a_packed_belief_holds_the_same_entries_narrow_and_wide() {
+        let mut rng = barkeep_pomdp::rng::rng_for(11, 0);
+        for n in [1usize, 3, 4, 5, 9, 70_000] {
+            let b = random_belief(&mut rng, n, (4.0 / n as f64).clamp(0.002, 1.0), 0.5);
+            let packed = PackedBelief::new(&b);
+            assert_eq!(packed.to_sparse(), b);
+            assert!(packed.same_bits(&b));
+            let v: Vec<f64> = (0..n).map(|s| (s as f64).sin()).collect();
+            assert_eq!(packed.dot(&v).to_bits(), b.dot(&v).to_bits());
+            let mut other = b.clone();
+            other.entries[0].1 = f64::from_bits(other.entries[0].1.to_bits() ^ 1);
+            assert!(!packed.same_bits(&other));
+        }
+        // a state past 16 bits makes the states 32-bit: 1 + 2 probabilities + 1 word of states
+        let wide = SparseBelief {
+            entries: vec![(3, 0.5), (70_000, 0.5)],
+        };
+        let packed = PackedBelief::new(&wide);
+        assert_eq!(packed.bytes(), 16 + 4 * 8);
+        assert_eq!(packed.state(1), 70_000);
+        assert_eq!(
+            PackedBelief::new(&SparseBelief { entries: vec![] }).len(),
+            0
+        );
+    }
 
     #[test]
     fn tiger_successors() {

@@ -208,11 +208,13 @@ impl StateClasses {
 
     /// The class that holds all of `b`, if one does.
     pub fn class_of(&self, b: &SparseBelief) -> Option<u32> {
-        let (&(s0, _), rest) = b.entries.split_first()?;
-        let c = self.of[s0 as usize];
-        rest.iter()
-            .all(|&(s, _)| self.of[s as usize] == c)
-            .then_some(c)
+        self.class_of_states(b.entries.iter().map(|e| e.0))
+    }
+
+    /// The class holding every state of `support`, if there is one (none for an empty one).
+    pub fn class_of_states(&self, mut support: impl Iterator<Item = u32>) -> Option<u32> {
+        let c = self.of[support.next()? as usize];
+        support.all(|s| self.of[s as usize] == c).then_some(c)
     }
 }
 

@@ -42,7 +42,7 @@ use barkeep_pomdp::bounds::Cancel;
 use barkeep_pomdp::policy::AlphaVectorPolicy;
 use barkeep_pomdp::TabularPomdp;
 
-use crate::belief::{BeliefIndex, SparseBelief, Successors, Workspace};
+use crate::belief::{BeliefIndex, PackedBelief, SparseBelief, Successors, Workspace};
 use crate::classes::StateClasses;
 use crate::error::{Result, SolverError};
 use crate::lower::{LowerBound, Record, Snapshot};
@@ -325,8 +325,8 @@ struct Tree {
 
 /// A node of the belief tree.
 struct TreeNode {
-    /// The belief (shared with the upper bound's point there, if it has one).
-    b: Arc<SparseBelief>,
+    /// The belief, packed (shared with the upper bound's point there, if it has one).
+    b: PackedBelief,
     /// The lower bound's record at the belief from the last visit (none before the first).
     at: Option<Record>,
     /// Its records at the posteriors too, once the belief has been reached twice (most beliefs
@@ -351,7 +351,7 @@ impl Tree {
         let i = self.nodes.len();
         self.index.insert(b, i as u32);
         self.nodes.push(TreeNode {
-            b: Arc::new(b.clone()),
+            b: PackedBelief::new(b),
             at: None,
             posts: None,
         });
@@ -399,8 +399,8 @@ impl Tree {
             .iter()
             .map(|n| {
                 let posts = n.posts.as_ref().map_or(0, |s| s.bytes());
-                // the belief (its Arc and Vec headers too), the records
-                n.b.entries.len() * 16 + 56 + posts
+                // the belief, the records
+                n.b.bytes() + posts
             })
             .sum();
         nodes
@@ -412,7 +412,9 @@ impl Tree {
 }
 
 struct Node {
-    b: Arc<SparseBelief>,
+    b: SparseBelief,
+    /// The tree's copy of `b`, packed (the upper bound's new point there shares it).
+    packed: Option<PackedBelief>,
     /// Its node in the belief tree, when there is a tree.
     id: Option<usize>,
     succ: Vec<Successors>,
@@ -523,7 +525,7 @@ impl<'m> Sarsop<'m> {
         let mut floors = self.tree.floors.clone();
         floors.sort_by_key(|&(id, a, _)| (id, a));
         for branches in floors.chunk_by(|x, y| x.0 == y.0) {
-            let b = self.tree.nodes[branches[0].0 as usize].b.clone();
+            let b = self.tree.nodes[branches[0].0 as usize].b.to_sparse();
             let succ = self.ws.all_successors(self.m, &b);
             let q_upper = self.upper.q_values(self.m, &b, &succ);
             if branches
@@ -540,16 +542,16 @@ impl<'m> Sarsop<'m> {
     /// pruned there) and the lower bound's records there, brought up to date.
     fn expand(&mut self, b: SparseBelief) -> Node {
         let n_actions = self.m.n_actions();
-        let (id, b, pruned, old) = if self.cfg.belief_tree {
+        let (id, packed, pruned, old) = if self.cfg.belief_tree {
             let id = self.tree.node(&b);
             (
                 Some(id),
-                self.tree.nodes[id].b.clone(),
+                Some(self.tree.nodes[id].b.clone()),
                 self.tree.pruned_flags(id, n_actions),
                 self.tree.take_snapshot(id),
             )
         } else {
-            (None, Arc::new(b), vec![false; n_actions], None)
+            (None, None, vec![false; n_actions], None)
         };
         let succ: Vec<Successors> = (0..n_actions)
             .map(|a| {
@@ -567,6 +569,7 @@ impl<'m> Sarsop<'m> {
         };
         Node {
             b,
+            packed,
             id,
             succ,
             up: Vec::new(),
@@ -623,10 +626,10 @@ impl<'m> Sarsop<'m> {
     }
 
     /// The belief of sampled entry `i`.
-    fn sampled_belief(&self, i: usize) -> &SparseBelief {
+    fn sampled_belief(&self, i: usize) -> SparseBelief {
         match &self.sampled {
-            SampledSet::Nodes(v) => &self.tree.nodes[v[i] as usize].b,
-            SampledSet::Beliefs(v) => &v[i],
+            SampledSet::Nodes(v) => self.tree.nodes[v[i] as usize].b.to_sparse(),
+            SampledSet::Beliefs(v) => v[i].clone(),
         }
     }
 
@@ -643,7 +646,7 @@ impl<'m> Sarsop<'m> {
                 .insert_hashed(h, self.sampled.len() as u32);
             match (&mut self.sampled, node.id) {
                 (SampledSet::Nodes(v), Some(id)) => v.push(id as u32),
-                (SampledSet::Beliefs(v), _) => v.push((*node.b).clone()),
+                (SampledSet::Beliefs(v), _) => v.push(node.b.clone()),
                 // a node id exists exactly when there is a tree, which samples nodes
                 (SampledSet::Nodes(_), None) => {}
             }
@@ -666,15 +669,20 @@ impl<'m> Sarsop<'m> {
         self.lower.compact();
         let root = self.tree.node(&self.b0);
         let mut keep = Vec::with_capacity(ids.len() + 1);
+        let mut b = SparseBelief {
+            entries: Vec::new(),
+        };
         for id in ids.into_iter().chain([root]) {
             let node = &mut self.tree.nodes[id];
+            b.entries.clear();
+            b.entries.extend(node.b.iter());
             let best = match node.at.as_mut() {
                 Some(at) => {
-                    let (best, now) = self.lower.refresh(&node.b, at);
+                    let (best, now) = self.lower.refresh(&b, at);
                     *at = now;
                     best
                 }
-                None => self.lower.best(&node.b),
+                None => self.lower.best(&b),
             };
             keep.push(best.0);
         }
@@ -717,7 +725,10 @@ impl<'m> Sarsop<'m> {
         }
         let q = UpperBound::q_from_except(self.m, &node.b, &node.succ, &node.up, &node.pruned);
         let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        self.upper.update_shared(&node.b, best);
+        match &node.packed {
+            Some(packed) => self.upper.update_shared(&node.b, packed, best),
+            None => self.upper.update(&node.b, best),
+        };
         self.backups += 1;
     }
 
@@ -861,7 +872,7 @@ impl<'m> Sarsop<'m> {
                 break;
             }
             let i = rand::Rng::random_range(&mut self.rng, 0..self.sampled.len());
-            let b = self.sampled_belief(i).clone();
+            let b = self.sampled_belief(i);
             let succ = self.ws.all_successors(self.m, &b);
             self.improve_lower(&b, &succ, None);
             self.backups += 1;

@@ -4,7 +4,7 @@
 use barkeep_pomdp::bounds::{fib_upper_bound, BoundOptions, Cancel};
 use barkeep_pomdp::TabularPomdp;
 
-use crate::belief::{BeliefIndex, SparseBelief, Successors, Workspace};
+use crate::belief::{BeliefIndex, PackedBelief, SparseBelief, Successors, Workspace};
 use crate::classes::StateClasses;
 use crate::error::Result;
 use std::sync::Arc;
@@ -15,7 +15,7 @@ pub struct UpperBound {
     corners: Vec<f64>,
     /// Interior points: belief, value, and the corners' value at the belief (kept current:
     /// recomputed whenever a corner falls, so the interpolation uses one set of corners).
-    points: Vec<(Arc<SparseBelief>, f64, f64)>,
+    points: Vec<(PackedBelief, f64, f64)>,
     /// The points by `δ_i = value − corners(b_i)`, most negative first (a point whose δ is not
     /// below the best candidate so far cannot improve it, nor can any after it), with what the
     /// scan reads before the point's entries, so that the scan runs through one array. With
@@ -96,15 +96,21 @@ impl Positions {
 /// `scratch` holding the query belief densely; the scan stops once `φ δ` cannot be below `best`.
 fn sawtooth_ratio<K: Copy + Into<u32>>(
     order: &[K],
-    entries: &[(u32, f64)],
+    point: &PackedBelief,
     scratch: &[f64],
     delta: f64,
     best: f64,
 ) -> f64 {
+    let (probs, states, wide) = point.parts();
     let mut phi = f64::INFINITY;
     for &k in order {
-        let (s, p) = entries[k.into() as usize];
-        let r = scratch[s as usize] / p;
+        let k = k.into() as usize;
+        let s = if wide {
+            (states[k / 2] >> (32 * (k % 2))) as u32 as usize
+        } else {
+            (states[k / 4] >> (16 * (k % 4))) as u16 as usize
+        };
+        let r = scratch[s] / f64::from_bits(probs[k]);
         if r < phi {
             phi = r;
             // φ only falls from here, so φ·δ only rises: once it is no better than the best
@@ -194,7 +200,7 @@ impl UpperBound {
     fn class_of_point(&self, i: usize) -> Option<usize> {
         self.classes
             .as_ref()
-            .and_then(|c| c.class_of(&self.points[i].0))
+            .and_then(|c| c.class_of_states(self.points[i].0.iter().map(|e| e.0)))
             .map(|c| c as usize)
     }
 
@@ -241,16 +247,16 @@ impl UpperBound {
                     continue;
                 }
                 let i = e.point as usize;
-                let entries = &self.points[i].0.entries;
+                let point = &self.points[i].0;
                 let start = self.by_likelihood_start[i];
-                let end = start + entries.len();
-                self.work += entries.len() as u64;
+                let end = start + point.len();
+                self.work += point.len() as u64;
                 let phi = match &self.by_likelihood {
                     Positions::Short(v) => {
-                        sawtooth_ratio(&v[start..end], entries, &self.scratch, delta, best)
+                        sawtooth_ratio(&v[start..end], point, &self.scratch, delta, best)
                     }
                     Positions::Long(v) => {
-                        sawtooth_ratio(&v[start..end], entries, &self.scratch, delta, best)
+                        sawtooth_ratio(&v[start..end], point, &self.scratch, delta, best)
                     }
                 };
                 let cand = phi * delta;
@@ -390,20 +396,21 @@ impl UpperBound {
 
     /// Records `V_U(b) ≤ v` (corners are lowered directly). Returns the value now held at `b`.
     pub fn update(&mut self, b: &SparseBelief, v: f64) -> f64 {
-        self.update_with(b, v, || Arc::new(b.clone()))
+        self.update_with(b, v, || PackedBelief::new(b))
     }
 
-    /// [`UpperBound::update`] of a belief held elsewhere too (SARSOP's tree): a new point shares
-    /// it instead of copying it.
-    pub fn update_shared(&mut self, b: &Arc<SparseBelief>, v: f64) -> f64 {
-        self.update_with(b, v, || b.clone())
+    /// [`UpperBound::update`] of a belief held elsewhere too, packed (SARSOP's tree): a new point
+    /// shares `packed`, which must hold `b`, instead of packing another copy.
+    pub fn update_shared(&mut self, b: &SparseBelief, packed: &PackedBelief, v: f64) -> f64 {
+        debug_assert!(packed.same_bits(b));
+        self.update_with(b, v, || packed.clone())
     }
 
     fn update_with(
         &mut self,
         b: &SparseBelief,
         v: f64,
-        share: impl FnOnce() -> Arc<SparseBelief>,
+        share: impl FnOnce() -> PackedBelief,
     ) -> f64 {
         if let [(s, _)] = b.entries[..] {
             self.update_corners(&[(s as usize, v)]);
@@ -506,12 +513,8 @@ impl UpperBound {
         let lists: usize =
             self.order.capacity() + self.by_class.iter().map(Vec::capacity).sum::<usize>();
         self.corners.len() * 8
-            + self
-                .points
-                .iter()
-                .map(|(b, _, _)| b.entries.len() * 16 + 64)
-                .sum::<usize>()
-            + self.points.capacity() * std::mem::size_of::<(Arc<SparseBelief>, f64, f64)>()
+            + self.points.iter().map(|(b, _, _)| b.bytes()).sum::<usize>()
+            + self.points.capacity() * std::mem::size_of::<(PackedBelief, f64, f64)>()
             + lists * std::mem::size_of::<ScanEntry>()
             + self.by_likelihood.bytes()
             + self.by_likelihood_start.capacity() * 8
@@ -616,9 +619,8 @@ mod tests {
                 .iter()
                 .map(|(bi, vi, ci)| {
                     let phi = bi
-                        .entries
                         .iter()
-                        .map(|&(s, p)| q.entries.iter().find(|e| e.0 == s).map_or(0.0, |e| e.1 / p))
+                        .map(|(s, p)| q.entries.iter().find(|e| e.0 == s).map_or(0.0, |e| e.1 / p))
                         .fold(f64::INFINITY, f64::min);
                     phi * (vi - ci)
                 })
