@@ -308,9 +308,27 @@ fn sarsops_parts_can_be_switched_off() {
         predictor.0 <= classes.1 && classes.0 <= predictor.1,
         "{predictor:?} {classes:?}"
     );
+    // δ-dominance changes which vectors stay: still bounds on the same optimum
+    let delta = bounds("p6.json", &["--delta-dominance", "0.1"]);
+    assert!(delta.0 <= delta.1, "{delta:?}");
+    assert!(
+        delta.0 <= classes.1 && classes.0 <= delta.1,
+        "{delta:?} {classes:?}"
+    );
     // it learns from the belief tree, so the two cannot be asked for together
     fails(
         &["solve", "tag", "--predictor", "--no-belief-tree", "--quiet"],
+        2,
+    );
+    fails(
+        &[
+            "solve",
+            "tag",
+            "--delta-dominance",
+            "0.1",
+            "--no-belief-tree",
+            "--quiet",
+        ],
         2,
     );
 }

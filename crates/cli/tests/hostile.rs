@@ -495,6 +495,11 @@ fn flags_out_of_range_are_refused_by_name() {
             "--iterations",
             &["-3", "0", "NaN", "18446744073709551616"],
         ),
+        (
+            &["solve", "tiger", "--algo", "sarsop"],
+            "--delta-dominance",
+            &["-0.5", "NaN", "inf", "2.5", "1e308"],
+        ),
         (&["eval", "tiger", "--planner", "pomcp"], "--sim-num", &bad),
         (&["eval", "tiger", "--planner", "pomcp"], "--sim-len", &bad),
         (

@@ -1024,6 +1024,40 @@ impl LowerBound {
         self.alphas.retain(keep);
     }
 
+    /// The id of vector `i` (ids are never reused, so they name vectors across removals).
+    pub fn id(&self, i: usize) -> u64 {
+        self.alphas.ids[i]
+    }
+
+    /// The id of the vector added last.
+    pub fn last_id(&self) -> Option<u64> {
+        self.alphas.ids.last().copied()
+    }
+
+    /// Whether vector `i` is δ-dominated at `b` by vector `j`: `α_j · b' ≥ α_i · b'` for every
+    /// belief `b'` of `i`'s states within L1 distance `delta` of `b` (SARSOP's δ-dominance).
+    /// Moving mass `δ/2` from a state of `b`'s support to any other state changes `(α_i − α_j)
+    /// · b` by at most `δ/2` times the largest difference of `α_i − α_j` between them, so
+    /// `(α_i − α_j) · b + δ/2 (max_s d(s) − min_{s ∈ b} d(s)) ≤ 0` is enough (a sufficient
+    /// test: a vector it keeps may still be dominated).
+    pub fn delta_dominated(&self, i: usize, j: usize, b: &SparseBelief, delta: f64) -> bool {
+        let d = |s: usize| self.alphas.get(i, s) - self.alphas.get(j, s);
+        let at: f64 = b.entries.iter().map(|&(s, p)| p * d(s as usize)).sum();
+        let low = b
+            .entries
+            .iter()
+            .map(|&(s, _)| d(s as usize))
+            .fold(f64::INFINITY, f64::min);
+        let g = self.alphas.group_of(self.alphas.class(i));
+        let high = self
+            .alphas
+            .rows_of(g)
+            .into_iter()
+            .map(|(_, s)| d(s))
+            .fold(f64::NEG_INFINITY, f64::max);
+        at + 0.5 * delta * (high - low) <= 0.0
+    }
+
     /// Keeps only the vectors that are the best at one of `beliefs` (the belief-based pruning of
     /// SARSOP and Perseus); the others go to the archive while a plan continues with them. Never
     /// leaves the set empty.
@@ -1216,6 +1250,25 @@ mod tests {
 
     fn random_belief(rng: &mut impl Rng, n: usize) -> SparseBelief {
         crate::belief::random_belief(rng, n, 0.6, 0.1)
+    }
+
+    #[test]
+    fn delta_dominance_reads_the_neighbourhood_of_the_belief() {
+        let m = barkeep_pomdp::gen::Builtin::Tiger.build().unwrap();
+        let mut l = LowerBound::from_blind(&m).unwrap();
+        assert!(l.add(Alpha::new(0, vec![10.0, 0.0])));
+        assert!(l.add(Alpha::new(0, vec![0.0, 9.0])));
+        let at = |v: &[f64]| (0..l.len()).find(|&k| l.alpha(k).values == v).unwrap();
+        let (j, i) = (at(&[10.0, 0.0]), at(&[0.0, 9.0]));
+        // at (0.6, 0.4) j is worth 6 and i 3.6; i wins past (0.4737, 0.5263), L1 distance 0.2526
+        let b = SparseBelief {
+            entries: vec![(0, 0.6), (1, 0.4)],
+        };
+        assert!(l.delta_dominated(i, j, &b, 0.0));
+        assert!(l.delta_dominated(i, j, &b, 0.25));
+        assert!(!l.delta_dominated(i, j, &b, 0.26));
+        // nor is j, the better of the two at b, dominated by i there
+        assert!(!l.delta_dominated(j, i, &b, 0.0));
     }
 
     fn naive_best(alphas: &[Alpha], b: &SparseBelief) -> (usize, f64) {

@@ -24,11 +24,15 @@
 //! - **one binning grid**: the paper keeps several grids of different resolutions and predicts
 //!   with the one that has erred least; here one 10 × 10 grid, the bin's value the mean lower
 //!   bound after backup of its beliefs, clamped to the belief's bounds (`Bins`);
-//! - **no δ-dominance pruning**: vectors are pruned pointwise (a new vector removes those it
-//!   dominates) and by the sampled beliefs (a vector best at none of them leaves the set),
-//!   which keeps fewer vectors than δ-dominance would; pruned vectors that a kept vector's plan
-//!   continues with move to an archive written with the policy, so that the policy followed
-//!   directly is worth its bound ([`crate::lower`]);
+//! - **δ-dominance checked at one belief per vector** ([`SarsopConfig::delta_dominance`], off by
+//!   default): vectors are pruned pointwise (a new vector removes those it dominates) and by the
+//!   sampled beliefs (a vector best at none of them leaves the set); with δ > 0 a vector best at
+//!   none of them stays if, at its own belief (the tree node whose backup made it), the best
+//!   vector there does not δ-dominate it. The paper asks for the δ-neighbourhood of every
+//!   sampled belief; checking every vector at every belief would cost a product per pair at
+//!   every pruning, so only the vector's own belief is read (our simplification). Pruned vectors
+//!   that a kept vector's plan continues with move to an archive written with the policy, so
+//!   that the policy followed directly is worth its bound ([`crate::lower`]);
 //! - trials that stall halve the improvement factor and back up the leaf's corners
 //!   ([`Sarsop`]'s trial), which the paper does not need to say;
 //! - the classes are found in the flat tables, also for a POMDPX model that declares `fullyObs`
@@ -96,6 +100,13 @@ pub struct SarsopConfig {
     /// (upper bound on the first visit, entropy), clamped to the belief's bounds, or the upper
     /// bound in an empty bin (`Bins`). Needs `belief_tree`.
     pub predictor: bool,
+    /// δ-dominance pruning of the lower bound's vectors (SARSOP's δ, an L1 distance between
+    /// beliefs, in `[0, 2]`; 0 turns it off). The vectors best at no sampled belief leave the set
+    /// as without it, except one that is not δ-dominated at its own belief (the tree node whose
+    /// backup made it) by the best vector there
+    /// ([`LowerBound::delta_dominated`]): it may be the best at beliefs near that one, which the
+    /// trials have not sampled. Needs `belief_tree`.
+    pub delta_dominance: f64,
     /// Checked while the initial bounds are computed, so that a deadline or Ctrl-C stops a slow
     /// initialisation (the bounds are then looser, still bounds).
     pub cancel: Cancel,
@@ -117,6 +128,7 @@ impl Default for SarsopConfig {
             prune_actions: true,
             observed_classes: true,
             predictor: false,
+            delta_dominance: 0.0,
             cancel: Cancel::NEVER,
         }
     }
@@ -147,6 +159,18 @@ impl SarsopConfig {
             return Err(SolverError::invalid(
                 "binning predictor",
                 "needs the belief tree, whose beliefs it learns from",
+            ));
+        }
+        if !(0.0..=2.0).contains(&self.delta_dominance) {
+            return Err(SolverError::invalid(
+                "δ-dominance",
+                format!("{} is not an L1 distance in [0, 2]", self.delta_dominance),
+            ));
+        }
+        if self.delta_dominance > 0.0 && !self.belief_tree {
+            return Err(SolverError::invalid(
+                "δ-dominance",
+                "needs the belief tree, whose nodes are the vectors' own beliefs",
             ));
         }
         if self.prune_actions && !self.belief_tree {
@@ -189,6 +213,8 @@ pub struct Sarsop<'m> {
     stalled: bool,
     /// The binning predictor, with [`SarsopConfig::predictor`].
     bins: Option<Bins>,
+    /// With δ-dominance: each vector's own belief (by id, the tree node whose backup made it).
+    witness: std::collections::HashMap<u64, u32>,
 }
 
 /// SARSOP's binning predictor of the optimal value: a grid over two features of a belief, its
@@ -478,6 +504,7 @@ impl<'m> Sarsop<'m> {
             kappa: cfg.trial_improvement,
             stalled: false,
             bins,
+            witness: std::collections::HashMap::new(),
         })
     }
 
@@ -497,7 +524,8 @@ impl<'m> Sarsop<'m> {
             }
             + self.sampled_keys.memory_bytes()
             + self.tree.memory_bytes()
-            + self.bins.as_ref().map_or(0, Bins::memory_bytes);
+            + self.bins.as_ref().map_or(0, Bins::memory_bytes)
+            + self.witness.capacity() * 17;
         self.memory.set((self.trials, bytes));
         bytes
     }
@@ -686,25 +714,74 @@ impl<'m> Sarsop<'m> {
             };
             keep.push(best.0);
         }
+        if self.cfg.delta_dominance > 0.0 {
+            self.keep_undominated(&mut keep);
+        }
         self.lower.prune_keeping(&keep);
+        if self.cfg.delta_dominance > 0.0 {
+            let ids: std::collections::HashSet<u64> =
+                (0..self.lower.len()).map(|i| self.lower.id(i)).collect();
+            self.witness.retain(|id, _| ids.contains(id));
+        }
+    }
+
+    /// Adds to `keep` (the vectors best at the sampled beliefs) every other vector that is not
+    /// δ-dominated at its own belief by the best vector there.
+    fn keep_undominated(&mut self, keep: &mut Vec<usize>) {
+        let kept: std::collections::HashSet<usize> = keep.iter().copied().collect();
+        let mut b = SparseBelief {
+            entries: Vec::new(),
+        };
+        for i in 0..self.lower.len() {
+            if kept.contains(&i) {
+                continue;
+            }
+            let Some(&w) = self.witness.get(&self.lower.id(i)) else {
+                continue;
+            };
+            let node = &mut self.tree.nodes[w as usize];
+            b.entries.clear();
+            b.entries.extend(node.b.iter());
+            let (j, _) = match node.at.as_mut() {
+                Some(at) => {
+                    let (best, now) = self.lower.refresh(&b, at);
+                    *at = now;
+                    best
+                }
+                None => self.lower.best(&b),
+            };
+            if j == i
+                || !self
+                    .lower
+                    .delta_dominated(i, j, &b, self.cfg.delta_dominance)
+            {
+                keep.push(i);
+            }
+        }
     }
 
     /// Backs up the lower bound at `b` and keeps the new vector if it raises the value there
     /// (from the descent's snapshot when there is one: the same backup, fewer products).
-    /// Returns the lower bound's value at `b` after the backup.
+    /// Returns the lower bound's value at `b` after the backup. `node` is `b`'s tree node, if
+    /// it has one (with δ-dominance, the new vector's own belief).
     fn improve_lower(
         &mut self,
         b: &SparseBelief,
         succ: &[Successors],
         snap: Option<&Snapshot>,
+        node: Option<usize>,
     ) -> f64 {
         let lb = match snap {
             Some(snap) => self.lower.backup_since(self.m, b, succ, snap),
             None => self.lower.backup(self.m, b, succ),
         };
         let after = lb.value.max(lb.before);
-        if lb.value > lb.before + 1e-12 {
-            self.lower.add_keeping_indices(lb.alpha);
+        if lb.value > lb.before + 1e-12 && self.lower.add_keeping_indices(lb.alpha) {
+            if let (Some(node), Some(id), true) =
+                (node, self.lower.last_id(), self.cfg.delta_dominance > 0.0)
+            {
+                self.witness.insert(id, node as u32);
+            }
         }
         after
     }
@@ -712,7 +789,7 @@ impl<'m> Sarsop<'m> {
     /// Backs up both bounds at a node. The posteriors' upper values from the descent are reused
     /// (upper values only fall, so they are still bounds), except the one the trial went on to.
     fn backup(&mut self, node: &mut Node) {
-        let lower = self.improve_lower(&node.b, &node.succ, Some(&node.lower));
+        let lower = self.improve_lower(&node.b, &node.succ, Some(&node.lower), node.id);
         if let (Some(bins), Some(id)) = (self.bins.as_mut(), node.id) {
             bins.record(id, lower);
         }
@@ -874,7 +951,11 @@ impl<'m> Sarsop<'m> {
             let i = rand::Rng::random_range(&mut self.rng, 0..self.sampled.len());
             let b = self.sampled_belief(i);
             let succ = self.ws.all_successors(self.m, &b);
-            self.improve_lower(&b, &succ, None);
+            let node = match &self.sampled {
+                SampledSet::Nodes(v) => Some(v[i] as usize),
+                SampledSet::Beliefs(_) => None,
+            };
+            self.improve_lower(&b, &succ, None, node);
             self.backups += 1;
         }
         self.lower.compact();

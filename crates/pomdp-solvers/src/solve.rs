@@ -128,6 +128,9 @@ pub struct SolveConfig {
     /// SARSOP's selective deep sampling by the binning predictor (default false;
     /// [`SarsopConfig::predictor`]; needs the tree).
     pub predictor: bool,
+    /// SARSOP's δ-dominance pruning of vectors, δ in `[0, 2]` (default 0: off;
+    /// [`SarsopConfig::delta_dominance`]; needs the tree).
+    pub delta_dominance: f64,
     /// The seed of the solvers' random draws (default 0).
     pub seed: u64,
     /// Set from another thread to stop after the current iteration (default none).
@@ -153,6 +156,7 @@ impl Default for SolveConfig {
             prune_actions: true,
             observed_classes: true,
             predictor: false,
+            delta_dominance: 0.0,
             seed: 0,
             interrupt: None,
             cancel: Cancel::NEVER,
@@ -204,6 +208,7 @@ pub fn point_based<'m>(
                 prune_actions: config.prune_actions,
                 observed_classes: config.observed_classes,
                 predictor: config.predictor,
+                delta_dominance: config.delta_dominance,
                 seed,
                 cancel,
                 ..SarsopConfig::default()

@@ -27,13 +27,18 @@ fn solve(solver: &mut dyn Solver, precision: f64, iterations: u64) -> (Terminati
     )
 }
 
-/// The default solver, and the solver with the binning predictor: the predictor changes where
-/// trials stop, never what a backup computes, so both must close on the same optimum.
-fn default_and_predictor() -> [SarsopConfig; 2] {
+/// The default solver, the solver with the binning predictor and the one with δ-dominance: the
+/// predictor changes where trials stop and δ-dominance which vectors stay, never what a backup
+/// computes, so all must close on the same optimum.
+fn sarsop_variants() -> [SarsopConfig; 3] {
     [
         SarsopConfig::default(),
         SarsopConfig {
             predictor: true,
+            ..SarsopConfig::default()
+        },
+        SarsopConfig {
+            delta_dominance: 0.1,
             ..SarsopConfig::default()
         },
     ]
@@ -42,7 +47,7 @@ fn default_and_predictor() -> [SarsopConfig; 2] {
 #[test]
 fn sarsop_tiger_reaches_the_optimum() {
     let m = Builtin::Tiger.build().unwrap();
-    for cfg in default_and_predictor() {
+    for cfg in sarsop_variants() {
         let mut s = Sarsop::new(&m, cfg).unwrap();
         let (t, lo, up) = solve(&mut s, 1e-3, 100_000);
         assert_eq!(t, Termination::Precision, "{cfg:?}");
@@ -71,7 +76,7 @@ fn sarsop_tiger_converges_for_every_improvement_factor() {
 #[test]
 fn sarsop_rocksample_4_4_reaches_the_optimum() {
     let m = Builtin::RockSample(4, 4).build().unwrap();
-    for cfg in default_and_predictor() {
+    for cfg in sarsop_variants() {
         let mut s = Sarsop::new(&m, cfg).unwrap();
         let (_, lo, up) = solve(&mut s, 1e-2, 20_000);
         assert!(
@@ -88,12 +93,52 @@ fn the_binning_predictor_needs_the_belief_tree() {
     let no_tree = SarsopConfig {
         belief_tree: false,
         prune_actions: false,
-        ..default_and_predictor()[1]
+        ..sarsop_variants()[1]
     };
     assert!(
         Sarsop::new(&m, no_tree).is_err(),
         "the predictor learns from the tree"
     );
+    let no_tree = SarsopConfig {
+        predictor: false,
+        ..no_tree
+    };
+    assert!(Sarsop::new(&m, no_tree).is_ok());
+    for bad in [-0.1, 2.5, f64::NAN] {
+        let cfg = SarsopConfig {
+            delta_dominance: bad,
+            ..SarsopConfig::default()
+        };
+        assert!(Sarsop::new(&m, cfg).is_err(), "δ = {bad}");
+    }
+    let cfg = SarsopConfig {
+        delta_dominance: 0.1,
+        ..no_tree
+    };
+    assert!(
+        Sarsop::new(&m, cfg).is_err(),
+        "δ-dominance reads the tree's nodes"
+    );
+}
+
+#[test]
+fn delta_dominance_keeps_vectors_the_pointwise_pruning_drops() {
+    // the same trials with δ = 0 and δ = 2 (the whole simplex): δ keeps every vector that is not
+    // dominated everywhere by the best at its own belief, so at least as many stay after the same
+    // number of trials on RockSample 4,4, and the bounds are bounds on the same optimum
+    let m = Builtin::RockSample(4, 4).build().unwrap();
+    let mut sizes = Vec::new();
+    for delta in [0.0, 2.0] {
+        let cfg = SarsopConfig {
+            delta_dominance: delta,
+            ..SarsopConfig::default()
+        };
+        let mut s = Sarsop::new(&m, cfg).unwrap();
+        let (_, lo, up) = solve(&mut s, 1e-9, 64);
+        assert!(lo <= 17.9245 + 1e-3 && up >= 17.9245 - 1e-3, "δ = {delta}");
+        sizes.push(s.stats().alphas);
+    }
+    assert!(sizes[1] > sizes[0], "{sizes:?}");
 }
 
 #[test]

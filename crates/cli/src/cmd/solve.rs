@@ -104,6 +104,16 @@ pub struct Args {
     /// goes on where the predicted value, not the upper bound, can lift the root's lower target).
     #[arg(long, conflicts_with = "no_belief_tree")]
     pub predictor: bool,
+    /// SARSOP: δ-dominance pruning of the α-vectors, δ an L1 distance between beliefs in [0, 2]
+    /// (0: off). A vector best at no sampled belief stays if it is not δ-dominated at the belief
+    /// whose backup made it.
+    #[arg(
+        long,
+        value_name = "DELTA",
+        default_value_t = 0.0,
+        conflicts_with = "no_belief_tree"
+    )]
+    pub delta_dominance: f64,
     /// Seed of the randomized solvers (PBVI's expansion, Perseus's exploration).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -286,6 +296,12 @@ fn validate(a: &Args) -> Result<(), Fail> {
     if a.iterations == Some(0) {
         return Err(Fail::input("--iterations must be at least 1"));
     }
+    if !(0.0..=2.0).contains(&a.delta_dominance) {
+        return Err(Fail::input(format!(
+            "--delta-dominance must be in [0, 2] (an L1 distance between beliefs), found {}",
+            a.delta_dominance
+        )));
+    }
     if !(a.trial_improvement_factor > 0.0 && a.trial_improvement_factor < 1.0) {
         return Err(Fail::input(format!(
             "--trial-improvement-factor must be in (0, 1), found {}",
@@ -337,6 +353,7 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
         prune_actions: !(a.no_belief_tree || a.no_action_pruning),
         observed_classes: !a.no_observed_classes,
         predictor: a.predictor,
+        delta_dominance: a.delta_dominance,
         seed: a.seed,
         interrupt: Some(interrupt),
         cancel: crate::stop::cancel(),
