@@ -345,19 +345,30 @@ impl Blocks {
 
     /// Per vector, whether it is at least `v` (of class `class`) at every state.
     fn dominating(&self, v: &[f64], class: Option<u32>) -> Vec<bool> {
-        self.everywhere(v, class, true)
+        self.everywhere(|s| v[s], class, true)
     }
 
     /// Per vector, whether `v` (of class `class`) is at least it at every state.
     fn dominated_by(&self, v: &[f64], class: Option<u32>) -> Vec<bool> {
-        self.everywhere(v, class, false)
+        self.everywhere(|s| v[s], class, false)
+    }
+
+    /// [`Blocks::dominated_by`] vector `i` of the set, reading only the states compared (a
+    /// class's vector is not read at the other classes' states).
+    fn dominated_by_vector(&self, i: usize) -> Vec<bool> {
+        self.everywhere(|s| self.get(i, s), self.class(i), false)
     }
 
     /// Per vector `α`, whether `α ≥ v` (`at_least`) or `α ≤ v` everywhere, a vector of a class
     /// being −∞ outside it: a class's vectors and `v` of the same class compare on the class; a
     /// whole vector dominates `v` of a class if it does on the class, and a whole `v` dominates a
     /// class's vector if it does on the class; nothing else holds.
-    fn everywhere(&self, v: &[f64], class: Option<u32>, at_least: bool) -> Vec<bool> {
+    fn everywhere(
+        &self,
+        v: impl Fn(usize) -> f64,
+        class: Option<u32>,
+        at_least: bool,
+    ) -> Vec<bool> {
         let mut out = vec![false; self.len()];
         let whole = self.whole();
         let vg = self.group_of(class);
@@ -378,7 +389,7 @@ impl Blocks {
             let rows: Vec<(usize, f64)> = self
                 .rows_of(states)
                 .into_iter()
-                .filter_map(|(_, s)| self.row(g, s).map(|r| (r, v[s])))
+                .filter_map(|(_, s)| self.row(g, s).map(|r| (r, v(s))))
                 .collect();
             let holds = group.everywhere(&rows, |a, x| if at_least { a >= x } else { x >= a });
             for (c, h) in holds.into_iter().enumerate() {
@@ -1003,9 +1014,7 @@ impl LowerBound {
                 // a later vector dominates it, and so everything it dominates
                 continue;
             }
-            let dominated = self
-                .alphas
-                .dominated_by(&self.alphas.values(f), self.alphas.class(f));
+            let dominated = self.alphas.dominated_by_vector(f);
             for (i, d) in dominated.into_iter().enumerate() {
                 if d && i != f && !gone[i] {
                     gone[i] = true;
