@@ -18,15 +18,19 @@
 //!   ε γ^-t)`, with V̂ learned by binning beliefs on their first upper bound and their entropy.
 //!   Without it V̂ is the upper bound itself (HSVI's optimism), the default because the
 //!   predictor was measured no better at 20 and 60 CPU-s on the benchmarks, and worse on
-//!   RockSample 5,7 at 60 s (BENCHMARKS.md, "The binning predictor").
+//!   RockSample 5,7 at 60 s (BENCHMARKS.md, "The binning predictor");
+//! - **δ-dominance pruning of vectors** ([`SarsopConfig::delta_dominance`], off by default): a
+//!   vector best at no sampled belief stays if it is not δ-dominated where it was made (below),
+//!   measured worse at δ = 0.05 and 0.2 on the four flat benchmarks (BENCHMARKS.md, "SARSOP's
+//!   memory at most APPL's on all five, δ-dominance").
 //!
 //! What differs from the paper:
 //! - **one binning grid**: the paper keeps several grids of different resolutions and predicts
 //!   with the one that has erred least; here one 10 × 10 grid, the bin's value the mean lower
 //!   bound after backup of its beliefs, clamped to the belief's bounds (`Bins`);
-//! - **δ-dominance checked at one belief per vector** ([`SarsopConfig::delta_dominance`], off by
-//!   default): vectors are pruned pointwise (a new vector removes those it dominates) and by the
-//!   sampled beliefs (a vector best at none of them leaves the set); with δ > 0 a vector best at
+//! - **δ-dominance checked at one belief per vector**: vectors are pruned pointwise (a new
+//!   vector removes those it dominates) and by the sampled beliefs (a vector best at none of
+//!   them leaves the set); with δ > 0 a vector best at
 //!   none of them stays if, at its own belief (the tree node whose backup made it), the best
 //!   vector there does not δ-dominate it. The paper asks for the δ-neighbourhood of every
 //!   sampled belief; checking every vector at every belief would cost a product per pair at
