@@ -635,6 +635,102 @@ mod tests {
     }
 
     #[test]
+    fn with_classes_the_scan_equals_the_plain_formula_inside_and_across_classes() {
+        // each point is in one scan list (its class's, or the list across classes): a belief
+        // inside a class reads its class's, one across classes reads them all
+        use rand::Rng;
+        let m = Builtin::RockSample(4, 4).build().unwrap();
+        let classes = Arc::new(StateClasses::detect(&m).unwrap());
+        let n = m.n_states();
+        let mut rng = barkeep_pomdp::rng::rng_for(5, 0);
+        let mut u = UpperBound::from_fib(&m).unwrap();
+        let in_class = |rng: &mut barkeep_pomdp::rng::SimRng| {
+            let c = rng.random_range(0..classes.len() as u32);
+            let members = classes.members(c);
+            let mut v = vec![0.0; n];
+            for &s in members {
+                if rng.random_bool(0.5) {
+                    v[s as usize] = rng.random::<f64>();
+                }
+            }
+            v[members[0] as usize] += 0.1;
+            let sum: f64 = v.iter().sum();
+            v.iter_mut().for_each(|x| *x /= sum);
+            SparseBelief::from_dense(&v)
+        };
+        let across =
+            |rng: &mut barkeep_pomdp::rng::SimRng| crate::belief::random_belief(rng, n, 0.05, 0.2);
+        // half the points before the classes are set (resort files them), half after
+        for k in 0..400 {
+            if k == 200 {
+                u.set_classes(Some(classes.clone()));
+            }
+            let p = if k % 3 == 0 {
+                across(&mut rng)
+            } else {
+                in_class(&mut rng)
+            };
+            let v = u.value(&p) - rng.random_range(0.0..3.0);
+            u.update(&p, v);
+        }
+        assert!(!u.order.is_empty() && u.by_class.iter().any(|l| !l.is_empty()));
+        assert_eq!(
+            u.order.len() + u.by_class.iter().map(Vec::len).sum::<usize>(),
+            u.len()
+        );
+        // beliefs across classes that hold an in-class point's support, so that the point's
+        // ratio is positive: a mixture of the point and a belief across classes
+        let mixed = |rng: &mut barkeep_pomdp::rng::SimRng, u: &UpperBound| {
+            let inside: Vec<&PackedBelief> = u
+                .by_class
+                .iter()
+                .flatten()
+                .map(|e| &u.points[e.point as usize].0)
+                .collect();
+            let p = inside[rng.random_range(0..inside.len())].to_sparse();
+            let w = rng.random_range(0.3..0.9);
+            let mut v = vec![0.0; n];
+            for &(s, x) in &p.entries {
+                v[s as usize] += w * x;
+            }
+            for &(s, x) in &across(rng).entries {
+                v[s as usize] += (1.0 - w) * x;
+            }
+            SparseBelief::from_dense(&v)
+        };
+        let mut mixed_won = 0;
+        for k in 0..300 {
+            let q = match k % 3 {
+                0 => across(&mut rng),
+                1 => in_class(&mut rng),
+                _ => mixed(&mut rng, &u),
+            };
+            if k % 3 == 2 && u.value(&q) < q.dot(&u.corners) - 1e-9 {
+                mixed_won += 1;
+            }
+            let plain = u
+                .points
+                .iter()
+                .map(|(bi, vi, ci)| {
+                    let phi = bi
+                        .iter()
+                        .map(|(s, p)| q.entries.iter().find(|e| e.0 == s).map_or(0.0, |e| e.1 / p))
+                        .fold(f64::INFINITY, f64::min);
+                    phi * (vi - ci)
+                })
+                .fold(0.0, f64::min);
+            // the corners as they are now (a point at a corner lowers it)
+            let want = q.dot(&u.corners) + plain;
+            let got = u.value(&q);
+            assert!((got - want).abs() < 1e-9, "{got} vs {want}");
+        }
+        assert!(
+            mixed_won > 10,
+            "{mixed_won} beliefs across classes read below their corners"
+        );
+    }
+
+    #[test]
     fn a_subnormal_probability_does_not_lower_the_bound() {
         // states 0 and 128 share a signature bit, so the scan reads the point's entries
         let mut u = UpperBound::from_corners(vec![10.0; 129]);
