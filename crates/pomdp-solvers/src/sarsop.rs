@@ -30,13 +30,13 @@
 //!   bound after backup of its beliefs, clamped to the belief's bounds (`Bins`);
 //! - **δ-dominance checked at one belief per vector**: vectors are pruned pointwise (a new
 //!   vector removes those it dominates) and by the sampled beliefs (a vector best at none of
-//!   them leaves the set); with δ > 0 a vector best at
-//!   none of them stays if, at its own belief (the tree node whose backup made it), the best
-//!   vector there does not δ-dominate it. The paper asks for the δ-neighbourhood of every
-//!   sampled belief; checking every vector at every belief would cost a product per pair at
-//!   every pruning, so only the vector's own belief is read (our simplification). Pruned vectors
-//!   that a kept vector's plan continues with move to an archive written with the policy, so
-//!   that the policy followed directly is worth its bound ([`crate::lower`]);
+//!   them leaves the set); with δ > 0 a vector best at none of them stays if, at its own belief
+//!   (the tree node whose backup made it), the best vector there does not δ-dominate it. The
+//!   paper asks for the δ-neighbourhood of every sampled belief; checking every vector at every
+//!   belief would cost a product per pair at every pruning, so only the vector's own belief is
+//!   read (our simplification). Pruned vectors that a kept vector's plan continues with move to
+//!   an archive written with the policy, so that the policy followed directly is worth its bound
+//!   ([`crate::lower`]);
 //! - trials that stall halve the improvement factor and back up the leaf's corners
 //!   ([`Sarsop`]'s trial), which the paper does not need to say;
 //! - the classes are found in the flat tables, also for a POMDPX model that declares `fullyObs`
