@@ -531,6 +531,23 @@ mod tests {
         SparseBelief::from_dense(v)
     }
 
+    /// The sawtooth value at `q` by its plain formula, `corners(q) + min_i φ_i (v_i − c_i)`, with
+    /// the corners as they are now (a point at a corner lowers it).
+    fn plain_sawtooth(u: &UpperBound, q: &SparseBelief) -> f64 {
+        let below = u
+            .points
+            .iter()
+            .map(|(bi, vi, ci)| {
+                let phi = bi
+                    .iter()
+                    .map(|(s, p)| q.entries.iter().find(|e| e.0 == s).map_or(0.0, |e| e.1 / p))
+                    .fold(f64::INFINITY, f64::min);
+                phi * (vi - ci)
+            })
+            .fold(0.0, f64::min);
+        q.dot(&u.corners) + below
+    }
+
     #[test]
     fn sawtooth_follows_falling_corners() {
         let mut u = UpperBound::from_corners(vec![10.0, 10.0]);
@@ -605,7 +622,7 @@ mod tests {
         let random_belief =
             |rng: &mut barkeep_pomdp::rng::SimRng| crate::belief::random_belief(rng, n, 0.3, 0.2);
         let corners: Vec<f64> = (0..n).map(|_| rng.random_range(5.0..10.0)).collect();
-        let mut u = UpperBound::from_corners(corners.clone());
+        let mut u = UpperBound::from_corners(corners);
         for _ in 0..300 {
             let p = random_belief(&mut rng);
             let v = u.value(&p) - rng.random_range(0.0..3.0);
@@ -613,24 +630,9 @@ mod tests {
         }
         for _ in 0..300 {
             let q = random_belief(&mut rng);
-            let corner = q.dot(&corners);
-            let plain = u
-                .points
-                .iter()
-                .map(|(bi, vi, ci)| {
-                    let phi = bi
-                        .iter()
-                        .map(|(s, p)| q.entries.iter().find(|e| e.0 == s).map_or(0.0, |e| e.1 / p))
-                        .fold(f64::INFINITY, f64::min);
-                    phi * (vi - ci)
-                })
-                .fold(0.0, f64::min);
+            let plain = plain_sawtooth(&u, &q);
             let fast = u.value(&q);
-            assert!(
-                (fast - (corner + plain)).abs() < 1e-9,
-                "{fast} vs {}",
-                corner + plain
-            );
+            assert!((fast - plain).abs() < 1e-9, "{fast} vs {plain}");
         }
     }
 
@@ -708,19 +710,7 @@ mod tests {
             if k % 3 == 2 && u.value(&q) < q.dot(&u.corners) - 1e-9 {
                 mixed_won += 1;
             }
-            let plain = u
-                .points
-                .iter()
-                .map(|(bi, vi, ci)| {
-                    let phi = bi
-                        .iter()
-                        .map(|(s, p)| q.entries.iter().find(|e| e.0 == s).map_or(0.0, |e| e.1 / p))
-                        .fold(f64::INFINITY, f64::min);
-                    phi * (vi - ci)
-                })
-                .fold(0.0, f64::min);
-            // the corners as they are now (a point at a corner lowers it)
-            let want = q.dot(&u.corners) + plain;
+            let want = plain_sawtooth(&u, &q);
             let got = u.value(&q);
             assert!((got - want).abs() < 1e-9, "{got} vs {want}");
         }
