@@ -160,11 +160,17 @@ impl PackedBelief {
     /// The `k`-th entry's state.
     #[inline]
     pub fn state(&self, k: usize) -> u32 {
-        let states = 1 + self.len();
-        if self.0[0] & Self::WIDE != 0 {
-            (self.0[states + k / 2] >> (32 * (k % 2))) as u32
+        let (_, states, wide) = self.parts();
+        Self::state_in(states, wide, k)
+    }
+
+    /// The `k`-th state in the packed `states` of [`PackedBelief::parts`].
+    #[inline]
+    pub(crate) fn state_in(states: &[u64], wide: bool, k: usize) -> u32 {
+        if wide {
+            (states[k / 2] >> (32 * (k % 2))) as u32
         } else {
-            u32::from((self.0[states + k / 4] >> (16 * (k % 4))) as u16)
+            u32::from((states[k / 4] >> (16 * (k % 4))) as u16)
         }
     }
 

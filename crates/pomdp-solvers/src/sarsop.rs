@@ -705,18 +705,7 @@ impl<'m> Sarsop<'m> {
             entries: Vec::new(),
         };
         for id in ids.into_iter().chain([root]) {
-            let node = &mut self.tree.nodes[id];
-            b.entries.clear();
-            b.entries.extend(node.b.iter());
-            let best = match node.at.as_mut() {
-                Some(at) => {
-                    let (best, now) = self.lower.refresh(&b, at);
-                    *at = now;
-                    best
-                }
-                None => self.lower.best(&b),
-            };
-            keep.push(best.0);
+            keep.push(self.best_at_node(id, &mut b).0);
         }
         if self.cfg.delta_dominance > 0.0 {
             self.keep_undominated(&mut keep);
@@ -726,6 +715,22 @@ impl<'m> Sarsop<'m> {
             let ids: std::collections::HashSet<u64> =
                 (0..self.lower.len()).map(|i| self.lower.id(i)).collect();
             self.witness.retain(|id, _| ids.contains(id));
+        }
+    }
+
+    /// The best vector and value at tree node `id`'s belief (unpacked into `b`), its record there
+    /// brought up to date (only the vectors added since are read), or found afresh without one.
+    fn best_at_node(&mut self, id: usize, b: &mut SparseBelief) -> (usize, f64) {
+        let node = &mut self.tree.nodes[id];
+        b.entries.clear();
+        b.entries.extend(node.b.iter());
+        match node.at.as_mut() {
+            Some(at) => {
+                let (best, now) = self.lower.refresh(b, at);
+                *at = now;
+                best
+            }
+            None => self.lower.best(b),
         }
     }
 
@@ -743,17 +748,7 @@ impl<'m> Sarsop<'m> {
             let Some(&w) = self.witness.get(&self.lower.id(i)) else {
                 continue;
             };
-            let node = &mut self.tree.nodes[w as usize];
-            b.entries.clear();
-            b.entries.extend(node.b.iter());
-            let (j, _) = match node.at.as_mut() {
-                Some(at) => {
-                    let (best, now) = self.lower.refresh(&b, at);
-                    *at = now;
-                    best
-                }
-                None => self.lower.best(&b),
-            };
+            let (j, _) = self.best_at_node(w as usize, &mut b);
             if j == i
                 || !self
                     .lower

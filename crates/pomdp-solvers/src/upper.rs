@@ -105,11 +105,7 @@ fn sawtooth_ratio<K: Copy + Into<u32>>(
     let mut phi = f64::INFINITY;
     for &k in order {
         let k = k.into() as usize;
-        let s = if wide {
-            (states[k / 2] >> (32 * (k % 2))) as u32 as usize
-        } else {
-            (states[k / 4] >> (16 * (k % 4))) as u16 as usize
-        };
+        let s = PackedBelief::state_in(states, wide, k) as usize;
         let r = scratch[s] / f64::from_bits(probs[k]);
         if r < phi {
             phi = r;
