@@ -46,7 +46,7 @@ def main() -> None:
         belief = barkeep.update_belief(tiger, belief, a, o)
         print(f"{belief[0]:.3f}")
 
-    # online: POMCP on the tabular model, its tree kept between steps
+    # online: POMCP on the tabular model (a Planner: search, then update with what was seen)
     planner = barkeep.Pomcp(tiger, simulations=5000, seed=3)
     a = planner.search()
     print(
@@ -60,14 +60,14 @@ def main() -> None:
     # online: POMCP on a generative model written in Python (states and observations are strings)
     model = barkeep.examples.Tiger()
     planner = barkeep.Pomcp(model, simulations=3000, depth=20, exploration=110, seed=4)
-    heard = []
-    while len(heard) < 8:
+    growls = 0
+    while growls < 8:
         a = planner.search()
         if a != "listen":
             break
-        heard.append("tiger-left")
+        growls += 1
         planner.update(a, "tiger-left")
-    print(f"POMCP on a Python model: after {len(heard)} growls on the left it chooses {a}")
+    print(f"POMCP on a Python model: after {growls} growls on the left it chooses {a}")
 
 
 if __name__ == "__main__":
