@@ -34,10 +34,23 @@ fn fails(args: &[&str], code: i32) -> String {
     err
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("barkeep-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+/// A test's own scratch directory, removed when the test ends (pass or fail).
+struct Scratch(tempfile::TempDir);
+
+impl Scratch {
+    fn new() -> Self {
+        Scratch(
+            tempfile::Builder::new()
+                .prefix("barkeep-cli-")
+                .tempdir()
+                .unwrap(),
+        )
+    }
+
+    /// The path of `name` in the directory.
+    fn file(&self, name: &str) -> PathBuf {
+        self.0.path().join(name)
+    }
 }
 
 fn json(text: &str) -> serde_json::Value {
@@ -61,7 +74,8 @@ fn info_json_keys() {
 
 #[test]
 fn gen_writes_a_readable_file() {
-    let f = tmp("rs.pomdp");
+    let scratch = Scratch::new();
+    let f = scratch.file("rs.pomdp");
     ok(&["gen", "rocksample", "4", "4", "-o", f.to_str().unwrap()]);
     let v = json(&ok(&["info", f.to_str().unwrap(), "--json"]));
     assert_eq!(v["states"], 257);
@@ -121,12 +135,13 @@ const CORRIDOR: &str = r#"<?xml version="1.0"?>
 
 #[test]
 fn a_pomdpx_models_policy_is_written_factored_as_appl_writes_it_and_is_worth_its_bound() {
-    let model = tmp("corridor.pomdpx");
+    let scratch = Scratch::new();
+    let model = scratch.file("corridor.pomdpx");
     std::fs::write(&model, CORRIDOR).unwrap();
     let (model, policy, report) = (
         model.to_str().unwrap().to_string(),
-        tmp("corridor.policy"),
-        tmp("corridor.json"),
+        scratch.file("corridor.policy"),
+        scratch.file("corridor.json"),
     );
     let (policy, report) = (policy.to_str().unwrap(), report.to_str().unwrap());
     let solve = |form: &str, out: &str| {
@@ -186,7 +201,7 @@ fn a_pomdpx_models_policy_is_written_factored_as_appl_writes_it_and_is_worth_its
     ];
     assert!(ci[0] <= lower && lower <= ci[1], "{ci:?} against {lower}");
     // the flat form on request: the same policy, four values per vector
-    let flat = tmp("corridor-flat.policy");
+    let flat = scratch.file("corridor-flat.policy");
     let flat = flat.to_str().unwrap();
     solve("flat", flat);
     let text = std::fs::read_to_string(flat).unwrap();
@@ -213,7 +228,8 @@ fn a_pomdpx_models_policy_is_written_factored_as_appl_writes_it_and_is_worth_its
 
 #[test]
 fn convert_writes_pomdpx_that_reads_back_as_the_same_model() {
-    let x = tmp("rs44.pomdpx");
+    let scratch = Scratch::new();
+    let x = scratch.file("rs44.pomdpx");
     ok(&[
         "gen",
         "rocksample",
@@ -233,10 +249,10 @@ fn convert_writes_pomdpx_that_reads_back_as_the_same_model() {
     let back = ok(&["convert", x.to_str().unwrap(), "--format", "pomdp"]);
     assert_eq!(back, ok(&["gen", "rocksample", "4", "4"]));
     // the same bounds from either file
-    let t = tmp("tiger.pomdpx");
+    let t = scratch.file("tiger.pomdpx");
     ok(&["convert", "tiger", "-o", t.to_str().unwrap()]);
     let solve = |m: &str, name: &str| {
-        let r = tmp(name);
+        let r = scratch.file(name);
         ok(&[
             "solve",
             m,
@@ -266,10 +282,11 @@ fn convert_writes_pomdpx_that_reads_back_as_the_same_model() {
 
 #[test]
 fn sarsops_parts_can_be_switched_off() {
+    let scratch = Scratch::new();
     // without the belief tree the bounds are the same (the tree only saves work); without the
     // observed classes they are another solver's, and both are bounds
     let bounds = |name: &str, flags: &[&str]| {
-        let r = tmp(name);
+        let r = scratch.file(name);
         let mut args = vec![
             "solve",
             "tag",
@@ -335,8 +352,9 @@ fn sarsops_parts_can_be_switched_off() {
 
 #[test]
 fn solve_then_eval() {
-    let policy = tmp("tiger.policy");
-    let report = tmp("tiger.json");
+    let scratch = Scratch::new();
+    let policy = scratch.file("tiger.policy");
+    let report = scratch.file("tiger.json");
     ok(&[
         "solve",
         "tiger",
@@ -514,6 +532,7 @@ fn lasertag_runs_with_despot_and_is_refused_elsewhere() {
 
 #[test]
 fn eval_plans_online_with_pomcp() {
+    let scratch = Scratch::new();
     let args = [
         "eval",
         "tiger",
@@ -635,7 +654,7 @@ fn eval_plans_online_with_pomcp() {
             assert!(e.contains(needle), "{planner} {leaf}: {e}");
         }
     }
-    let undiscounted = tmp("undiscounted.pomdp");
+    let undiscounted = scratch.file("undiscounted.pomdp");
     std::fs::write(
         &undiscounted,
         "discount: 1.0\nvalues: reward\nstates: 2\nactions: 2\nobservations: 2\n\
@@ -726,7 +745,8 @@ fn eval_plans_online_with_pomcp() {
 
 #[test]
 fn bad_input_exits_2_with_a_located_message() {
-    let f = tmp("bad.pomdp");
+    let scratch = Scratch::new();
+    let f = scratch.file("bad.pomdp");
     std::fs::write(
         &f,
         "discount: 0.9\nvalues: reward\nstates: 2\nactions: 1\nobservations: 1\nT: 0 : 0 : 7 1\n",
@@ -738,7 +758,7 @@ fn bad_input_exits_2_with_a_located_message() {
         "{err}"
     );
     fails(&["info", "/no/such/file.pomdp"], 2);
-    let p = tmp("bad.policy");
+    let p = scratch.file("bad.policy");
     std::fs::write(&p, "<Policy><AlphaVector vectorLength=\"2\"><Vector action=\"9\">1 2</Vector></AlphaVector></Policy>").unwrap();
     let err = fails(&["eval", "tiger", "--policy", p.to_str().unwrap()], 2);
     assert!(
@@ -754,7 +774,7 @@ fn bad_input_exits_2_with_a_located_message() {
         2,
     );
     // a model with discount 1 has no infinite-horizon bound
-    let g = tmp("undiscounted.pomdp");
+    let g = scratch.file("undiscounted.pomdp");
     std::fs::write(&g, "discount: 1.0\nvalues: reward\nstates: 1\nactions: 1\nobservations: 1\nT: 0 identity\nO: 0 uniform\n").unwrap();
     assert!(
         fails(&["solve", g.to_str().unwrap(), "--algo", "qmdp"], 2).contains("discount below 1")
@@ -801,9 +821,10 @@ fn shared_files_load_or_are_refused_with_exit_2() {
 
 #[test]
 fn point_based_solvers_report_and_write_policies() {
+    let scratch = Scratch::new();
     for algo in ["sarsop", "perseus", "pbvi"] {
-        let policy = tmp(&format!("tiger-{algo}.policy"));
-        let report = tmp(&format!("tiger-{algo}.json"));
+        let policy = scratch.file(&format!("tiger-{algo}.policy"));
+        let report = scratch.file(&format!("tiger-{algo}.json"));
         ok(&[
             "solve",
             "tiger",
@@ -854,7 +875,7 @@ fn point_based_solvers_report_and_write_policies() {
         ]));
         assert!(e["mean"].as_f64().unwrap() > 10.0, "{algo}: {e}");
     }
-    let r = tmp("tiger-sarsop.json");
+    let r = scratch.file("tiger-sarsop.json");
     let v = json(&std::fs::read_to_string(r).unwrap());
     assert_eq!(v["termination"], "precision");
     assert!(v["gap"].as_f64().unwrap() <= 1e-3);
@@ -887,8 +908,9 @@ fn progress_as_json_lines() {
 
 #[test]
 fn interrupt_leaves_a_valid_policy_and_says_so() {
-    let policy = tmp("interrupt.policy");
-    let report = tmp("interrupt.json");
+    let scratch = Scratch::new();
+    let policy = scratch.file("interrupt.policy");
+    let report = scratch.file("interrupt.json");
     let mut child = Command::new(env!("CARGO_BIN_EXE_barkeep"))
         .args([
             "solve",
@@ -939,6 +961,7 @@ fn interrupt_leaves_a_valid_policy_and_says_so() {
 
 #[test]
 fn solve_limits_and_flags_are_checked() {
+    let scratch = Scratch::new();
     fails(&["solve", "tiger", "--algo", "sarsop", "--timeout", "0"], 2);
     fails(&["solve", "tiger", "--algo", "sarsop", "--memory", "-5"], 2);
     fails(
@@ -964,7 +987,7 @@ fn solve_limits_and_flags_are_checked() {
         2,
     );
     // a memory budget below what the process already holds stops at once, cleanly
-    let report = tmp("memory.json");
+    let report = scratch.file("memory.json");
     ok(&[
         "solve",
         "tag",
@@ -1003,8 +1026,9 @@ fn with_threads(threads: &str, args: &[&str]) -> Output {
 
 #[test]
 fn outputs_are_byte_identical_at_one_and_two_threads() {
-    let p1 = tmp("det-1.policy");
-    let p2 = tmp("det-2.policy");
+    let scratch = Scratch::new();
+    let p1 = scratch.file("det-1.policy");
+    let p2 = scratch.file("det-2.policy");
     with_threads(
         "1",
         &[
@@ -1056,7 +1080,7 @@ fn outputs_are_byte_identical_at_one_and_two_threads() {
         .stdout
     };
     assert_eq!(eval("1"), eval("2"));
-    let (d1, d2) = (tmp("rep-1"), tmp("rep-2"));
+    let (d1, d2) = (scratch.file("rep-1"), scratch.file("rep-2"));
     let rep = |d: &std::path::Path| {
         vec![
             "reproduce".to_string(),
@@ -1226,7 +1250,8 @@ fn pour_reports_the_figure_of_merit_as_json() {
 
 #[test]
 fn pour_scenarios_and_the_sim_are_checked() {
-    let bad = tmp("bad.toml");
+    let scratch = Scratch::new();
+    let bad = scratch.file("bad.toml");
     std::fs::write(&bad, "glasses = 3\n[sensor]\nkind = \"sonar\"\n").unwrap();
     let err = fails(
         &["pour", "--config", bad.to_str().unwrap(), "--episodes", "1"],
@@ -1261,7 +1286,8 @@ fn pour_scenarios_and_the_sim_are_checked() {
 
 #[test]
 fn gen_pour_writes_a_solvable_model() {
-    let f = tmp("pour.pomdp");
+    let scratch = Scratch::new();
+    let f = scratch.file("pour.pomdp");
     ok(&[
         "gen",
         "pour",
@@ -1281,8 +1307,9 @@ fn gen_pour_writes_a_solvable_model() {
 
 #[test]
 fn pour_sim_counts_every_ball_and_draws_frames() {
-    let frames = tmp("frames");
-    let gif = tmp("pour.gif");
+    let scratch = Scratch::new();
+    let frames = scratch.file("frames");
+    let gif = scratch.file("pour.gif");
     let v = json(&ok(&[
         "pour-sim",
         "--fill",
@@ -1319,6 +1346,7 @@ fn pour_sim_counts_every_ball_and_draws_frames() {
 
 #[test]
 fn pour_sim_with_the_arm_reports_its_tracking_and_perfect_tracking_pours_as_the_free_glass() {
+    let scratch = Scratch::new();
     let args = ["pour-sim", "--angle", "80", "--particles", "150", "--json"];
     let free = json(&ok(&args));
     let mut with = args.to_vec();
@@ -1328,7 +1356,7 @@ fn pour_sim_with_the_arm_reports_its_tracking_and_perfect_tracking_pours_as_the_
         assert_eq!(free[k], perfect[k], "{k}: {free} against {perfect}");
     }
     assert!(free.get("tracking_error_mm_max").is_none());
-    let frames = tmp("robot-frames");
+    let frames = scratch.file("robot-frames");
     let mut real = args.to_vec();
     real.extend([
         "--robot",
@@ -1381,7 +1409,8 @@ fn pour_sim_with_the_arm_reports_its_tracking_and_perfect_tracking_pours_as_the_
 
 #[test]
 fn the_dynamic_simulation_writes_its_table_figure_and_scenes() {
-    let out = tmp("figure3");
+    let scratch = Scratch::new();
+    let out = scratch.file("figure3");
     let text = ok(&[
         "pour-sim",
         "--figure3",
@@ -1428,7 +1457,8 @@ fn the_dynamic_simulation_writes_its_table_figure_and_scenes() {
 
 #[test]
 fn calibrate_writes_a_loadable_calibration() {
-    let out = tmp("cal");
+    let scratch = Scratch::new();
+    let out = scratch.file("cal");
     ok(&[
         "calibrate",
         "--out",
@@ -1465,7 +1495,7 @@ fn calibrate_writes_a_loadable_calibration() {
     ]));
     assert_eq!(v["episodes"], 2);
     // the same pours refitted from runs.json, without the scene, give the same calibration
-    let again = tmp("cal-again");
+    let again = scratch.file("cal-again");
     ok(&[
         "calibrate",
         "--runs",
@@ -1497,14 +1527,15 @@ fn calibrate_writes_a_loadable_calibration() {
 
 #[test]
 fn pomdpsol_takes_appls_flags_and_writes_a_policy() {
+    let scratch = Scratch::new();
     let pomdpsol = |args: &[&str]| {
         Command::new(env!("CARGO_BIN_EXE_barkeep-pomdpsol"))
             .args(args)
-            .current_dir(tmp("pomdpsol-cwd").parent().unwrap())
+            .current_dir(scratch.file("pomdpsol-cwd").parent().unwrap())
             .output()
             .unwrap()
     };
-    let policy = tmp("pomdpsol-tiger.policy");
+    let policy = scratch.file("pomdpsol-tiger.policy");
     // the model after the flags, as pomdp_py passes it, and a harmless flag APPL has
     let o = pomdpsol(&[
         "--timeout",
@@ -1543,7 +1574,8 @@ fn pomdpsol_takes_appls_flags_and_writes_a_policy() {
     // the model first, short flags; no --output writes out.policy in the working directory
     let o = pomdpsol(&["tiger", "-p", "0.01", "--timeout=5"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(tmp("pomdpsol-cwd")
+    assert!(scratch
+        .file("pomdpsol-cwd")
         .parent()
         .unwrap()
         .join("out.policy")
