@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use barkeep_pomdp::belief::ExactUpdater;
-use barkeep_pomdp::policy::read_policy_file_for;
+use barkeep_pomdp::policy::read_policy_file_within;
 use barkeep_pomdp::sim::{evaluate, EvalConfig, EvalResult};
 use barkeep_pomdp_solvers::online::evaluate::{
     evaluate_lasertag, evaluate_online, LeafName, OnlineConfig, PlannerName,
@@ -258,9 +258,13 @@ pub fn run(a: Args) -> Result<(), Fail> {
             ))
         }
         (Some(path), _) => {
-            // a factored file (APPL's MOMDP form) is read with the model's observed variables
+            // a factored file (APPL's MOMDP form) is read with the model's observed variables;
+            // the text and the vectors read from it each take about the file's size, so a file
+            // up to half the memory budget is read (at least 1 GiB, as any file read here)
+            let cap = ((super::memory_budget_mb(None) * 1e6 / 2.0) as u64)
+                .max(barkeep_pomdp::io::DEFAULT_READ_CAP);
             let (policy, named) =
-                read_policy_file_for(path, m.n_actions(), m.state_factors()).input()?;
+                read_policy_file_within(path, m.n_actions(), m.state_factors(), cap).input()?;
             warn_if_other_model(path, named.as_deref(), &a.model);
             if policy.n_states() != m.n_states() {
                 return Err(Fail::input(format!(

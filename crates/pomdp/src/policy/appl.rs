@@ -452,27 +452,44 @@ pub fn read_policy_file_named(
     n_actions: usize,
 ) -> Result<(AlphaVectorPolicy, Option<String>)> {
     let path = path.as_ref();
-    read_policy_named(&policy_text(path)?, &path.display().to_string(), n_actions)
+    read_policy_named(
+        &policy_text(path, crate::io::DEFAULT_READ_CAP)?,
+        &path.display().to_string(),
+        n_actions,
+    )
 }
 
-/// [`read_policy_for`] on a file (UTF-8, or Latin-1 when its XML declaration says ISO-8859-1).
+/// [`read_policy_for`] on a file (UTF-8, or Latin-1 when its XML declaration says ISO-8859-1),
+/// refused above [`crate::io::DEFAULT_READ_CAP`] bytes.
 pub fn read_policy_file_for(
     path: impl AsRef<std::path::Path>,
     n_actions: usize,
     factors: Option<&StateFactors>,
 ) -> Result<(LoadedPolicy, Option<String>)> {
+    read_policy_file_within(path, n_actions, factors, crate::io::DEFAULT_READ_CAP)
+}
+
+/// [`read_policy_file_for`], refusing a file above `cap_bytes` (from its size, before anything
+/// is read). A flat policy of a large model is large: 15 000 vectors over RockSample 7,8's 12 545
+/// states are 1.4 GB of text, and about as much again once read.
+pub fn read_policy_file_within(
+    path: impl AsRef<std::path::Path>,
+    n_actions: usize,
+    factors: Option<&StateFactors>,
+    cap_bytes: u64,
+) -> Result<(LoadedPolicy, Option<String>)> {
     let path = path.as_ref();
     read_policy_for(
-        &policy_text(path)?,
+        &policy_text(path, cap_bytes)?,
         &path.display().to_string(),
         n_actions,
         factors,
     )
 }
 
-/// A policy file's text, capped at [`crate::io::DEFAULT_READ_CAP`].
-fn policy_text(path: &std::path::Path) -> Result<String> {
-    let bytes = crate::io::read_bytes_capped(path, crate::io::DEFAULT_READ_CAP)?;
+/// A policy file's text, capped at `cap` bytes.
+fn policy_text(path: &std::path::Path, cap: u64) -> Result<String> {
+    let bytes = crate::io::read_bytes_capped(path, cap)?;
     let text = match String::from_utf8(bytes) {
         Ok(t) => t,
         // pomdpsol (and we) declare ISO-8859-1: such a file is read as Latin-1, byte by byte
@@ -526,6 +543,26 @@ mod tests {
         let (q, model) = read_policy_named(&text, "x.policy", 3).unwrap();
         assert_eq!(q, p);
         assert_eq!(model.as_deref(), Some("tigré <&\"> .pomdp"));
+    }
+
+    #[test]
+    fn a_policy_file_is_read_up_to_its_cap_and_refused_above_it() {
+        let p = tiger_like();
+        let text = write_policy(&p, "tiger.pomdp");
+        let dir = std::env::temp_dir().join(format!("barkeep-policy-cap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("tiger.policy");
+        std::fs::write(&path, &text).unwrap();
+        let size = text.len() as u64;
+        let read = read_policy_file_within(&path, 3, None, size);
+        let refused = read_policy_file_within(&path, 3, None, size - 1);
+        std::fs::remove_dir_all(&dir).unwrap();
+        match read.unwrap() {
+            (LoadedPolicy::Flat(q), _) => assert_eq!(q, p),
+            (LoadedPolicy::Factored(_), _) => panic!("a flat file read as factored"),
+        }
+        let e = refused.unwrap_err().to_string();
+        assert!(e.contains("too large"), "{e}");
     }
 
     #[test]
