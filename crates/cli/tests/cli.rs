@@ -484,6 +484,96 @@ fn eval_plans_online_with_despot() {
 }
 
 #[test]
+fn despot_takes_a_policy_file_as_its_default_policy() {
+    let scratch = Scratch::new();
+    let policy = scratch.file("rs44.policy");
+    let policy = policy.to_str().unwrap();
+    ok(&[
+        "solve",
+        "rocksample_4_4",
+        "--algo",
+        "sarsop",
+        "--precision",
+        "0.5",
+        "--output",
+        policy,
+        "--quiet",
+    ]);
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "rocksample_4_4",
+            "--planner",
+            "despot",
+            "--simulations",
+            "3",
+            "--scenarios",
+            "100",
+            "--lazy-lower",
+            "--sim-num",
+            "20",
+            "--seed",
+            "3",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        json(&ok(&args))
+    };
+    let seeded = run(&["--default-policy", policy]);
+    let alone = run(&[]);
+    assert!(
+        seeded["default_policy_vectors"].as_u64().unwrap() > 0,
+        "{seeded}"
+    );
+    assert!(alone.get("default_policy").is_none(), "{alone}");
+    // three trials a step leave DESPOT's own bounds far behind the policy's (about 18)
+    let (with, without) = (
+        seeded["mean"].as_f64().unwrap(),
+        alone["mean"].as_f64().unwrap(),
+    );
+    assert!(with > 15.0 && with > without, "{with} against {without}");
+    for (bad, says) in [
+        (
+            &[
+                "eval",
+                "rocksample_4_4",
+                "--planner",
+                "pomcp",
+                "--default-policy",
+                policy,
+            ][..],
+            "despot",
+        ),
+        // another model's policy: its actions are beyond Tiger's
+        (
+            &[
+                "eval",
+                "tiger",
+                "--planner",
+                "despot",
+                "--default-policy",
+                policy,
+            ],
+            "rs44.policy",
+        ),
+        (
+            &[
+                "eval",
+                "lasertag",
+                "--planner",
+                "despot",
+                "--default-policy",
+                policy,
+            ],
+            "lasertag",
+        ),
+    ] {
+        let msg = fails(bad, 2);
+        assert!(msg.contains(says), "{msg}");
+    }
+}
+
+#[test]
 fn lasertag_runs_with_despot_and_is_refused_elsewhere() {
     let args = [
         "eval",

@@ -648,6 +648,7 @@ fn online_config(
         scenarios: 500,
         lambda: 0.0,
         lazy_lower: false,
+        default_policy: None,
         seed,
     })
 }

@@ -3,10 +3,13 @@
 //! `--exploration`, `--depth` and `--particles`.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use barkeep_pomdp::belief::ExactUpdater;
-use barkeep_pomdp::policy::read_policy_file_within;
+use barkeep_pomdp::policy::{read_policy_file_within, LoadedPolicy};
 use barkeep_pomdp::sim::{evaluate, EvalConfig, EvalResult};
+use barkeep_pomdp::TabularPomdp;
+use barkeep_pomdp_solvers::online::despot::PolicyLower;
 use barkeep_pomdp_solvers::online::evaluate::{
     evaluate_lasertag, evaluate_online, LeafName, OnlineConfig, PlannerName,
 };
@@ -35,9 +38,10 @@ pub enum Planner {
     /// used: the belief is exact.
     Pft,
     /// DESPOT (Ye, Somani, Hsu & Lee, JAIR 2017): anytime search on --scenarios sampled scenarios
-    /// of the exact belief, regularised by --lambda, with the blind-policy lower bound and the
-    /// MDP upper bound of the model; --simulations counts trials. --rollout and --exploration
-    /// are not used.
+    /// of the exact belief, regularised by --lambda, with the model's MDP upper bound and, as the
+    /// lower bound, the better of the blind policy and (--rollout mdp, the default) QMDP's
+    /// action at the scenarios' belief simulated 30 steps, and of a --default-policy file's
+    /// vectors when one is given; --simulations counts trials. --exploration is not used.
     Despot,
 }
 
@@ -134,6 +138,12 @@ pub struct Args {
     /// visited); with --rollout mdp only.
     #[arg(long)]
     pub lazy_lower: bool,
+    /// DESPOT: a policy file (APPL .policy XML, flat or factored, SARSOP's for instance) as
+    /// another default policy: a node's lower bound is also the best vector's value at its
+    /// scenarios, so the search starts from the policy and departs from it where its scenarios
+    /// show a better action.
+    #[arg(long, value_name = "FILE.policy")]
+    pub default_policy: Option<PathBuf>,
     /// Print JSON: mean, std_error, ci95, episodes, steps (and, with --planner, the planner's
     /// settings and its simulations per second).
     #[arg(long)]
@@ -161,6 +171,32 @@ fn warn_if_other_model(policy: &std::path::Path, named: Option<&str>, model: &st
     }
 }
 
+/// Reads the policy file `path` for the model `m` (named `model` on the command line), flat or
+/// factored (APPL's MOMDP form, read with the model's observed variables), refused when its
+/// vectors are for another number of states.
+fn read_policy_for_model(
+    path: &std::path::Path,
+    m: &TabularPomdp,
+    model: &str,
+) -> Result<LoadedPolicy, Fail> {
+    // the text and the vectors read from it each take about the file's size, so a file up to
+    // half the memory budget is read (at least 1 GiB, as any file read here)
+    let cap = ((super::memory_budget_mb(None) * 1e6 / 2.0) as u64)
+        .max(barkeep_pomdp::io::DEFAULT_READ_CAP);
+    let (policy, named) =
+        read_policy_file_within(path, m.n_actions(), m.state_factors(), cap).input()?;
+    warn_if_other_model(path, named.as_deref(), model);
+    if policy.n_states() != m.n_states() {
+        return Err(Fail::input(format!(
+            "{}: the policy's vectors have {} entries, the model has {} states",
+            path.display(),
+            policy.n_states(),
+            m.n_states()
+        )));
+    }
+    Ok(policy)
+}
+
 /// What `eval --planner --json` prints.
 #[derive(Serialize)]
 struct PlannerReport<'a> {
@@ -184,6 +220,11 @@ struct PlannerReport<'a> {
     lambda: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     lazy_lower: Option<bool>,
+    /// DESPOT's supplied default policy: the file, and its vectors.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    default_policy: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    default_policy_vectors: Option<usize>,
     simulations_per_s: f64,
     wall_s: f64,
 }
@@ -258,22 +299,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
             ))
         }
         (Some(path), _) => {
-            // a factored file (APPL's MOMDP form) is read with the model's observed variables;
-            // the text and the vectors read from it each take about the file's size, so a file
-            // up to half the memory budget is read (at least 1 GiB, as any file read here)
-            let cap = ((super::memory_budget_mb(None) * 1e6 / 2.0) as u64)
-                .max(barkeep_pomdp::io::DEFAULT_READ_CAP);
-            let (policy, named) =
-                read_policy_file_within(path, m.n_actions(), m.state_factors(), cap).input()?;
-            warn_if_other_model(path, named.as_deref(), &a.model);
-            if policy.n_states() != m.n_states() {
-                return Err(Fail::input(format!(
-                    "{}: the policy's vectors have {} entries, the model has {} states",
-                    path.display(),
-                    policy.n_states(),
-                    m.n_states()
-                )));
-            }
+            let policy = read_policy_for_model(path, m, &a.model)?;
             let updater = ExactUpdater::new(m);
             let r = evaluate(m, |_| &policy, &updater, &cfg, &|| progress.tick()).input()?;
             (r, None)
@@ -308,6 +334,24 @@ pub fn run(a: Args) -> Result<(), Fail> {
                     bytes as f64 / 1e6
                 )));
             }
+            let default_policy = match &a.default_policy {
+                None => None,
+                Some(_) if planner != Planner::Despot => {
+                    return Err(Fail::input(format!(
+                        "--default-policy is DESPOT's: give --planner despot, not {}",
+                        planner.name()
+                    )))
+                }
+                Some(_) if lasertag.is_some() => {
+                    return Err(Fail::input(
+                        "lasertag has no tabular form to read a policy's vectors on: leave out --default-policy",
+                    ))
+                }
+                Some(path) => {
+                    let policy = read_policy_for_model(path, m, &a.model)?;
+                    Some(Arc::new(PolicyLower::new(&policy, m.n_states()).map_err(Fail::solver)?))
+                }
+            };
             let (lo, hi) = m.reward_range();
             let online = OnlineConfig {
                 planner: planner.library(),
@@ -322,6 +366,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 scenarios: a.scenarios as usize,
                 lambda: a.lambda,
                 lazy_lower: a.lazy_lower,
+                default_policy,
                 seed: a.seed,
             };
             let run = match &lasertag {
@@ -355,6 +400,8 @@ pub fn run(a: Args) -> Result<(), Fail> {
             scenarios: (*planner == Planner::Despot).then_some(online.scenarios),
             lambda: (*planner == Planner::Despot).then_some(online.lambda),
             lazy_lower: (*planner == Planner::Despot).then_some(online.lazy_lower),
+            default_policy: a.default_policy.as_ref().map(|p| p.display().to_string()),
+            default_policy_vectors: online.default_policy.as_ref().map(|p| p.len()),
             simulations_per_s: *rate,
             wall_s: *wall,
         }))?,
@@ -370,9 +417,15 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 };
                 let belief = match planner {
                     Planner::Pft => "exact beliefs".to_string(),
-                    Planner::Despot => {
-                        format!("exact beliefs, {} scenarios, λ = {}", o.scenarios, o.lambda)
-                    }
+                    Planner::Despot => format!(
+                        "exact beliefs, {} scenarios, λ = {}{}",
+                        o.scenarios,
+                        o.lambda,
+                        o.default_policy.as_ref().map_or(String::new(), |p| format!(
+                            ", a default policy of {} vectors",
+                            p.len()
+                        ))
+                    ),
                     _ => format!("{} particles", o.particles),
                 };
                 crate::out::println(format_args!(

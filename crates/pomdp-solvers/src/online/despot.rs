@@ -23,6 +23,12 @@
 //! (trials, or seconds) is spent or the root's RWDU gap closes; the default policy's action at
 //! the root is the lower bound's best blind action.
 //!
+//! A model may also bring a policy: [`TabularBounds::with_policy`] adds an α-vector policy (an
+//! offline solver's, for instance; [`PolicyLower`]) as another default policy, so a node's lower
+//! bound is at least the best vector's value at its scenarios. The search then starts from that
+//! policy and takes another action at the root only where its scenarios show one is better
+//! (`eval --planner despot --default-policy FILE.policy`).
+//!
 //! An option the papers do not have, off by default: [`DespotConfig::lazy_lower`] gives a new
 //! node the bounds' cheap lower bound ([`DespotBounds::quick_lower`], the blind policy for
 //! [`TabularBounds`]) and simulates the default policy only when a trial first reaches the
@@ -34,7 +40,8 @@ use std::fmt::Debug;
 use std::sync::Arc;
 
 use barkeep_pomdp::belief::ParticleBelief;
-use barkeep_pomdp::policy::AlphaVectorPolicy;
+use barkeep_pomdp::factors::StateFactors;
+use barkeep_pomdp::policy::{AlphaVectorPolicy, LoadedPolicy};
 use barkeep_pomdp::rng::{mix64, rng_for};
 use barkeep_pomdp::{DiscreteActions, Generative, TabularPomdp};
 
@@ -156,6 +163,8 @@ pub struct TabularBounds<'m> {
     blind_at: Arc<Vec<(f64, usize)>>,
     qmdp_at: Arc<Vec<(f64, usize)>>,
     horizon: usize,
+    /// A supplied policy's vectors, another default policy ([`TabularBounds::with_policy`]).
+    policy: Option<Arc<PolicyLower>>,
 }
 
 impl<'m> TabularBounds<'m> {
@@ -193,7 +202,18 @@ impl<'m> TabularBounds<'m> {
             qmdp: Arc::new(qmdp),
             mdp: Arc::new(mdp),
             horizon: 0,
+            policy: None,
         })
+    }
+
+    /// The same, with a supplied policy as another default policy: following its vectors (the
+    /// action of the best one at each belief) from a node is worth at least the best vector's
+    /// value at the node's scenarios, so that value is a lower bound as the others are, and the
+    /// node's lower bound is the best of them. An offline policy (SARSOP's, say) then seeds the
+    /// search, which can only replace its action at the root by one its scenarios show is better.
+    pub fn with_policy(mut self, policy: Arc<PolicyLower>) -> Self {
+        self.policy = Some(policy);
+        self
     }
 
     /// The same, with QMDP's simulated default policy over `horizon` steps as well.
@@ -301,25 +321,35 @@ impl<'m> TabularBounds<'m> {
 /// A policy's vectors stored state-major: `values[s·V + v]` is vector `v`'s value at state `s`,
 /// so that a group of scenarios reads one short run of memory per scenario rather than one
 /// cache line per vector.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 struct StateMajor {
     values: Vec<f64>,
     actions: Vec<usize>,
 }
 
 impl StateMajor {
-    fn new(p: &AlphaVectorPolicy, n_states: usize) -> Self {
-        let nv = p.vectors().len();
+    /// Vectors given as (action, values over `n_states` states).
+    fn from_rows(rows: &[(usize, &[f64])], n_states: usize) -> Self {
+        let nv = rows.len();
         let mut values = vec![0.0; n_states * nv];
-        for (v, vector) in p.vectors().iter().enumerate() {
-            for (s, &x) in vector.values.iter().enumerate() {
+        for (v, (_, row)) in rows.iter().enumerate() {
+            for (s, &x) in row.iter().enumerate().take(n_states) {
                 values[s * nv + v] = x;
             }
         }
         StateMajor {
             values,
-            actions: p.vectors().iter().map(|v| v.action).collect(),
+            actions: rows.iter().map(|(a, _)| *a).collect(),
         }
+    }
+
+    fn new(p: &AlphaVectorPolicy, n_states: usize) -> Self {
+        let rows: Vec<(usize, &[f64])> = p
+            .vectors()
+            .iter()
+            .map(|v| (v.action, v.values.as_slice()))
+            .collect();
+        Self::from_rows(&rows, n_states)
     }
 
     /// The vector with the largest total over the states `group` indexes in `states`, as
@@ -350,19 +380,124 @@ impl StateMajor {
     }
 }
 
+/// A policy's α-vectors as a lower bound of DESPOT's nodes: the best vector's total over a
+/// node's scenarios (the value of following the policy from their empirical belief), and its
+/// action. A flat policy's vectors are read at the scenarios' states; a factored one's (APPL's
+/// MOMDP form) at their hidden parts, from the vectors of their observed part when the scenarios
+/// share it, and not at all when they do not (a node whose scenarios disagree on a fully
+/// observed variable has no such bound).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolicyLower {
+    form: PolicyForm,
+    n_states: usize,
+    vectors: usize,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum PolicyForm {
+    Flat(StateMajor),
+    Factored {
+        factors: StateFactors,
+        /// Per observed value: its vectors over the hidden part (`None`: it has none).
+        per_x: Vec<Option<StateMajor>>,
+    },
+}
+
+impl PolicyLower {
+    /// The bound of `policy` on a model of `n_states` states; refused when the policy is for
+    /// another number of states. It holds the vectors state-major, a copy the size of the
+    /// policy's.
+    pub fn new(policy: &LoadedPolicy, n_states: usize) -> Result<Self> {
+        if policy.n_states() != n_states {
+            return Err(SolverError::invalid(
+                "default policy",
+                format!(
+                    "its vectors have {} entries, the model has {n_states} states",
+                    policy.n_states()
+                ),
+            ));
+        }
+        let form = match policy {
+            LoadedPolicy::Flat(p) => PolicyForm::Flat(StateMajor::new(p, n_states)),
+            LoadedPolicy::Factored(p) => {
+                let n_y = p.factors().n_y();
+                let per_x = (0..p.factors().n_x())
+                    .map(|x| {
+                        let rows: Vec<(usize, &[f64])> = p.vectors_at(x).collect();
+                        (!rows.is_empty()).then(|| StateMajor::from_rows(&rows, n_y))
+                    })
+                    .collect();
+                PolicyForm::Factored {
+                    factors: p.factors().clone(),
+                    per_x,
+                }
+            }
+        };
+        Ok(PolicyLower {
+            form,
+            n_states,
+            vectors: policy.len(),
+        })
+    }
+
+    /// The states of the model it is for.
+    pub fn n_states(&self) -> usize {
+        self.n_states
+    }
+
+    /// The vectors of the policy it was made from.
+    pub fn len(&self) -> usize {
+        self.vectors
+    }
+
+    /// Whether it has no vectors (never, for a policy that was read).
+    pub fn is_empty(&self) -> bool {
+        self.vectors == 0
+    }
+
+    /// The best vector's total over `states` and its action, if the policy bounds them.
+    fn total(&self, states: &[usize]) -> Option<(f64, usize)> {
+        if states.is_empty() {
+            return None;
+        }
+        match &self.form {
+            PolicyForm::Flat(p) => {
+                let all: Vec<usize> = (0..states.len()).collect();
+                Some(p.best_total(states, &all))
+            }
+            PolicyForm::Factored { factors, per_x } => {
+                let x = factors.split(states[0]).0;
+                let mut ys = Vec::with_capacity(states.len());
+                for &s in states {
+                    let (sx, y) = factors.split(s);
+                    if sx != x {
+                        return None;
+                    }
+                    ys.push(y);
+                }
+                let all: Vec<usize> = (0..ys.len()).collect();
+                per_x[x].as_ref().map(|p| p.best_total(&ys, &all))
+            }
+        }
+    }
+}
+
 impl DespotBounds<usize> for TabularBounds<'_> {
     fn lower(&self, set: &ScenarioSet<'_, usize>) -> (f64, usize) {
         let n = set.states.len().max(1) as f64;
-        let (blind, a) = self.blind_all(set);
-        if self.horizon == 0 {
-            return (blind / n, a);
+        let mut best = self.blind_all(set);
+        if self.horizon > 0 {
+            let rolled = self.rollout_total(set);
+            if rolled.0 > best.0 {
+                best = rolled;
+            }
         }
-        let (rolled, first) = self.rollout_total(set);
-        if rolled > blind {
-            (rolled / n, first)
-        } else {
-            (blind / n, a)
+        if let Some(supplied) = self.policy.as_ref().and_then(|p| p.total(set.states)) {
+            if supplied.0 > best.0 {
+                best = supplied;
+            }
         }
+        (best.0 / n, best.1)
     }
 
     fn upper(&self, states: &[usize]) -> f64 {
@@ -370,9 +505,10 @@ impl DespotBounds<usize> for TabularBounds<'_> {
         states.iter().map(|&s| self.mdp[s]).sum::<f64>() / n
     }
 
-    /// The blind policy's value, when [`DespotBounds::lower`] also simulates QMDP's policy.
+    /// The blind policy's value, when [`DespotBounds::lower`] also simulates QMDP's policy or
+    /// reads a supplied one's vectors.
     fn quick_lower(&self, set: &ScenarioSet<'_, usize>) -> Option<(f64, usize)> {
-        if self.horizon == 0 {
+        if self.horizon == 0 && self.policy.is_none() {
             return None;
         }
         let n = set.states.len().max(1) as f64;
@@ -988,5 +1124,77 @@ mod tests {
         let root = &p.nodes[0];
         assert!(root.lower <= root.upper + 1e-9 && root.ell <= root.mu + 1e-9);
         assert!(info.value <= root.upper + 1e-9);
+    }
+
+    #[test]
+    fn a_supplied_policy_bounds_a_node_by_its_best_vector_flat_or_factored() {
+        use barkeep_pomdp::policy::{AlphaVector, FactoredPolicy};
+        // four states: x (observed, first) × y (hidden), state (x, y) = 2x + y
+        let vectors = vec![
+            AlphaVector {
+                action: 0,
+                values: vec![1.0, 2.0, 5.0, -1.0],
+            },
+            AlphaVector {
+                action: 1,
+                values: vec![3.0, 0.5, 1.0, 1.0],
+            },
+        ];
+        let flat = AlphaVectorPolicy::new(4, 2, vectors).unwrap();
+        let lower = PolicyLower::new(&LoadedPolicy::Flat(flat.clone()), 4).unwrap();
+        // states 0, 0, 1: vector 0 totals 4, vector 1 totals 6.5
+        assert_eq!(lower.total(&[0, 0, 1]), Some((6.5, 1)));
+        // states 2, 3, 3 (x = 1): vector 0 totals 3, vector 1 totals 3: the first on ties
+        assert_eq!(lower.total(&[2, 3, 3]), Some((3.0, 0)));
+        assert_eq!(lower.total(&[0, 2]), Some((6.0, 0)));
+        let factors = StateFactors::new(vec![2, 2], vec![true, false]).unwrap();
+        let factored = FactoredPolicy::from_flat(&flat, factors, f64::NEG_INFINITY).unwrap();
+        let lower = PolicyLower::new(&LoadedPolicy::Factored(factored), 4).unwrap();
+        assert_eq!(lower.total(&[0, 0, 1]), Some((6.5, 1)));
+        assert_eq!(lower.total(&[2, 3, 3]), Some((3.0, 0)));
+        // scenarios that disagree on the observed part have no such bound
+        assert_eq!(lower.total(&[0, 2]), None);
+        // a policy for another model is refused
+        assert!(PolicyLower::new(&LoadedPolicy::Flat(flat), 5).is_err());
+    }
+
+    #[test]
+    fn a_supplied_policy_lifts_the_roots_lower_bound_to_its_value() {
+        // RockSample 4,4 solved by SARSOP: DESPOT's root after a few trials is worth at least the
+        // policy's value at the root's scenarios, which is well above the model's own bounds'
+        let m = Builtin::RockSample(4, 4).build().unwrap();
+        let config = crate::solve::SolveConfig {
+            precision: 0.5,
+            ..Default::default()
+        };
+        let (policy, _) = crate::solve::solve(&config, &m).unwrap();
+        let lower =
+            Arc::new(PolicyLower::new(&LoadedPolicy::Flat(policy.clone()), m.n_states()).unwrap());
+        let run = |bounds: TabularBounds<'_>| {
+            let config = DespotConfig {
+                budget: Budget::Simulations(5),
+                scenarios: 200,
+                seed: 4,
+                lazy_lower: true,
+                ..Default::default()
+            };
+            let mut p = Despot::new(&m, bounds, config).unwrap();
+            let (a, info) = p.search_from(&m.initial_belief().to_vec()).unwrap();
+            let root: Vec<usize> = p.nodes[0].states.clone();
+            (a, info, root)
+        };
+        let model_bounds = TabularBounds::for_model(&m).unwrap().with_rollout(30);
+        let (_, without, _) = run(model_bounds.clone());
+        let (_, with, root) = run(model_bounds.with_policy(lower.clone()));
+        let (total, _) = lower.total(&root).unwrap();
+        let at_root = total / root.len() as f64;
+        assert!(with.value >= at_root - 1e-9, "{with:?} against {at_root}");
+        // the policy is worth about its value at the initial belief, far above the blind exit
+        let v0 = policy.value(m.initial_belief());
+        assert!((at_root - v0).abs() < 2.0, "{at_root} against {v0}");
+        assert!(
+            with.value > without.value + 1.0,
+            "{with:?} against {without:?}"
+        );
     }
 }

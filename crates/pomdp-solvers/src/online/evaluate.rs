@@ -22,6 +22,7 @@
 //! ```
 
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use barkeep_pomdp::belief::{ExactUpdater, ParticleFilter};
@@ -31,7 +32,7 @@ use barkeep_pomdp::sim::{evaluate_agents, Agent, EvalConfig, EvalResult, Tracked
 use barkeep_pomdp::{DiscreteActions, PomdpError, TabularPomdp};
 use serde::Serialize;
 
-use super::despot::{Despot, DespotConfig, TabularBounds};
+use super::despot::{Despot, DespotConfig, PolicyLower, TabularBounds};
 use super::pft::{BeliefPolicy, BeliefPolicyRollout, Pft, PftAgent, PftConfig};
 use super::pomcp::{Pomcp, PomcpConfig};
 use super::pomcpow::{ActionsInOrder, Pomcpow, PomcpowAgent, PomcpowConfig};
@@ -150,6 +151,9 @@ pub struct OnlineConfig {
     pub lambda: f64,
     /// DESPOT: the full lower bound only at nodes a trial reaches ([`DespotConfig::lazy_lower`]).
     pub lazy_lower: bool,
+    /// DESPOT: a supplied policy as another default policy ([`TabularBounds::with_policy`]);
+    /// `None` (the default): the model's bounds alone.
+    pub default_policy: Option<Arc<PolicyLower>>,
     /// The planners' seed (episode `i`'s planner is seeded from it and `i`).
     pub seed: u64,
 }
@@ -169,6 +173,7 @@ impl OnlineConfig {
             scenarios: 500,
             lambda: 0.0,
             lazy_lower: false,
+            default_policy: None,
             seed: 0,
         }
     }
@@ -320,6 +325,26 @@ pub fn despot_bounds(m: &TabularPomdp, rollout: LeafName) -> Result<TabularBound
     })
 }
 
+/// DESPOT's bounds for `o`: the model's ([`despot_bounds`]) and `o`'s default policy, if any
+/// (refused when it is for another number of states).
+fn despot_bounds_of<'m>(m: &'m TabularPomdp, o: &OnlineConfig) -> Result<TabularBounds<'m>> {
+    let b = despot_bounds(m, o.rollout)?;
+    Ok(match &o.default_policy {
+        Some(p) if p.n_states() != m.n_states() => {
+            return Err(SolverError::invalid(
+                "default policy",
+                format!(
+                    "its vectors have {} entries, the model has {} states",
+                    p.n_states(),
+                    m.n_states()
+                ),
+            ))
+        }
+        Some(p) => b.with_policy(p.clone()),
+        None => b,
+    })
+}
+
 /// A boxed planner of any kind.
 pub type BoxedSearch<'m> = Box<dyn OnlineSearch + Send + 'm>;
 
@@ -349,7 +374,7 @@ fn make_with<'m>(
                 m,
                 match despot {
                     Some(b) => b.clone(),
-                    None => despot_bounds(m, o.rollout)?,
+                    None => despot_bounds_of(m, o)?,
                 },
                 config,
             )?,
@@ -544,7 +569,7 @@ pub fn evaluate_online(
     // the settings are checked once, before any episode
     // DESPOT's bounds are the model's: computed once for every episode
     let despot = match o.planner {
-        PlannerName::Despot => Some(despot_bounds(m, o.rollout)?),
+        PlannerName::Despot => Some(despot_bounds_of(m, o)?),
         _ => None,
     };
     make_with(m, o, o.seed, despot.as_ref())?;
@@ -588,6 +613,12 @@ pub fn evaluate_lasertag(
     cfg: &EvalConfig,
     progress: &(dyn Fn() + Sync),
 ) -> Result<OnlineRun> {
+    if o.default_policy.is_some() {
+        return Err(SolverError::invalid(
+            "default policy",
+            "LaserTag has no tabular form for a policy's vectors to be read on".to_string(),
+        ));
+    }
     if o.planner != PlannerName::Despot {
         return Err(SolverError::invalid(
             "planner",
