@@ -349,6 +349,15 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 }
                 Some(path) => {
                     let policy = read_policy_for_model(path, m, &a.model)?;
+                    // the search holds the vectors again, state-major: refuse a copy that cannot fit
+                    let need_mb = PolicyLower::bytes_for(&policy) as f64 / 1e6;
+                    let resident = barkeep_pomdp_solvers::executor::rss_mb().unwrap_or(0.0);
+                    if resident + need_mb > budget {
+                        return Err(Fail::input(format!(
+                            "{}: DESPOT holds the policy's vectors again for its scenarios, {need_mb:.0} MB more than the {resident:.0} MB in use, beyond the {budget:.0} MB available",
+                            path.display()
+                        )));
+                    }
                     Some(Arc::new(PolicyLower::new(&policy, m.n_states()).map_err(Fail::solver)?))
                 }
             };

@@ -440,6 +440,16 @@ impl PolicyLower {
         })
     }
 
+    /// The bytes [`PolicyLower::new`] allocates for `policy`'s vectors (to check against a
+    /// memory budget before it does).
+    pub fn bytes_for(policy: &LoadedPolicy) -> u128 {
+        let per_vector = match policy {
+            LoadedPolicy::Flat(p) => p.n_states(),
+            LoadedPolicy::Factored(p) => p.factors().n_y(),
+        };
+        per_vector as u128 * policy.len() as u128 * 8
+    }
+
     /// The states of the model it is for.
     pub fn n_states(&self) -> usize {
         self.n_states
@@ -1149,7 +1159,14 @@ mod tests {
         assert_eq!(lower.total(&[0, 2]), Some((6.0, 0)));
         let factors = StateFactors::new(vec![2, 2], vec![true, false]).unwrap();
         let factored = FactoredPolicy::from_flat(&flat, factors, f64::NEG_INFINITY).unwrap();
-        let lower = PolicyLower::new(&LoadedPolicy::Factored(factored), 4).unwrap();
+        // two vectors of four values; four of two, one per vector and observed value
+        assert_eq!(
+            PolicyLower::bytes_for(&LoadedPolicy::Flat(flat.clone())),
+            64
+        );
+        let factored = LoadedPolicy::Factored(factored);
+        assert_eq!(PolicyLower::bytes_for(&factored), 64);
+        let lower = PolicyLower::new(&factored, 4).unwrap();
         assert_eq!(lower.total(&[0, 0, 1]), Some((6.5, 1)));
         assert_eq!(lower.total(&[2, 3, 3]), Some((3.0, 0)));
         // scenarios that disagree on the observed part have no such bound
