@@ -358,7 +358,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
                             path.display()
                         )));
                     }
-                    Some(Arc::new(PolicyLower::new(&policy, m.n_states()).map_err(Fail::solver)?))
+                    Some(Arc::new(PolicyLower::new(&policy)))
                 }
             };
             let (lo, hi) = m.reward_range();

@@ -211,9 +211,20 @@ impl<'m> TabularBounds<'m> {
     /// value at the node's scenarios, so that value is a lower bound as the others are, and the
     /// node's lower bound is the best of them. An offline policy (SARSOP's, say) then seeds the
     /// search, which can only replace its action at the root by one its scenarios show is better.
-    pub fn with_policy(mut self, policy: Arc<PolicyLower>) -> Self {
+    /// Refused when the policy is for another number of states than the model.
+    pub fn with_policy(mut self, policy: Arc<PolicyLower>) -> Result<Self> {
+        if policy.n_states() != self.model.n_states() {
+            return Err(SolverError::invalid(
+                "default policy",
+                format!(
+                    "its vectors have {} entries, the model has {} states",
+                    policy.n_states(),
+                    self.model.n_states()
+                ),
+            ));
+        }
         self.policy = Some(policy);
-        self
+        Ok(self)
     }
 
     /// The same, with QMDP's simulated default policy over `horizon` steps as well.
@@ -404,19 +415,11 @@ enum PolicyForm {
 }
 
 impl PolicyLower {
-    /// The bound of `policy` on a model of `n_states` states; refused when the policy is for
-    /// another number of states. It holds the vectors state-major, a copy the size of the
-    /// policy's.
-    pub fn new(policy: &LoadedPolicy, n_states: usize) -> Result<Self> {
-        if policy.n_states() != n_states {
-            return Err(SolverError::invalid(
-                "default policy",
-                format!(
-                    "its vectors have {} entries, the model has {n_states} states",
-                    policy.n_states()
-                ),
-            ));
-        }
+    /// The bound of `policy` ([`TabularBounds::with_policy`] checks that it is for the model).
+    /// It holds the vectors state-major, a copy the size of the policy's
+    /// ([`PolicyLower::bytes_for`]).
+    pub fn new(policy: &LoadedPolicy) -> Self {
+        let n_states = policy.n_states();
         let form = match policy {
             LoadedPolicy::Flat(p) => PolicyForm::Flat(StateMajor::new(p, n_states)),
             LoadedPolicy::Factored(p) => {
@@ -433,11 +436,11 @@ impl PolicyLower {
                 }
             }
         };
-        Ok(PolicyLower {
+        PolicyLower {
             form,
             n_states,
             vectors: policy.len(),
-        })
+        }
     }
 
     /// The bytes [`PolicyLower::new`] allocates for `policy`'s vectors (to check against a
@@ -1151,7 +1154,7 @@ mod tests {
             },
         ];
         let flat = AlphaVectorPolicy::new(4, 2, vectors).unwrap();
-        let lower = PolicyLower::new(&LoadedPolicy::Flat(flat.clone()), 4).unwrap();
+        let lower = PolicyLower::new(&LoadedPolicy::Flat(flat.clone()));
         // states 0, 0, 1: vector 0 totals 4, vector 1 totals 6.5
         assert_eq!(lower.total(&[0, 0, 1]), Some((6.5, 1)));
         // states 2, 3, 3 (x = 1): vector 0 totals 3, vector 1 totals 3: the first on ties
@@ -1166,13 +1169,15 @@ mod tests {
         );
         let factored = LoadedPolicy::Factored(factored);
         assert_eq!(PolicyLower::bytes_for(&factored), 64);
-        let lower = PolicyLower::new(&factored, 4).unwrap();
+        let lower = PolicyLower::new(&factored);
         assert_eq!(lower.total(&[0, 0, 1]), Some((6.5, 1)));
         assert_eq!(lower.total(&[2, 3, 3]), Some((3.0, 0)));
         // scenarios that disagree on the observed part have no such bound
         assert_eq!(lower.total(&[0, 2]), None);
-        // a policy for another model is refused
-        assert!(PolicyLower::new(&LoadedPolicy::Flat(flat), 5).is_err());
+        // a policy for another model is refused: Tiger has 2 states
+        let tiger = Builtin::Tiger.build().unwrap();
+        let bounds = TabularBounds::for_model(&tiger).unwrap();
+        assert!(bounds.with_policy(Arc::new(lower)).is_err());
     }
 
     #[test]
@@ -1185,8 +1190,7 @@ mod tests {
             ..Default::default()
         };
         let (policy, _) = crate::solve::solve(&config, &m).unwrap();
-        let lower =
-            Arc::new(PolicyLower::new(&LoadedPolicy::Flat(policy.clone()), m.n_states()).unwrap());
+        let lower = Arc::new(PolicyLower::new(&LoadedPolicy::Flat(policy.clone())));
         let run = |bounds: TabularBounds<'_>| {
             let config = DespotConfig {
                 budget: Budget::Simulations(5),
@@ -1202,7 +1206,7 @@ mod tests {
         };
         let model_bounds = TabularBounds::for_model(&m).unwrap().with_rollout(30);
         let (_, without, _) = run(model_bounds.clone());
-        let (_, with, root) = run(model_bounds.with_policy(lower.clone()));
+        let (_, with, root) = run(model_bounds.with_policy(lower.clone()).unwrap());
         let (total, _) = lower.total(&root).unwrap();
         let at_root = total / root.len() as f64;
         assert!(with.value >= at_root - 1e-9, "{with:?} against {at_root}");

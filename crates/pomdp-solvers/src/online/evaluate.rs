@@ -329,20 +329,10 @@ pub fn despot_bounds(m: &TabularPomdp, rollout: LeafName) -> Result<TabularBound
 /// (refused when it is for another number of states).
 fn despot_bounds_of<'m>(m: &'m TabularPomdp, o: &OnlineConfig) -> Result<TabularBounds<'m>> {
     let b = despot_bounds(m, o.rollout)?;
-    Ok(match &o.default_policy {
-        Some(p) if p.n_states() != m.n_states() => {
-            return Err(SolverError::invalid(
-                "default policy",
-                format!(
-                    "its vectors have {} entries, the model has {} states",
-                    p.n_states(),
-                    m.n_states()
-                ),
-            ))
-        }
+    match &o.default_policy {
         Some(p) => b.with_policy(p.clone()),
-        None => b,
-    })
+        None => Ok(b),
+    }
 }
 
 /// A boxed planner of any kind.
