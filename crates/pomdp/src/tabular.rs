@@ -536,6 +536,122 @@ impl TabularPomdp {
         Ok(self)
     }
 
+    /// The mixed-observability twin of the model: the observed part `x` of `factors` is seen at
+    /// every step as well, and the model declares `factors`. This is how a POMDPX file's
+    /// `fullyObs` variables are read: the new observation is the pair `(x(s'), o)` (`x` the more
+    /// significant), numbered over the pairs some entry of the observation tables holds, in
+    /// increasing order. Everything else is unchanged, rewards included.
+    ///
+    /// The twin is a different model when the old observations did not already tell `x` (Tag's
+    /// `yes` hides the robot's cell until its next reading); when they did (RockSample's robot
+    /// cell, known from the start and the moves), it has the same value at every reachable
+    /// belief. Refused: factors that do not cover exactly the model's states, and more pairs
+    /// than fit a `usize`.
+    ///
+    /// ```
+    /// use barkeep_pomdp::factors::StateFactors;
+    /// use barkeep_pomdp::gen::Builtin;
+    ///
+    /// // Tag's 870 states are (robot cell, target cell or tagged): 29 × 30
+    /// let tag = Builtin::Tag.build().unwrap();
+    /// let f = StateFactors::new(vec![29, 30], vec![true, false]).unwrap();
+    /// let twin = tag.with_observed_part(f).unwrap();
+    /// // the robot's cell, with its cell's reading or `yes`
+    /// assert_eq!(twin.n_observations(), 58);
+    /// assert_eq!(twin.state_factors().unwrap().n_x(), 29);
+    /// ```
+    pub fn with_observed_part(&self, factors: crate::factors::StateFactors) -> Result<Self> {
+        let n = self.n_states;
+        if factors.n_states() != n {
+            return Err(PomdpError::invalid(
+                "state factors",
+                format!("they span {} states, the model has {n}", factors.n_states()),
+            ));
+        }
+        let n_pairs = factors.n_x().checked_mul(self.n_obs).ok_or_else(|| {
+            PomdpError::invalid(
+                "state factors",
+                "the (observed part, observation) pairs overflow",
+            )
+        })?;
+        let x_of: Vec<usize> = (0..n).map(|s| factors.split(s).0).collect();
+        // the pairs some entry holds, numbered in increasing order
+        let mut index = std::collections::BTreeMap::new();
+        for o in &self.obs {
+            for (s2, &x) in x_of.iter().enumerate() {
+                for (c, _) in o.row_iter(s2) {
+                    index.insert(x * self.n_obs + c, 0usize);
+                }
+            }
+        }
+        for (k, v) in index.values_mut().enumerate() {
+            *v = k;
+        }
+        debug_assert!(index.len() <= n_pairs);
+        // the columns of a row keep their order (one x per row), so per-outcome rewards stay
+        // aligned with the entries
+        let observations: Vec<SparseMatrix> = self
+            .obs
+            .iter()
+            .map(|o| {
+                SparseMatrix::from_rows(
+                    index.len(),
+                    (0..n).map(|s2| {
+                        o.row_iter(s2)
+                            .map(|(c, p)| (index[&(x_of[s2] * self.n_obs + c)], p))
+                            .collect::<Vec<_>>()
+                    }),
+                )
+            })
+            .collect();
+        let sign = self.value_kind.sign();
+        let mut reward_sa = vec![0.0; n * self.n_actions];
+        for a in 0..self.n_actions {
+            for s in 0..n {
+                reward_sa[a * n + s] = sign * self.reward(s, a);
+            }
+        }
+        let outcome_rewards = self.outcome.as_ref().map(|_| {
+            let (mut offs, mut vals) = (Vec::new(), Vec::new());
+            for a in 0..self.n_actions {
+                let (mut off, mut val) = (vec![0], Vec::new());
+                for s in 0..n {
+                    for (s2, _) in self.trans[a].row_iter(s) {
+                        for (o, _) in self.obs[a].row_iter(s2) {
+                            val.push(sign * self.outcome_reward(s, a, s2, o));
+                        }
+                        off.push(val.len());
+                    }
+                }
+                offs.push(off);
+                vals.push(val);
+            }
+            (offs, vals)
+        });
+        let observation_names = Some(
+            index
+                .keys()
+                .map(|&pair| {
+                    let (x, o) = (pair / self.n_obs, pair % self.n_obs);
+                    format!("x{x}_{}", self.observation_label(o))
+                })
+                .collect(),
+        );
+        TabularPomdp::new(TabularParts {
+            discount: self.discount,
+            value_kind: self.value_kind,
+            transitions: self.trans.clone(),
+            observations,
+            reward_sa,
+            outcome_rewards,
+            initial: self.initial.clone(),
+            state_names: self.state_names.clone(),
+            action_names: self.action_names.clone(),
+            observation_names,
+        })?
+        .with_state_factors(factors)
+    }
+
     /// State names, if any.
     pub fn state_names(&self) -> Option<&[String]> {
         self.state_names.as_deref()

@@ -179,3 +179,110 @@ fn the_built_in_models_have_their_published_sizes() {
         );
     }
 }
+
+/// The mixed observability twins: APPL's POMDPX sizes, the declared split, their names, and the
+/// same problem as the flat RockSample (the robot's cell is known there anyway): equal QMDP and
+/// FIB values at the initial belief, to 1e-9.
+#[test]
+fn the_mixed_observability_twins_declare_their_parts_and_keep_rocksamples_values() {
+    use barkeep_pomdp::bounds::{fib_upper_bound, qmdp_upper_bound, BoundOptions};
+    use barkeep_pomdp::gen::Builtin;
+    for (name, b, sizes, parts) in [
+        ("tag_momdp", Builtin::TagMomdp, (870, 5, 58), (29, 30)),
+        (
+            "rocksample_4_4_momdp",
+            Builtin::RockSampleMomdp(4, 4),
+            (272, 9, 33),
+            (17, 16),
+        ),
+        (
+            "RockSample-7-8-MOMDP",
+            Builtin::RockSampleMomdp(7, 8),
+            (12_800, 13, 99),
+            (50, 256),
+        ),
+    ] {
+        assert_eq!(Builtin::from_name(name), Some(b.clone()), "{name}");
+        let m = b.build().unwrap();
+        assert_eq!(
+            (m.n_states(), m.n_actions(), m.n_observations()),
+            sizes,
+            "{b:?}"
+        );
+        let f = m.state_factors().unwrap();
+        assert_eq!((f.n_x(), f.n_y()), parts, "{b:?}");
+    }
+    for bad in [
+        "rocksample_4_4_pomdp",
+        "rocksample_4_4_momdp_x",
+        "tag_momdp_2",
+    ] {
+        assert_eq!(Builtin::from_name(bad), None, "{bad}");
+    }
+    let opts = BoundOptions {
+        tolerance: 1e-12,
+        ..BoundOptions::default()
+    };
+    let at_b0 = |m: &TabularPomdp| {
+        let b0 = m.initial_belief();
+        let best = |r: barkeep_pomdp::bounds::BoundResult| {
+            r.policy
+                .vectors()
+                .iter()
+                .map(|a| a.values.iter().zip(b0).map(|(x, p)| x * p).sum::<f64>())
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        (
+            best(qmdp_upper_bound(m, &opts).unwrap()),
+            best(fib_upper_bound(m, &opts).unwrap()),
+        )
+    };
+    for (n, k) in [(4, 4), (5, 5)] {
+        let flat = at_b0(&Builtin::RockSample(n, k).build().unwrap());
+        let twin = at_b0(&Builtin::RockSampleMomdp(n, k).build().unwrap());
+        assert!(
+            (flat.0 - twin.0).abs() < 1e-9 && (flat.1 - twin.1).abs() < 1e-9,
+            "RockSample({n}, {k}): QMDP/FIB {twin:?} against the flat model's {flat:?}"
+        );
+    }
+}
+
+/// `with_observed_part` keeps rewards that depend on the outcome aligned with the new
+/// observations, and refuses factors of another size.
+#[test]
+fn observing_a_part_keeps_outcome_rewards_and_checks_its_size() {
+    use barkeep_pomdp::factors::StateFactors;
+    let text = "discount: 0.9\nvalues: reward\nstates: 2\nactions: 2\nobservations: 2\n\
+                T: 0 uniform\nT: 1 identity\nO: * : 0 : 0 0.7\nO: * : 0 : 1 0.3\n\
+                O: * : 1 : 0 0.2\nO: * : 1 : 1 0.8\n\
+                R: * : 0 : 1 : 1 5\nR: 1 : 1 : 0 : 0 -2\n";
+    let m = read_pomdp(text.as_bytes(), "o.pomdp").unwrap();
+    assert!(m.has_outcome_rewards());
+    let twin = m
+        .with_observed_part(StateFactors::new(vec![2], vec![true]).unwrap())
+        .unwrap();
+    // (x = s', o): (0, 0), (0, 1), (1, 0), (1, 1)
+    assert_eq!(twin.n_observations(), 4);
+    for a in 0..2 {
+        for s in 0..2 {
+            for s2 in 0..2 {
+                for o in 0..2 {
+                    assert_eq!(
+                        twin.outcome_reward(s, a, s2, 2 * s2 + o),
+                        m.outcome_reward(s, a, s2, o),
+                        "R({s}, {a}, {s2}, {o})"
+                    );
+                    assert_eq!(
+                        twin.observation(a).get(s2, 2 * s2 + o),
+                        m.observation(a).get(s2, o)
+                    );
+                }
+            }
+        }
+    }
+    let e = m
+        .with_observed_part(StateFactors::new(vec![3], vec![true]).unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("3 states, the model has 2"), "{e}");
+}

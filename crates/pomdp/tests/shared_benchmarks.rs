@@ -288,3 +288,105 @@ fn every_flat_benchmark_round_trips_through_the_pomdpx_writer() {
         }
     }
 }
+
+/// Where `file` differs from `generated`, compared by index, reading `file`'s observation table
+/// of action `a` against `generated`'s of `obs_of[a]`.
+fn differs_reading_observations_of(
+    generated: &TabularPomdp,
+    file: &TabularPomdp,
+    obs_of: &[usize],
+) -> Option<String> {
+    let sizes = |m: &TabularPomdp| (m.n_states(), m.n_actions(), m.n_observations());
+    if sizes(generated) != sizes(file) {
+        return Some(format!("sizes {:?} vs {:?}", sizes(generated), sizes(file)));
+    }
+    let rows = |x: &barkeep_pomdp::sparse::SparseMatrix, s: usize| -> Vec<(usize, f64)> {
+        x.row_iter(s).filter(|e| e.1 != 0.0).collect()
+    };
+    let close = |x: &[(usize, f64)], y: &[(usize, f64)]| {
+        x.len() == y.len()
+            && x.iter()
+                .zip(y)
+                .all(|(p, q)| p.0 == q.0 && (p.1 - q.1).abs() <= 1e-9)
+    };
+    for (a, &b) in obs_of.iter().enumerate() {
+        for s in 0..generated.n_states() {
+            if !close(
+                &rows(generated.transition(a), s),
+                &rows(file.transition(a), s),
+            ) {
+                return Some(format!("T(a={a}, s={s})"));
+            }
+            let g = rows(generated.observation(b), s);
+            if !close(&g, &rows(file.observation(a), s)) {
+                return Some(format!("O(a={a}, s'={s}) against generated O(a={b})"));
+            }
+            if (generated.reward(s, a) - file.reward(s, a)).abs() > 1e-9 {
+                return Some(format!("R(s={s}, a={a})"));
+            }
+        }
+    }
+    None
+}
+
+#[test]
+fn mixed_observability_built_ins_equal_appls_pomdpx_files() {
+    let Some(dir) =
+        common::shared_benchmarks("mixed_observability_built_ins_equal_appls_pomdpx_files")
+    else {
+        return;
+    };
+    for (file, builtin) in [
+        ("TagAvoid.pomdpx", Builtin::TagMomdp),
+        ("RockSample_7_8.pomdpx", Builtin::RockSampleMomdp(7, 8)),
+    ] {
+        let path = dir.join(file);
+        let text = std::fs::read(&path).unwrap();
+        let m = barkeep_pomdp::format::read_pomdpx(&text, &path.display().to_string())
+            .unwrap_or_else(|e| panic!("{e}"));
+        let g = builtin.build().unwrap();
+        // the files name states and observations by their variables' values: compare by index
+        assert_eq!(g.difference(&m, 1e-9), None, "{file}");
+        let gap = g
+            .initial_belief()
+            .iter()
+            .zip(m.initial_belief())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(gap < 1e-9, "{file}: initial beliefs differ by {gap}");
+        assert_eq!(g.state_factors(), m.state_factors(), "{file}");
+    }
+}
+
+/// APPL's RockSample 11,11 is the published instance but for one defect of its file: its check of
+/// rock 10 (`ac10`) reads rock 1, with rock 1's accuracies, so that no action senses rock 10 (the
+/// file's `ac10` observation entries are `ac10 sXY * - * … *`, the `-` on rock 1).
+#[test]
+fn appls_rocksample_11_11_checks_rock_1_where_it_means_rock_10() {
+    let Some(dir) =
+        common::shared_benchmarks("appls_rocksample_11_11_checks_rock_1_where_it_means_rock_10")
+    else {
+        return;
+    };
+    let path = dir.join("RockSample_11_11.pomdpx");
+    let text = std::fs::read(&path).unwrap();
+    let m = barkeep_pomdp::format::read_pomdpx(&text, &path.display().to_string())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let g = Builtin::RockSampleMomdp(11, 11).build().unwrap();
+    assert_eq!(g.state_factors(), m.state_factors());
+    assert_eq!(g.initial_belief(), m.initial_belief());
+    // actions: 4 moves, ac0…ac10 (4…14), sample
+    let as_written: Vec<usize> = (0..16).collect();
+    let mut defect = as_written.clone();
+    defect[14] = 5;
+    assert_eq!(
+        differs_reading_observations_of(&g, &m, &defect),
+        None,
+        "the file, with ac10 read as ac1"
+    );
+    assert_eq!(
+        differs_reading_observations_of(&g, &m, &as_written),
+        Some("O(a=14, s'=0) against generated O(a=14)".into()),
+        "the file as the rule has it"
+    );
+}

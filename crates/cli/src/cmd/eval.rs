@@ -86,8 +86,9 @@ impl Rollout {
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("agent").required(true).args(["policy", "planner"])))]
 pub struct Args {
-    /// A .pomdp or POMDPX file, or a built-in model's name (tiger, tag, rocksample_N_K, or
-    /// lasertag: with --planner despot only, see `barkeep_pomdp::gen::LaserTag`).
+    /// A .pomdp or POMDPX file, or a built-in model's name (tiger, tag, rocksample_N_K, their
+    /// mixed observability twins tag_momdp and rocksample_N_K_momdp, or lasertag: with --planner
+    /// despot only, see `barkeep_pomdp::gen::LaserTag`).
     pub model: String,
     /// The policy: APPL .policy XML (dense or sparse vectors).
     #[arg(long, value_name = "FILE.policy")]

@@ -54,7 +54,8 @@ pub enum Format {
 /// Arguments of `convert`.
 #[derive(clap::Args, Debug)]
 pub struct ConvertArgs {
-    /// A .pomdp or POMDPX file, or a built-in model's name (tiger, tag, rocksample_N_K).
+    /// A .pomdp or POMDPX file, or a built-in model's name (tiger, tag, rocksample_N_K, and
+    /// their mixed observability twins tag_momdp, rocksample_N_K_momdp).
     pub model: String,
     /// Write to FILE instead of stdout.
     #[arg(short, long, value_name = "FILE")]

@@ -8,7 +8,8 @@ use crate::fail::Fail;
 /// Arguments of `info`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A .pomdp or POMDPX file, or a built-in model's name (tiger, tag, rocksample_N_K).
+    /// A .pomdp or POMDPX file, or a built-in model's name (tiger, tag, rocksample_N_K, and
+    /// their mixed observability twins tag_momdp, rocksample_N_K_momdp).
     pub model: String,
     /// Print JSON: states, actions, observations, discount, values ("reward"|"cost"), the
     /// non-zeros, terminal states and the fully observed part SARSOP finds

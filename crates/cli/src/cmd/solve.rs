@@ -59,7 +59,8 @@ pub enum PolicyForm {
 /// Arguments of `solve`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A .pomdp or POMDPX file, or a built-in model's name (tiger, tag, rocksample_N_K).
+    /// A .pomdp or POMDPX file, or a built-in model's name (tiger, tag, rocksample_N_K, and
+    /// their mixed observability twins tag_momdp, rocksample_N_K_momdp).
     pub model: String,
     /// The algorithm.
     #[arg(long, value_enum)]

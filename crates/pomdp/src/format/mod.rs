@@ -61,7 +61,7 @@ pub fn load_model(name: &str, cap_bytes: u64) -> crate::Result<crate::TabularPom
         )),
         None => Err(crate::PomdpError::invalid(
             "model",
-            format!("{name}: no such file, and not a built-in model (tiger, tag, rocksample_N_K)"),
+            format!("{name}: no such file, and not a built-in model (tiger, tag, rocksample_N_K, tag_momdp, rocksample_N_K_momdp)"),
         )),
     }
 }

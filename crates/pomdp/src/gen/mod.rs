@@ -14,15 +14,29 @@ pub use tiger::Tiger;
 
 use crate::{Result, TabularPomdp};
 
-/// The models `barkeep gen` knows, by name: `tiger`, `tag`, `rocksample N K`.
+/// The models `barkeep gen` knows, by name: `tiger`, `tag`, `rocksample N K`, and the mixed
+/// observability twins `tag_momdp` and `rocksample_N_K_momdp`.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Builtin {
     /// Tiger (Kaelbling, Littman & Cassandra 1998).
     Tiger,
     /// Tag (Pineau, Gordon & Thrun 2003), as APPL's `TagAvoid.pomdp`.
     Tag,
-    /// RockSample(n, k) (Smith & Simmons 2004).
+    /// RockSample(n, k) (Smith & Simmons 2004), as the published `.pomdp` files.
     RockSample(usize, usize),
+    /// Tag with the robot's cell fully observed, as APPL's `TagAvoid.pomdpx`: 870 states as
+    /// [`Builtin::Tag`], 58 observations (the robot's cell with its reading or `yes`), and the
+    /// states declared as robot (29, observed) × target (30, hidden). Two departures from
+    /// [`Builtin::Tag`], both APPL's: the target follows the movement rule everywhere (`Tag {
+    /// appl_quirks: false }`: the POMDPX file has none of the flat file's four departures), and in
+    /// Tag a `yes` before the robot's first reading leaves its cell unknown.
+    TagMomdp,
+    /// RockSample(n, k) with the robot's cell fully observed, as APPL's `RockSample_n_k.pomdpx`:
+    /// the exit keeps the rocks ([`RockSample::exit_keeps_rocks`], `(n² + 1)·2^k` states), the
+    /// observation is the robot's cell with the sensor's reading, and the states are declared as
+    /// the cell (observed) and one variable per rock (hidden). The same problem as
+    /// [`Builtin::RockSample`], in which the cell is known anyway.
+    RockSampleMomdp(usize, usize),
 }
 
 impl Builtin {
@@ -32,22 +46,47 @@ impl Builtin {
             Builtin::Tiger => TabularPomdp::from_explicit(&Tiger::default()),
             Builtin::Tag => TabularPomdp::from_explicit(&Tag::default()),
             Builtin::RockSample(n, k) => TabularPomdp::from_explicit(&RockSample::new(n, k)?),
+            Builtin::TagMomdp => {
+                let f = crate::factors::StateFactors::new(vec![29, 30], vec![true, false])?;
+                TabularPomdp::from_explicit(&Tag { appl_quirks: false })?.with_observed_part(f)
+            }
+            Builtin::RockSampleMomdp(n, k) => {
+                let rs = RockSample {
+                    exit_keeps_rocks: true,
+                    ..RockSample::new(n, k)?
+                };
+                let f = rs.factors().ok_or_else(|| {
+                    crate::PomdpError::invalid("RockSample", "its states do not factor")
+                })?;
+                TabularPomdp::from_explicit(&rs)?.with_observed_part(f)
+            }
         }
     }
 
-    /// Parses a name such as `tiger`, `tag`, `rocksample_7_8` or `rocksample-4-4`.
+    /// Parses a name such as `tiger`, `tag`, `rocksample_7_8` or `rocksample-4-4`, and
+    /// `tag_momdp` or `rocksample_7_8_momdp` for the mixed observability twins.
     pub fn from_name(name: &str) -> Option<Builtin> {
         let lower = name.to_ascii_lowercase();
         match lower.as_str() {
             "tiger" => return Some(Builtin::Tiger),
             "tag" | "tagavoid" => return Some(Builtin::Tag),
+            "tag_momdp" | "tag-momdp" | "tagavoid_momdp" | "tagavoid-momdp" => {
+                return Some(Builtin::TagMomdp)
+            }
             _ => {}
         }
         let rest = lower.strip_prefix("rocksample")?;
         let mut it = rest.split(['_', '-', ':', ',']).filter(|p| !p.is_empty());
         let n = it.next()?.parse().ok()?;
         let k = it.next()?.parse().ok()?;
-        it.next().is_none().then_some(Builtin::RockSample(n, k))
+        match it.next() {
+            None => Some(Builtin::RockSample(n, k)),
+            Some("momdp") => it
+                .next()
+                .is_none()
+                .then_some(Builtin::RockSampleMomdp(n, k)),
+            Some(_) => None,
+        }
     }
 }
 

@@ -27,13 +27,19 @@ pub struct RockSample {
     pub start: (usize, usize),
     /// γ.
     pub discount: f64,
+    /// The end is an exit cell of its own that keeps the rocks, `(n² + 1)·2^k` states numbered
+    /// `(cell·2^k + bits)` with the exit as cell `n²`, as APPL's POMDPX files lay RockSample out;
+    /// otherwise (the published `.pomdp` files) one terminal state, `n²·2^k + 1` states. The two
+    /// are the same problem. [`RockSample::factors`] splits the former into the robot's cell and
+    /// the rocks.
+    pub exit_keeps_rocks: bool,
 }
 
 /// A published instance: `(n, k, rocks, d0)`.
 type Instance = (usize, usize, &'static [(usize, usize)], f64);
 
-/// The instances published with ZMDP: `(n, k, rocks, d0)`. ZMDP's 4×4 generator uses `e^-d`, i.e.
-/// `d0 = ln 2`; its 5×5 one `d0 = 4`; the larger ones `d0 = 20`.
+/// The instances published with ZMDP, and APPL's 11,11: `(n, k, rocks, d0)`. ZMDP's 4×4
+/// generator uses `e^-d`, i.e. `d0 = ln 2`; its 5×5 one `d0 = 4`; the larger ones `d0 = 20`.
 const PUBLISHED: &[Instance] = &[
     (
         4,
@@ -63,13 +69,32 @@ const PUBLISHED: &[Instance] = &[
         ],
         20.0,
     ),
+    // as APPL's RockSample_11_11.pomdpx lays it out (its description names the rocks)
+    (
+        11,
+        11,
+        &[
+            (0, 3),
+            (0, 7),
+            (1, 8),
+            (2, 4),
+            (3, 3),
+            (3, 8),
+            (4, 3),
+            (5, 8),
+            (6, 1),
+            (9, 3),
+            (9, 9),
+        ],
+        20.0,
+    ),
 ];
 
 /// The largest number of rocks (the state count grows as `n²·2^k`).
 pub const MAX_ROCKS: usize = 16;
 
 impl RockSample {
-    /// RockSample(n, k): the published instance where there is one (4,4; 5,5; 5,7; 7,8),
+    /// RockSample(n, k): the published instance where there is one (4,4; 5,5; 5,7; 7,8; 11,11),
     /// otherwise rocks placed by a fixed pseudo-random draw (the same every time) with `d0 = 20`.
     pub fn new(n: usize, k: usize) -> Result<Self> {
         if !(1..=64).contains(&n) {
@@ -97,6 +122,7 @@ impl RockSample {
                 sensor_decimals: Some(6),
                 start,
                 discount: 0.95,
+                exit_keeps_rocks: false,
             });
         }
         // SplitMix64 with a fixed seed: distinct cells, never the start cell
@@ -123,15 +149,47 @@ impl RockSample {
             sensor_decimals: Some(6),
             start,
             discount: 0.95,
+            exit_keeps_rocks: false,
         })
+    }
+
+    /// With [`RockSample::exit_keeps_rocks`], the split of its states into the robot's cell
+    /// (`n² + 1` values, observed) and one variable per rock (hidden), rock 0 first: the
+    /// variables of APPL's `RockSample_n_k.pomdpx`. `None` for the one-terminal layout, whose
+    /// states are not a product.
+    pub fn factors(&self) -> Option<crate::factors::StateFactors> {
+        if !self.exit_keeps_rocks {
+            return None;
+        }
+        let sizes = std::iter::once(self.n * self.n + 1)
+            .chain(std::iter::repeat_n(2, self.k()))
+            .collect();
+        let observed = std::iter::once(true)
+            .chain(std::iter::repeat_n(false, self.k()))
+            .collect();
+        crate::factors::StateFactors::new(sizes, observed).ok()
     }
 
     fn k(&self) -> usize {
         self.rocks.len()
     }
 
+    /// The first end state (the only one without [`RockSample::exit_keeps_rocks`]).
     fn terminal(&self) -> usize {
         (self.n * self.n) << self.k()
+    }
+
+    fn is_end(&self, s: usize) -> bool {
+        s >= self.terminal()
+    }
+
+    /// The end state reached from `bits`.
+    fn end_of(&self, bits: usize) -> usize {
+        if self.exit_keeps_rocks {
+            self.terminal() | bits
+        } else {
+            self.terminal()
+        }
     }
 
     fn decode(&self, s: usize) -> (usize, usize, usize) {
@@ -165,7 +223,7 @@ impl RockSample {
     /// What action `a` does from a non-terminal state: (next state, reward).
     fn outcome(&self, s: usize, a: usize) -> (usize, f64) {
         let (x, y, bits) = self.decode(s);
-        let (n, k, end) = (self.n, self.k(), self.terminal());
+        let (n, k, end) = (self.n, self.k(), self.end_of(bits));
         match a {
             0 if y + 1 < n => (self.encode(x, y + 1, bits), 0.0),
             1 if x + 1 < n => (self.encode(x + 1, y, bits), 0.0),
@@ -187,7 +245,11 @@ impl RockSample {
 
 impl ExplicitPomdp for RockSample {
     fn n_states(&self) -> usize {
-        self.terminal() + 1
+        if self.exit_keeps_rocks {
+            (self.n * self.n + 1) << self.k()
+        } else {
+            self.terminal() + 1
+        }
     }
     fn n_actions(&self) -> usize {
         5 + self.k()
@@ -199,13 +261,13 @@ impl ExplicitPomdp for RockSample {
         self.discount
     }
     fn transition(&self, s: usize, a: usize) -> Vec<(usize, f64)> {
-        if s == self.terminal() {
+        if self.is_end(s) {
             return vec![(s, 1.0)];
         }
         vec![(self.outcome(s, a).0, 1.0)]
     }
     fn observation(&self, a: usize, s2: usize) -> Vec<(usize, f64)> {
-        if s2 == self.terminal() || a < 4 || a >= 4 + self.k() {
+        if self.is_end(s2) || a < 4 || a >= 4 + self.k() {
             return vec![(0, 1.0)];
         }
         let i = a - 4;
@@ -219,7 +281,7 @@ impl ExplicitPomdp for RockSample {
         vec![(0, good), (1, bad)]
     }
     fn reward(&self, s: usize, a: usize, _s2: usize, _o: usize) -> f64 {
-        if s == self.terminal() {
+        if self.is_end(s) {
             0.0
         } else {
             self.outcome(s, a).1
@@ -236,10 +298,17 @@ impl ExplicitPomdp for RockSample {
             .collect()
     }
     fn state_name(&self, s: usize) -> Option<String> {
-        if s == self.terminal() {
-            return Some("st".into());
-        }
         let (x, y, bits) = self.decode(s);
+        if self.is_end(s) {
+            return Some(if self.exit_keeps_rocks {
+                let rocks: String = (0..self.k())
+                    .map(|i| if self.good(bits, i) { '1' } else { '0' })
+                    .collect();
+                format!("st{rocks}")
+            } else {
+                "st".into()
+            });
+        }
         let rocks: String = (0..self.k())
             .map(|i| if self.good(bits, i) { '1' } else { '0' })
             .collect();
