@@ -604,30 +604,8 @@ impl TabularPomdp {
                 )
             })
             .collect();
-        let sign = self.value_kind.sign();
-        let mut reward_sa = vec![0.0; n * self.n_actions];
-        for a in 0..self.n_actions {
-            for s in 0..n {
-                reward_sa[a * n + s] = sign * self.reward(s, a);
-            }
-        }
-        let outcome_rewards = self.outcome.as_ref().map(|_| {
-            let (mut offs, mut vals) = (Vec::new(), Vec::new());
-            for a in 0..self.n_actions {
-                let (mut off, mut val) = (vec![0], Vec::new());
-                for s in 0..n {
-                    for (s2, _) in self.trans[a].row_iter(s) {
-                        for (o, _) in self.obs[a].row_iter(s2) {
-                            val.push(sign * self.outcome_reward(s, a, s2, o));
-                        }
-                        off.push(val.len());
-                    }
-                }
-                offs.push(off);
-                vals.push(val);
-            }
-            (offs, vals)
-        });
+        let identity: Vec<usize> = (0..n).collect();
+        let (reward_sa, outcome_rewards) = self.rewards_as_written(&identity, &identity);
         let observation_names = Some(
             index
                 .keys()
@@ -783,7 +761,6 @@ impl TabularPomdp {
             }
             inverse[old] = new;
         }
-        let sign = self.value_kind.sign();
         let transitions: Vec<SparseMatrix> = self
             .trans
             .iter()
@@ -808,6 +785,34 @@ impl TabularPomdp {
                 )
             })
             .collect();
+        let (reward_sa, outcome_rewards) = self.rewards_as_written(order, &inverse);
+        TabularPomdp::new(TabularParts {
+            discount: self.discount,
+            value_kind: self.value_kind,
+            transitions,
+            observations,
+            reward_sa,
+            outcome_rewards,
+            initial: order.iter().map(|&old| self.initial[old]).collect(),
+            state_names: self
+                .state_names
+                .as_ref()
+                .map(|v| order.iter().map(|&o| v[o].clone()).collect()),
+            action_names: self.action_names.clone(),
+            observation_names: self.obs_names.clone(),
+        })
+    }
+
+    /// `R(s, a)` and the per-outcome rewards as written (costs negated back), laid out for the
+    /// model whose state `new` is this one's `order[new]` (`inverse` the inverse permutation),
+    /// with this model's observations.
+    fn rewards_as_written(
+        &self,
+        order: &[usize],
+        inverse: &[usize],
+    ) -> (Vec<f64>, Option<OutcomeTable>) {
+        let n = self.n_states;
+        let sign = self.value_kind.sign();
         let mut reward_sa = vec![0.0; n * self.n_actions];
         for a in 0..self.n_actions {
             for (new, &old) in order.iter().enumerate() {
@@ -838,21 +843,7 @@ impl TabularPomdp {
             }
             (offs, vals)
         });
-        TabularPomdp::new(TabularParts {
-            discount: self.discount,
-            value_kind: self.value_kind,
-            transitions,
-            observations,
-            reward_sa,
-            outcome_rewards,
-            initial: order.iter().map(|&old| self.initial[old]).collect(),
-            state_names: self
-                .state_names
-                .as_ref()
-                .map(|v| order.iter().map(|&o| v[o].clone()).collect()),
-            action_names: self.action_names.clone(),
-            observation_names: self.obs_names.clone(),
-        })
+        (reward_sa, outcome_rewards)
     }
 }
 

@@ -10,6 +10,8 @@ use barkeep_pomdp::rng::rng_for;
 use barkeep_pomdp::{SparseMatrix, TabularParts, TabularPomdp, ValueKind};
 use proptest::prelude::*;
 
+mod common;
+
 /// A random row-stochastic row of `n` entries from raw weights (some zero).
 fn row(weights: &[u8]) -> Vec<(usize, f64)> {
     let total: f64 = weights.iter().map(|&w| f64::from(w)).sum();
@@ -185,7 +187,6 @@ fn the_built_in_models_have_their_published_sizes() {
 /// FIB values at the initial belief, to 1e-9.
 #[test]
 fn the_mixed_observability_twins_declare_their_parts_and_keep_rocksamples_values() {
-    use barkeep_pomdp::bounds::{fib_upper_bound, qmdp_upper_bound, BoundOptions};
     use barkeep_pomdp::gen::Builtin;
     for (name, b, sizes, parts) in [
         ("tag_momdp", Builtin::TagMomdp, (870, 5, 58), (29, 30)),
@@ -219,24 +220,7 @@ fn the_mixed_observability_twins_declare_their_parts_and_keep_rocksamples_values
     ] {
         assert_eq!(Builtin::from_name(bad), None, "{bad}");
     }
-    let opts = BoundOptions {
-        tolerance: 1e-12,
-        ..BoundOptions::default()
-    };
-    let at_b0 = |m: &TabularPomdp| {
-        let b0 = m.initial_belief();
-        let best = |r: barkeep_pomdp::bounds::BoundResult| {
-            r.policy
-                .vectors()
-                .iter()
-                .map(|a| a.values.iter().zip(b0).map(|(x, p)| x * p).sum::<f64>())
-                .fold(f64::NEG_INFINITY, f64::max)
-        };
-        (
-            best(qmdp_upper_bound(m, &opts).unwrap()),
-            best(fib_upper_bound(m, &opts).unwrap()),
-        )
-    };
+    let at_b0 = |m: &TabularPomdp| common::qmdp_and_fib_at_b0(m, 1e-12);
     for (n, k) in [(4, 4), (5, 5)] {
         let flat = at_b0(&Builtin::RockSample(n, k).build().unwrap());
         let twin = at_b0(&Builtin::RockSampleMomdp(n, k).build().unwrap());

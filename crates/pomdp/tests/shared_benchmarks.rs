@@ -12,6 +12,13 @@ fn load(name: &str, test: &str) -> Option<TabularPomdp> {
     Some(read_pomdp_file(dir.join(name)).unwrap_or_else(|e| panic!("{e}")))
 }
 
+/// The POMDPX file `path`, read (its errors carry the file's name).
+fn read_pomdpx_at(path: &std::path::Path) -> TabularPomdp {
+    let text = std::fs::read(path).unwrap();
+    barkeep_pomdp::format::read_pomdpx(&text, &path.display().to_string())
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
 /// Maps states by name when both models name them, else keeps the index order.
 fn same_model(generated: &TabularPomdp, file: &TabularPomdp) -> Option<String> {
     let aligned = match (generated.state_names(), file.state_names()) {
@@ -161,29 +168,11 @@ fn tiger_file_bounds() {
 
 #[test]
 fn every_pomdpx_loads_and_agrees_with_its_flat_twin() {
-    use barkeep_pomdp::bounds::{fib_upper_bound, qmdp_upper_bound, BoundOptions};
     let Some(dir) = common::shared_benchmarks("every_pomdpx_loads_and_agrees_with_its_flat_twin")
     else {
         return;
     };
-    let opts = BoundOptions {
-        tolerance: 1e-10,
-        ..BoundOptions::default()
-    };
-    let at_b0 = |m: &TabularPomdp| {
-        let b0 = m.initial_belief();
-        let v = |r: barkeep_pomdp::bounds::BoundResult| {
-            r.policy
-                .vectors()
-                .iter()
-                .map(|a| a.values.iter().zip(b0).map(|(x, p)| x * p).sum::<f64>())
-                .fold(f64::NEG_INFINITY, f64::max)
-        };
-        (
-            v(qmdp_upper_bound(m, &opts).unwrap()),
-            v(fib_upper_bound(m, &opts).unwrap()),
-        )
-    };
+    let at_b0 = |m: &TabularPomdp| common::qmdp_and_fib_at_b0(m, 1e-10);
     // (file, its flat twin, the flat sizes, the fully observed and hidden parts). A fully
     // observed variable is seen at every step, so the flat observations are the products of its
     // values and the observation variables' that can occur (RockSample 7,8: 50 robot cells × 2
@@ -212,10 +201,7 @@ fn every_pomdpx_loads_and_agrees_with_its_flat_twin() {
         ),
     ];
     for (name, twin, sizes, parts) in cases {
-        let path = dir.join(format!("{name}.pomdpx"));
-        let text = std::fs::read(&path).unwrap();
-        let m = barkeep_pomdp::format::read_pomdpx(&text, &path.display().to_string())
-            .unwrap_or_else(|e| panic!("{e}"));
+        let m = read_pomdpx_at(&dir.join(format!("{name}.pomdpx")));
         assert_eq!(
             (m.n_states(), m.n_actions(), m.n_observations()),
             sizes,
@@ -340,10 +326,7 @@ fn mixed_observability_built_ins_equal_appls_pomdpx_files() {
         ("TagAvoid.pomdpx", Builtin::TagMomdp),
         ("RockSample_7_8.pomdpx", Builtin::RockSampleMomdp(7, 8)),
     ] {
-        let path = dir.join(file);
-        let text = std::fs::read(&path).unwrap();
-        let m = barkeep_pomdp::format::read_pomdpx(&text, &path.display().to_string())
-            .unwrap_or_else(|e| panic!("{e}"));
+        let m = read_pomdpx_at(&dir.join(file));
         let g = builtin.build().unwrap();
         // the files name states and observations by their variables' values: compare by index
         assert_eq!(g.difference(&m, 1e-9), None, "{file}");
@@ -368,10 +351,7 @@ fn appls_rocksample_11_11_checks_rock_1_where_it_means_rock_10() {
     else {
         return;
     };
-    let path = dir.join("RockSample_11_11.pomdpx");
-    let text = std::fs::read(&path).unwrap();
-    let m = barkeep_pomdp::format::read_pomdpx(&text, &path.display().to_string())
-        .unwrap_or_else(|e| panic!("{e}"));
+    let m = read_pomdpx_at(&dir.join("RockSample_11_11.pomdpx"));
     let g = Builtin::RockSampleMomdp(11, 11).build().unwrap();
     assert_eq!(g.state_factors(), m.state_factors());
     assert_eq!(g.initial_belief(), m.initial_belief());
