@@ -227,6 +227,64 @@ fn a_pomdpx_models_policy_is_written_factored_as_appl_writes_it_and_is_worth_its
 }
 
 #[test]
+fn the_built_in_twins_declare_their_parts_and_solve_to_factored_policies() {
+    let scratch = Scratch::new();
+    let info = json(&ok(&["info", "rocksample_4_4_momdp", "--json"]));
+    assert_eq!(
+        (
+            info["states"].as_u64(),
+            info["observations"].as_u64(),
+            info["declared_observed_values"].as_u64(),
+            info["declared_hidden_values"].as_u64()
+        ),
+        (Some(272), Some(33), Some(17), Some(16))
+    );
+    let info = json(&ok(&["info", "tag_momdp", "--json"]));
+    assert_eq!(info["declared_observed_values"].as_u64(), Some(29));
+    let (policy, report) = (scratch.file("rs.policy"), scratch.file("rs.json"));
+    let (policy, report) = (policy.to_str().unwrap(), report.to_str().unwrap());
+    ok(&[
+        "solve",
+        "rocksample_4_4_momdp",
+        "--algo",
+        "sarsop",
+        "--timeout",
+        "5",
+        "-o",
+        policy,
+        "--report",
+        report,
+        "--quiet",
+    ]);
+    let r = json(&std::fs::read_to_string(report).unwrap());
+    assert_eq!(r["policy_form"], "factored");
+    assert!(std::fs::read_to_string(policy)
+        .unwrap()
+        .contains(r#"vectorLength="16" numObsValue="17""#));
+    let lower = r["lower_bound"].as_f64().unwrap();
+    let e = json(&ok(&[
+        "eval",
+        "rocksample_4_4_momdp",
+        "--policy",
+        policy,
+        "--sim-num",
+        "2000",
+        "--seed",
+        "1",
+        "--json",
+    ]));
+    let hi = e["ci95"][1].as_f64().unwrap();
+    assert!(
+        lower <= hi,
+        "the policy's CI {} ends below its bound {lower}",
+        e["ci95"]
+    );
+    // the flat RockSample's states do not factor: its policy cannot be read with the twin's
+    let m = fails(&["eval", "rocksample_4_4", "--policy", policy], 2);
+    assert!(m.contains("numObsValue=17"), "{m}");
+}
+
+#[test]
 fn convert_writes_pomdpx_that_reads_back_as_the_same_model() {
     let scratch = Scratch::new();
     let x = scratch.file("rs44.pomdpx");
