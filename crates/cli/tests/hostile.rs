@@ -314,6 +314,13 @@ fn sizes_are_checked_before_memory_is_spent() {
         "{e}"
     );
     assert!(t.elapsed() < Duration::from_secs(20));
+    // a built-in name is a size too: RockSample(64, 16) would take about 1.7 TB
+    for m in ["rocksample_64_16", "rocksample_64_16_momdp"] {
+        let t = Instant::now();
+        let e = exits(&["solve", m, "--algo", "qmdp", "--memory", "1000"], 2);
+        assert!(e.contains(m) && e.contains("memory budget"), "{e}");
+        assert!(t.elapsed() < Duration::from_secs(20));
+    }
     // a stream with no end is read up to the cap, then refused
     let e = exits(
         &["solve", "/dev/zero", "--algo", "qmdp", "--memory", "50"],

@@ -325,7 +325,7 @@ fn search_dict<'py>(
 const MODEL_CAP: u64 = 1 << 30;
 
 /// Loads a `.pomdp` or POMDPX file, or a built-in model by name (`tiger`, `tag`,
-/// `rocksample_N_K`).
+/// `rocksample_N_K`, and their mixed observability twins `tag_momdp`, `rocksample_N_K_momdp`).
 #[pyfunction]
 fn load(py: Python<'_>, name: String) -> PyResult<Model> {
     let m = interruptible(py, move || {

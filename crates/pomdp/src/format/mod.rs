@@ -25,7 +25,8 @@ pub use writer::{write_pomdp, write_pomdp_file};
 /// POMDPX file (told apart by their first bytes), or else a built-in model's name (`tiger`,
 /// `tag`, `rocksample_N_K`, see [`Builtin::from_name`](crate::gen::Builtin::from_name)). A file is
 /// refused before it is read when it is larger than `cap_bytes`, and its parse may allocate at
-/// most what the text leaves of `cap_bytes`. A name that exists (even a broken link) is a file,
+/// most what the text leaves of `cap_bytes`; a built-in model is refused before it is built when
+/// its [estimate](crate::gen::Builtin::estimated_bytes) is more than `cap_bytes`. A name that exists (even a broken link) is a file,
 /// so its own error is the one told.
 pub fn load_model(name: &str, cap_bytes: u64) -> crate::Result<crate::TabularPomdp> {
     let path = std::path::Path::new(name);
@@ -54,7 +55,17 @@ pub fn load_model(name: &str, cap_bytes: u64) -> crate::Result<crate::TabularPom
         };
     }
     match crate::gen::Builtin::from_name(name) {
-        Some(b) => b.build(),
+        Some(b) => match b.estimated_bytes() {
+            Some(bytes) if bytes > cap_bytes as u128 => Err(crate::PomdpError::invalid(
+                "model",
+                format!(
+                    "{name} needs about {:.0} MB, more than the {:.0} MB the memory budget leaves",
+                    bytes as f64 / 1e6,
+                    cap_bytes as f64 / 1e6
+                ),
+            )),
+            _ => b.build(),
+        },
         None if name.eq_ignore_ascii_case(crate::gen::LaserTag::NAME) => Err(crate::PomdpError::invalid(
             "model",
             "lasertag has no tabular form (its laser readings are too many): it runs only as `eval lasertag --planner despot`",

@@ -63,6 +63,30 @@ impl Builtin {
         }
     }
 
+    /// About the bytes building the model takes at its peak, from its sizes alone, before
+    /// anything is built; `None` when the instance is refused anyway (see [`RockSample::new`]).
+    /// Per `(s, a)` row 48 bytes (four row offsets and a reward), per table entry 28 (a column and
+    /// a probability, stored and transposed), per state 64; a twin twice that, since it is made
+    /// from the flat tables. Measured on RockSample 11,11: 446 MB peak for the flat model (this
+    /// says 504 MB), 849 MB for the twin (1 008 MB).
+    pub fn estimated_bytes(&self) -> Option<u128> {
+        let (states, actions, entries, copies): (u128, u128, u128, u128) = match *self {
+            Builtin::Tiger => (2, 3, 12, 1),
+            Builtin::Tag => (870, 5, 870 * 5 * 8, 1),
+            Builtin::TagMomdp => (870, 5, 870 * 5 * 8, 2),
+            Builtin::RockSample(n, k) | Builtin::RockSampleMomdp(n, k) => {
+                let k = RockSample::new(n, k).ok()?.rocks.len() as u128;
+                let (n, twin) = (n as u128, matches!(self, Builtin::RockSampleMomdp(..)));
+                let cells = if twin { n * n + 1 } else { n * n };
+                let (states, actions) = (cells << k, k + 5);
+                // one successor per (s, a); one reading per (s', a), two after a check
+                let entries = states * actions + states * (actions + k);
+                (states, actions, entries, if twin { 2 } else { 1 })
+            }
+        };
+        Some(copies * (states * actions * 48 + entries * 28 + states * 64))
+    }
+
     /// Parses a name such as `tiger`, `tag`, `rocksample_7_8` or `rocksample-4-4`, and
     /// `tag_momdp` or `rocksample_7_8_momdp` for the mixed observability twins.
     pub fn from_name(name: &str) -> Option<Builtin> {
