@@ -59,9 +59,9 @@ pub fn load_model(name: &str, cap_bytes: u64) -> crate::Result<crate::TabularPom
             Some(bytes) if bytes > cap_bytes as u128 => Err(crate::PomdpError::invalid(
                 "model",
                 format!(
-                    "{name} needs about {:.0} MB, more than the {:.0} MB the memory budget leaves",
-                    bytes as f64 / 1e6,
-                    cap_bytes as f64 / 1e6
+                    "the {:.0} MB the memory budget leaves are below the model's own footprint: {name} needs about {:.0} MB to build",
+                    cap_bytes as f64 / 1e6,
+                    bytes as f64 / 1e6
                 ),
             )),
             _ => b.build(),
