@@ -26,8 +26,8 @@ pub use writer::{write_pomdp, write_pomdp_file};
 /// `tag`, `rocksample_N_K`, see [`Builtin::from_name`](crate::gen::Builtin::from_name)). A file is
 /// refused before it is read when it is larger than `cap_bytes`, and its parse may allocate at
 /// most what the text leaves of `cap_bytes`; a built-in model is refused before it is built when
-/// its [estimate](crate::gen::Builtin::estimated_bytes) is more than `cap_bytes`. A name that exists (even a broken link) is a file,
-/// so its own error is the one told.
+/// its [estimate](crate::gen::Builtin::estimated_bytes) is more than `cap_bytes`. A name that
+/// exists (even a broken link) is a file, so its own error is the one told.
 pub fn load_model(name: &str, cap_bytes: u64) -> crate::Result<crate::TabularPomdp> {
     let path = std::path::Path::new(name);
     if std::fs::symlink_metadata(path).is_ok() {
