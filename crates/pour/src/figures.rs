@@ -455,6 +455,8 @@ const PLANNER_COLOURS: [RGBColor; crate::latent::agents::PlannerKind::ALL.len()]
     RGBColor(214, 39, 40),
     RGBColor(23, 190, 207),
     RGBColor(188, 189, 34),
+    RGBColor(227, 119, 194),
+    RGBColor(0, 0, 128),
 ];
 
 /// The sensor noise the pouring plots show: 2 mm when the rows have it, else the first row's.

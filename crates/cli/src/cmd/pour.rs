@@ -39,7 +39,8 @@ pub struct Args {
     /// per episode: pomcp, pomcpow, optimum, perfect-sensor), 1 to 10^6.
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub expensive_episodes: u64,
-    /// optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow, sarsop or rollout.
+    /// optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow, sarsop, rollout, pft,
+    /// greedy-dp or pft-dp (docs/pouring.md says what each is).
     #[arg(long, default_value = "greedy")]
     pub planner: String,
     /// The first episode's seed (episode i has seed S + i). The default, 10^6, starts the

@@ -46,6 +46,8 @@ pub fn is_expensive(kind: PlannerKind) -> bool {
             | PlannerKind::Pomcpow
             | PlannerKind::Rollout
             | PlannerKind::Pft
+            | PlannerKind::GreedyDp
+            | PlannerKind::PftDp
             | PlannerKind::Optimum
             | PlannerKind::PerfectSensor
     )

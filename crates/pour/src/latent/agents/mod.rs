@@ -12,8 +12,11 @@
 //! | [`PlannerKind::Pomcpow`] | POMCPOW with continuous angles, the grid filter's belief at the root |
 //! | [`PlannerKind::Rollout`] | Bertsekas's rollout on the greedy rule: candidate actions around the greedy one, each scored by simulating the greedy rule to the end from the posterior ([`rollout`]) |
 //! | [`PlannerKind::Pft`] | PFT-DPW, a tree search on the grid filter's beliefs: candidates on both sides of the greedy rule's action, leaves valued by the greedy rule run on the leaf's belief ([`pft`]) |
+//! | [`PlannerKind::GreedyDp`] | the greedy rule on receiver 0, then the exact dynamic programme of the later receivers, where the belief over V0 no longer changes ([`belief_dp`]) |
+//! | [`PlannerKind::PftDp`] | PFT on receiver 0, then the same programme ([`belief_dp`]) |
 //! | [`PlannerKind::Sarsop`] | the SARSOP-class solver on the discretised [`TabularPomdp`](barkeep_pomdp::TabularPomdp) of [`super::tabular`], its exact belief |
 
+pub mod belief_dp;
 pub mod greedy;
 pub mod optimum;
 pub mod paper;
@@ -65,11 +68,15 @@ pub enum PlannerKind {
     Rollout,
     /// PFT-DPW on the grid filter's beliefs, the greedy rule as base policy.
     Pft,
+    /// The greedy rule on receiver 0, then the exact programme of the rest.
+    GreedyDp,
+    /// PFT on receiver 0, then the exact programme of the rest.
+    PftDp,
 }
 
 impl PlannerKind {
     /// Every planner, in table order.
-    pub const ALL: [PlannerKind; 10] = [
+    pub const ALL: [PlannerKind; 12] = [
         PlannerKind::Optimum,
         PlannerKind::PerfectSensor,
         PlannerKind::Prior,
@@ -80,6 +87,8 @@ impl PlannerKind {
         PlannerKind::Sarsop,
         PlannerKind::Rollout,
         PlannerKind::Pft,
+        PlannerKind::GreedyDp,
+        PlannerKind::PftDp,
     ];
 
     /// The command-line name.
@@ -95,6 +104,8 @@ impl PlannerKind {
             PlannerKind::Sarsop => "sarsop",
             PlannerKind::Rollout => "rollout",
             PlannerKind::Pft => "pft",
+            PlannerKind::GreedyDp => "greedy-dp",
+            PlannerKind::PftDp => "pft-dp",
         }
     }
 
@@ -107,7 +118,7 @@ impl PlannerKind {
                 PourError::invalid(
                     "planner",
                     format!(
-                        "`{name}`: expected optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow, sarsop, rollout or pft"
+                        "`{name}`: expected optimum, perfect-sensor, prior, paper, greedy, pomcp, pomcpow, sarsop, rollout, pft, greedy-dp or pft-dp"
                     ),
                 )
             })
@@ -349,6 +360,20 @@ impl<'m> PlannerFactory<'m> {
                 self.planning_model(),
                 c.clone(),
                 seed,
+            )?),
+            PlannerKind::GreedyDp => Box::new(belief_dp::BeliefDpAgent::new(
+                self.planning_model(),
+                c,
+                Box::new(GreedyAgent::new(model, c.clone())?),
+            )?),
+            PlannerKind::PftDp => Box::new(belief_dp::BeliefDpAgent::new(
+                self.planning_model(),
+                c,
+                Box::new(pft::PftPourAgent::new(
+                    self.planning_model(),
+                    c.clone(),
+                    seed,
+                )?),
             )?),
             PlannerKind::Sarsop => {
                 let (discrete, policy) = self.offline.ok_or_else(|| {

@@ -78,7 +78,7 @@ impl Band {
 
 /// One receiver's values `W(V, n)` on the grid `V_j = V_a − j·h`.
 #[derive(Debug, Clone)]
-struct ReceiverDp {
+pub(crate) struct ReceiverDp {
     va: f64,
     h: f64,
     w: Vec<Vec<f64>>,
@@ -97,12 +97,29 @@ impl ReceiverDp {
     }
 }
 
-/// The known-V0 problem of one episode, solved.
+/// What the receivers are poured against.
+#[derive(Debug, Clone)]
+enum Goal {
+    /// V0 and what receiver 0 got are known.
+    Known { v0: f64, first_content: f64 },
+    /// From receiver `glass` on, reached with `volume` held, the state is seen but the targets
+    /// (equal split's V0/K, match-first's first content) are known only by a posterior that no
+    /// later step changes: `targets` as (value, weight), the weights summing to 1, and their
+    /// weighted `mean`. Fixed serving's target is the serving, or what is left, and needs none.
+    Posterior {
+        glass: usize,
+        volume: f64,
+        targets: Vec<(f64, f64)>,
+        mean: f64,
+    },
+}
+
+/// The known-V0 problem of one episode, solved; or ([`KnownV0Optimum::posterior`]) the rest of
+/// an episode whose state is seen and whose targets are known by a fixed posterior.
 #[derive(Debug, Clone)]
 pub struct KnownV0Optimum<'m> {
     model: &'m LatentPour,
-    v0: f64,
-    first_content: f64,
+    goal: Goal,
     /// `J_k` for the receivers after the first planned one (None: not needed or not solved).
     future: Vec<Option<Band>>,
 }
@@ -115,14 +132,74 @@ impl<'m> KnownV0Optimum<'m> {
         if !(v0.is_finite() && v0 > 0.0) {
             return Err(PourError::invalid("known V0", format!("{v0:?} mL")));
         }
+        let first = model.scenario().first_planned_glass();
+        Ok(Self::solved(
+            model,
+            Goal::Known { v0, first_content },
+            first,
+            v0,
+        ))
+    }
+
+    /// The rest of an episode from receiver `glass`, reached with `volume` mL held, when the
+    /// state is seen from there on (the volume held and what each receiver gets follow from the
+    /// reached angles) and the targets are known only by a posterior that no later step changes:
+    /// `targets` as (target in mL, weight), for equal split and match-first (fixed serving's
+    /// target is the serving, or what is left, and they are not read). A receiver's error is
+    /// then its expectation under that posterior, so the programme's policy is the belief
+    /// MDP's optimum from there on.
+    pub fn posterior(
+        model: &'m LatentPour,
+        glass: usize,
+        volume: f64,
+        targets: &[(f64, f64)],
+    ) -> Result<Self> {
+        let sc = model.scenario();
+        if glass >= sc.glasses {
+            return Err(PourError::invalid(
+                "posterior optimum",
+                format!("receiver {glass} of {}", sc.glasses),
+            ));
+        }
+        if !(volume.is_finite() && volume >= 0.0) {
+            return Err(PourError::invalid(
+                "posterior optimum",
+                format!("{volume:?} mL held"),
+            ));
+        }
+        let total: f64 = targets.iter().map(|t| t.1).sum();
+        let bad = targets
+            .iter()
+            .any(|&(t, w)| !(t.is_finite() && t > 0.0 && w.is_finite() && w >= 0.0));
+        if sc.task != TaskKind::FixedServing && (bad || total.is_nan() || total <= 0.0) {
+            return Err(PourError::invalid(
+                "posterior optimum",
+                "the targets need positive values and weights of positive sum",
+            ));
+        }
+        let targets: Vec<(f64, f64)> = if sc.task == TaskKind::FixedServing {
+            Vec::new()
+        } else {
+            targets.iter().map(|&(t, w)| (t, w / total)).collect()
+        };
+        let mean = targets.iter().map(|&(t, w)| t * w).sum();
+        let goal = Goal::Posterior {
+            glass,
+            volume,
+            targets,
+            mean,
+        };
+        Ok(Self::solved(model, goal, glass, volume))
+    }
+
+    /// Solves the bands of the receivers after `first`, no arrival above `top` mL.
+    fn solved(model: &'m LatentPour, goal: Goal, first: usize, top: f64) -> Self {
         let k = model.scenario().glasses;
         let mut me = KnownV0Optimum {
             model,
-            v0,
-            first_content,
+            goal,
             future: vec![None; k + 1],
         };
-        let first = model.scenario().first_planned_glass();
         for g in (first + 1..k).rev() {
             let nominal = me.nominal_arrival(g);
             let h = BAND_STEP_ML;
@@ -130,37 +207,86 @@ impl<'m> KnownV0Optimum<'m> {
             let lo = (nominal - b as f64 * h).max(0.0);
             let values = (0..=2 * b)
                 .map(|i| {
-                    let va = (lo + i as f64 * h).min(v0);
+                    let va = (lo + i as f64 * h).min(top);
                     let dp = me.solve_receiver(g, va);
                     dp.value(0, va)
                 })
                 .collect();
             me.future[g] = Some(Band { lo, h, values });
         }
-        Ok(me)
+        me
     }
 
     /// The volume held on arriving at receiver `g` if every earlier one got its target exactly.
     fn nominal_arrival(&self, g: usize) -> f64 {
         let sc = self.model.scenario();
         let k = sc.glasses as f64;
-        let g = g as f64;
-        match sc.task {
-            TaskKind::EqualSplit => self.v0 - g * self.v0 / k,
-            TaskKind::MatchFirst => self.v0 - g * self.first_content,
-            TaskKind::FixedServing => self.v0 - g * sc.serving_ml,
+        match &self.goal {
+            &Goal::Known { v0, first_content } => {
+                let g = g as f64;
+                match sc.task {
+                    TaskKind::EqualSplit => v0 - g * v0 / k,
+                    TaskKind::MatchFirst => v0 - g * first_content,
+                    TaskKind::FixedServing => v0 - g * sc.serving_ml,
+                }
+            }
+            Goal::Posterior {
+                glass,
+                volume,
+                mean,
+                ..
+            } => {
+                let each = match sc.task {
+                    TaskKind::FixedServing => sc.serving_ml,
+                    _ => *mean,
+                };
+                volume - g.saturating_sub(*glass) as f64 * each
+            }
         }
         .max(0.0)
     }
 
-    /// Receiver `g`'s target when reached with `va` held.
+    /// Receiver `g`'s target when reached with `va` held (under a posterior, its mean).
     fn target(&self, g: usize, va: f64) -> f64 {
         let sc = self.model.scenario();
         let _ = g;
-        match sc.task {
-            TaskKind::EqualSplit => self.v0 / sc.glasses as f64,
-            TaskKind::MatchFirst => self.first_content,
-            TaskKind::FixedServing => sc.serving_ml.min(va),
+        if sc.task == TaskKind::FixedServing {
+            return sc.serving_ml.min(va);
+        }
+        match &self.goal {
+            &Goal::Known { v0, first_content } => match sc.task {
+                TaskKind::EqualSplit => v0 / sc.glasses as f64,
+                _ => first_content,
+            },
+            Goal::Posterior { mean, .. } => *mean,
+        }
+    }
+
+    /// The contents a tilt at receiver `g` (reached with `va`) may aim at: [`aim_window`] of
+    /// the target, or of every target the posterior holds.
+    fn window(&self, g: usize, va: f64) -> (f64, f64) {
+        match &self.goal {
+            Goal::Posterior { targets, .. } if !targets.is_empty() => {
+                targets
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &(t, _)| {
+                        let (a, b) = aim_window(t);
+                        (lo.min(a), hi.max(b))
+                    })
+            }
+            _ => aim_window(self.target(g, va)),
+        }
+    }
+
+    /// The error (%) of receiver `g` (reached with `va`) left holding `c`: its expectation
+    /// under a posterior.
+    fn error(&self, g: usize, va: f64, c: f64) -> f64 {
+        let sc = self.model.scenario();
+        match &self.goal {
+            Goal::Posterior { targets, .. } if !targets.is_empty() => {
+                targets.iter().map(|&(t, w)| w * sc.error_pct(c, t)).sum()
+            }
+            _ => sc.error_pct(c, self.target(g, va)),
         }
     }
 
@@ -175,7 +301,7 @@ impl<'m> KnownV0Optimum<'m> {
         let err = if sc.task == TaskKind::MatchFirst && g == 0 {
             0.0
         } else {
-            sc.error_pct(c, self.target(g, va))
+            self.error(g, va, c)
         };
         let next = self
             .future
@@ -206,12 +332,12 @@ impl<'m> KnownV0Optimum<'m> {
         out
     }
 
-    fn solve_receiver(&self, g: usize, va: f64) -> ReceiverDp {
+    pub(crate) fn solve_receiver(&self, g: usize, va: f64) -> ReceiverDp {
         let sc = self.model.scenario();
         let t = self.target(g, va);
         let h = self.step(t);
         let jmax = (va / h).floor() as usize;
-        let (c_min, c_max) = aim_window(t);
+        let (c_min, c_max) = self.window(g, va);
         let u_min = (c_min / h).floor() as usize;
         let u_max = ((c_max / h).ceil() as usize).min(jmax);
         let budget = sc.max_pours;
@@ -293,16 +419,21 @@ impl<'m> KnownV0Optimum<'m> {
 
     /// The best action at receiver `g` (reached with `va`), holding `v` after `n` pours, by a
     /// one-step lookahead on `dp` (that receiver's values at `va`), and its value.
-    fn best_action(&self, dp: &ReceiverDp, g: usize, n: usize, v: f64) -> (PourAction, f64) {
+    pub(crate) fn best_action(
+        &self,
+        dp: &ReceiverDp,
+        g: usize,
+        n: usize,
+        v: f64,
+    ) -> (PourAction, f64) {
         let sc = self.model.scenario();
         let va = dp.va;
         let stop = self.stop_value(g, va, v);
         if n >= sc.max_pours {
             return (PourAction::Next, stop);
         }
-        let t = self.target(g, va);
         let h = dp.h;
-        let (c_min, c_max) = aim_window(t);
+        let (c_min, c_max) = self.window(g, va);
         let first = (((va - v) / h).floor() as usize + 1).max((c_min / h).floor() as usize);
         let last = ((c_max / h).ceil() as usize).min((va / h).floor() as usize);
         let mut best = (PourAction::Next, stop);
@@ -451,6 +582,70 @@ mod tests {
         assert_eq!(p.outcomes(-7.1e-15, 50.0), [-7.1e-15; 7]);
         let dp = p.solve_receiver(2, 1e-3);
         assert!(dp.value(0, 0.0).is_finite());
+    }
+
+    /// A posterior of one target is the known problem; a posterior of several is worth no more
+    /// than knowing which (what the robot would gain by learning the target is never negative),
+    /// and its value is the average of the known problems' where they agree on the action.
+    #[test]
+    fn a_posterior_of_one_target_is_the_known_problem_and_doubt_costs() {
+        for task in [TaskKind::EqualSplit, TaskKind::FixedServing] {
+            let model = LatentPour::new(Scenario {
+                task,
+                glasses: 3,
+                ..Default::default()
+            })
+            .unwrap();
+            let v0 = 300.0;
+            let share = v0 / 3.0;
+            let known = KnownV0Optimum::new(&model, v0, 0.0).unwrap();
+            let va = match task {
+                TaskKind::EqualSplit => v0 - share,
+                _ => v0 - model.scenario().serving_ml,
+            };
+            let post = KnownV0Optimum::posterior(&model, 1, va, &[(share, 3.0)]).unwrap();
+            let (a, b) = (known.solve_receiver(1, va), post.solve_receiver(1, va));
+            for n in [0, 1, 5] {
+                for v in [va, va - 30.0, va - share] {
+                    let (x, y) = (a.value(n, v), b.value(n, v));
+                    assert!((x - y).abs() < 1e-9, "{task:?} n {n} v {v}: {x} {y}");
+                }
+            }
+        }
+        let model = LatentPour::new(Scenario {
+            task: TaskKind::EqualSplit,
+            glasses: 3,
+            ..Default::default()
+        })
+        .unwrap();
+        let (lo, hi) = (90.0, 110.0);
+        let va = 200.0;
+        let value = |targets: &[(f64, f64)]| {
+            let p = KnownV0Optimum::posterior(&model, 1, va, targets).unwrap();
+            p.solve_receiver(1, va).value(0, va)
+        };
+        let (v_lo, v_hi) = (value(&[(lo, 1.0)]), value(&[(hi, 1.0)]));
+        let v_both = value(&[(lo, 1.0), (hi, 1.0)]);
+        assert!(
+            v_both <= 0.5 * (v_lo + v_hi) + 1e-9,
+            "{v_both} {v_lo} {v_hi}"
+        );
+        // and the doubt is not free: 20 mL apart, the error cannot be near zero for both
+        assert!(v_both < 0.5 * (v_lo + v_hi) - 1.0, "{v_both} {v_lo} {v_hi}");
+        // bad posteriors are refused
+        for bad in [
+            &[][..],
+            &[(0.0, 1.0)][..],
+            &[(100.0, f64::NAN)][..],
+            &[(100.0, 0.0)][..],
+        ] {
+            assert!(
+                KnownV0Optimum::posterior(&model, 1, va, bad).is_err(),
+                "{bad:?}"
+            );
+        }
+        assert!(KnownV0Optimum::posterior(&model, 3, va, &[(100.0, 1.0)]).is_err());
+        assert!(KnownV0Optimum::posterior(&model, 1, -1.0, &[(100.0, 1.0)]).is_err());
     }
 
     #[test]
