@@ -88,7 +88,8 @@ impl ReceiverDp {
     fn value(&self, n: usize, v: f64) -> f64 {
         let row = &self.w[n];
         let x = ((self.va - v) / self.h).max(0.0);
-        let i = x.floor() as usize;
+        // x ≥ 0 (NaN becomes 0), so truncation is the floor, without a libm call
+        let i = x as usize;
         if i + 1 >= row.len() {
             return row[row.len() - 1];
         }
@@ -356,6 +357,10 @@ impl<'m> KnownV0Optimum<'m> {
         } else {
             Vec::new()
         };
+        let aim_top: Vec<f64> = aims
+            .iter()
+            .map(|o| o.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+            .collect();
         // otherwise they do depend on j; they do not depend on n, so they are computed once:
         // `table[j][u − first(j)]` for the aims `u` from `first(j) = max(j + 1, u_min)`
         let first_aim = |j: usize| (j + 1).max(u_min);
@@ -384,20 +389,28 @@ impl<'m> KnownV0Optimum<'m> {
                 h,
                 w: vec![w[n + 1].clone()],
             };
+            let expect = |outs: &[f64; 7]| {
+                let mut e = -sc.pour_cost;
+                for (x, &(_, wq)) in outs.iter().zip(&GH7) {
+                    e += wq * above.value(0, *x);
+                }
+                e
+            };
+            // quasi-static: an aim's value from any volume held at or above all its outcomes,
+            // where `min(V_j, ·)` changes none of them (the same sum, so the same bits)
+            let free: Vec<f64> = aims.iter().map(expect).collect();
             let row: Vec<f64> = (0..=jmax)
                 .map(|j| {
                     let mut best = stop[j];
                     let v = vol(j);
                     for u in first_aim(j)..=u_max {
-                        let outs = if quasi {
-                            aims[u].map(|x| x.min(v))
+                        let e = if !quasi {
+                            expect(&table[j][u - first_aim(j)])
+                        } else if aim_top[u] <= v {
+                            free[u]
                         } else {
-                            table[j][u - first_aim(j)]
+                            expect(&aims[u].map(|x| x.min(v)))
                         };
-                        let mut e = -sc.pour_cost;
-                        for (x, &(_, wq)) in outs.iter().zip(&GH7) {
-                            e += wq * above.value(0, *x);
-                        }
                         if e > best {
                             best = e;
                         }
