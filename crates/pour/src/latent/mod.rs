@@ -725,6 +725,17 @@ impl TransitionReward for LatentPour {
     }
 }
 
+/// The default scenario's model for `task` with `glasses` receivers (for tests).
+#[cfg(test)]
+pub(crate) fn test_model(task: TaskKind, glasses: usize) -> LatentPour {
+    LatentPour::new(Scenario {
+        task,
+        glasses,
+        ..Default::default()
+    })
+    .expect("the default scenario is valid")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -191,7 +191,7 @@ mod tests {
     use crate::latent::agents::GreedyAgent;
     use crate::latent::env::{EpisodeSetup, PourEnv, Sensing};
     use crate::latent::world::GeometricWorld;
-    use crate::latent::{Scenario, TaskKind};
+    use crate::latent::TaskKind;
     use barkeep_pomdp::rng::rng_for;
     use barkeep_pomdp::sim::Environment;
 
@@ -201,12 +201,7 @@ mod tests {
     #[test]
     fn after_receiver_0_nothing_teaches_the_filter_about_v0_and_the_programme_pours() {
         for task in [TaskKind::EqualSplit, TaskKind::FixedServing] {
-            let model = LatentPour::new(Scenario {
-                task,
-                glasses: 3,
-                ..Default::default()
-            })
-            .unwrap();
+            let model = crate::latent::test_model(task, 3);
             let config = PlannerConfig {
                 particles: 400,
                 ..Default::default()

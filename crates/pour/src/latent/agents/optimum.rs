@@ -597,18 +597,13 @@ mod tests {
         assert!(dp.value(0, 0.0).is_finite());
     }
 
-    /// A posterior of one target is the known problem; a posterior of several is worth no more
-    /// than knowing which (what the robot would gain by learning the target is never negative),
-    /// and its value is the average of the known problems' where they agree on the action.
+    /// A posterior of one target is the known problem; a posterior of two is worth no more than
+    /// knowing which (what the robot would gain by learning the target is never negative), and
+    /// here less; a posterior that is no distribution is refused.
     #[test]
     fn a_posterior_of_one_target_is_the_known_problem_and_doubt_costs() {
         for task in [TaskKind::EqualSplit, TaskKind::FixedServing] {
-            let model = LatentPour::new(Scenario {
-                task,
-                glasses: 3,
-                ..Default::default()
-            })
-            .unwrap();
+            let model = crate::latent::test_model(task, 3);
             let v0 = 300.0;
             let share = v0 / 3.0;
             let known = KnownV0Optimum::new(&model, v0, 0.0).unwrap();
@@ -625,12 +620,7 @@ mod tests {
                 }
             }
         }
-        let model = LatentPour::new(Scenario {
-            task: TaskKind::EqualSplit,
-            glasses: 3,
-            ..Default::default()
-        })
-        .unwrap();
+        let model = crate::latent::test_model(TaskKind::EqualSplit, 3);
         let (lo, hi) = (90.0, 110.0);
         let va = 200.0;
         let value = |targets: &[(f64, f64)]| {
