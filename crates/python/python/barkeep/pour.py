@@ -25,6 +25,8 @@ PLANNERS = (
     "sarsop",
     "rollout",
     "pft",
+    "greedy-dp",
+    "pft-dp",
 )
 TASKS = ("match-first", "equal-split", "fixed-serving")
 
