@@ -17,8 +17,9 @@
 //! volume held, content, pours used), with each receiver's error its expectation under the
 //! posterior of its target (equal split's V0/K, match-first's first content; fixed serving's is
 //! the serving and needs none). If the filter's volume held is spread on reaching receiver 1
-//! (a weighed V0 under which receiver 0 got nothing), the state is not seen and the first agent
-//! keeps the episode.
+//! (a weighed V0 under which receiver 0 got nothing), the state is not seen: the first agent
+//! goes on, and the hand-over waits for a receiver reached with the volume held seen (from then
+//! on no step can tell the weighed V0 apart, so the premise holds again).
 
 use barkeep_pomdp::rng::SimRng;
 use barkeep_pomdp::sim::Agent;
