@@ -119,6 +119,16 @@ impl<'m> BeliefDpAgent<'m> {
         )
     }
 
+    /// The volume held on reaching the current receiver: `volume` (the volume held now) and
+    /// what the receiver already holds (nothing, on arriving).
+    fn arrival(&self, volume: f64) -> f64 {
+        let (content, _) = mean_sd(
+            self.belief.particles.iter().map(|s| s.content),
+            &self.belief.weights,
+        );
+        volume + content
+    }
+
     /// Hands over to the programme if the robot has left receiver 0 and the volume held is seen.
     fn maybe_hand_over(&mut self) -> Result<()> {
         let Some(s0) = self.belief.particles.first().copied() else {
@@ -133,15 +143,10 @@ impl<'m> BeliefDpAgent<'m> {
         }
         let targets: Vec<f64> = self.belief.particles.iter().map(|s| s.target).collect();
         let bins = equal_mass_bins(&targets, &self.belief.weights, TARGET_BINS);
-        // what the current receiver already holds (nothing, on arriving)
-        let (content, _) = mean_sd(
-            self.belief.particles.iter().map(|s| s.content),
-            &self.belief.weights,
-        );
         self.dp = Some(KnownV0Optimum::posterior(
             self.model,
             s0.glass,
-            volume + content,
+            self.arrival(volume),
             &bins,
         )?);
         self.first = None;
@@ -165,11 +170,8 @@ impl Agent<PourAction, PourObs> for BeliefDpAgent<'_> {
         };
         let (volume, _) = self.volume_held();
         if self.current.as_ref().map(|(g, _)| *g) != Some(s0.glass) {
-            let (content, _) = mean_sd(
-                self.belief.particles.iter().map(|s| s.content),
-                &self.belief.weights,
-            );
-            self.current = Some((s0.glass, dp.solve_receiver(s0.glass, volume + content)));
+            let values = dp.solve_receiver(s0.glass, self.arrival(volume));
+            self.current = Some((s0.glass, values));
         }
         let Some((_, values)) = &self.current else {
             return Ok(PourAction::Next);
