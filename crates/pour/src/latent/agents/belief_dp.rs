@@ -1,7 +1,10 @@
 //! The later receivers solved exactly: once the robot has left receiver 0, nothing it does or
 //! reads teaches it more about V0, and the rest of the state is seen. So from there on the
 //! belief MDP is a fully observed problem whose rewards are averaged over a posterior that no
-//! step changes, and dynamic programming solves it exactly.
+//! step changes, and dynamic programming solves it exactly, up to the approximations the
+//! known-V0 optimum makes too (its volume grid, its quadrature of the actuator's noise) and two
+//! of its own: the posterior merged into [`TARGET_BINS`] bins, and the volume held taken from the
+//! encoders' angle (σ = 0.02°) as if it were the reached one.
 //!
 //! Why the posterior stops changing: after the first pour that comes out, the held glass holds
 //! what it can at the reached angle whatever V0 was, so every later pour is the same under every
