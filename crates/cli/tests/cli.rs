@@ -1259,7 +1259,7 @@ fn outputs_are_byte_identical_at_one_and_two_threads() {
 }
 
 #[test]
-fn pour_floor_reports_match_firsts_information_floor_and_refuses_the_other_tasks() {
+fn pour_floor_reports_match_firsts_information_floor_and_the_other_tasks_onset_floor() {
     let v = json(&ok(&[
         "pour",
         "--floor",
@@ -1282,18 +1282,45 @@ fn pour_floor_reports_match_firsts_information_floor_and_refuses_the_other_tasks
         v["bayes_risk_ci95"][1].as_f64().unwrap(),
     ];
     assert!(risk > 0.0 && ci[0] <= risk && risk <= ci[1], "{v}");
+    let v = json(&ok(&[
+        "pour",
+        "--floor",
+        "--task",
+        "equal-split",
+        "--glasses",
+        "3",
+        "--floor-cells",
+        "64",
+        "--json",
+    ]));
+    assert_eq!(v["kind"], "onset");
+    assert_eq!(v["task"], "equal-split");
+    assert_eq!(v["cells"], 64);
+    let (mean, first, later) = (
+        v["floor_pct"].as_f64().unwrap(),
+        v["first_receiver_pct"].as_f64().unwrap(),
+        v["later_receiver_pct"].as_f64().unwrap(),
+    );
+    // receiver 0 carries K − 1 times a later receiver's floor
+    assert!((first - 2.0 * later).abs() < 1e-9 && later > 0.0, "{v}");
+    assert!((mean - (first + 2.0 * later) / 3.0).abs() < 1e-9, "{v}");
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("big.toml");
+    std::fs::write(&cfg, "task = \"fixed-serving\"\nserving_ml = 200\n").unwrap();
+    let msg = fails(&["pour", "--floor", "--config", cfg.to_str().unwrap()], 2);
+    assert!(msg.contains("no larger than the least fill"), "{msg}");
     let msg = fails(
         &[
             "pour",
             "--floor",
             "--task",
             "equal-split",
-            "--episodes",
-            "2",
+            "--floor-cells",
+            "4",
         ],
         2,
     );
-    assert!(msg.contains("match-first only"), "{msg}");
+    assert!(msg.contains("floor-cells"), "{msg}");
 }
 
 #[test]

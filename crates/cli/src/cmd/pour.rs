@@ -117,12 +117,18 @@ pub struct Args {
     /// and pareto.png to --out.
     #[arg(long)]
     pub sweep: bool,
-    /// Instead of a planner's episodes, match-first's information floor on the same episodes:
-    /// the least mean error any planner can expect, since nothing after the given pour tells
-    /// more about what receiver 0 got (docs/pouring.md). Uses --task match-first, --glasses,
-    /// --episodes, --seed and --particles.
+    /// Instead of a planner's episodes, a floor under every planner's expected mean error
+    /// (docs/pouring.md). Match-first: its information floor on the same episodes, since nothing
+    /// after the given pour tells more about what receiver 0 got (uses --glasses, --episodes,
+    /// --seed and --particles). Equal split and fixed serving: the onset floor, from what the
+    /// first receiver's readings can ever tell about V0 (uses --glasses and --floor-cells; no
+    /// episodes).
     #[arg(long, conflicts_with_all = ["sweep", "sim"])]
     pub floor: bool,
+    /// The onset floor's V0 cells, 8 to 2000 (it also reports the floor on half as many).
+    #[arg(long, default_value_t = barkeep_pour::latent::onset_floor::DEFAULT_CELLS as u64,
+          value_parser = clap::value_parser!(u64).range(8..=2000))]
+    pub floor_cells: u64,
     /// The sweep's output folder.
     #[arg(long, default_value = "pour-out")]
     pub out: PathBuf,
@@ -429,13 +435,37 @@ pub fn run(a: Args) -> Result<(), Fail> {
     }
 }
 
-/// `pour --floor`: match-first's information floor.
+/// `pour --floor` for equal split and fixed serving: the onset floor.
+fn onset_floor(a: &Args, sc: &Scenario) -> Result<(), Fail> {
+    let f = barkeep_pour::latent::onset_floor::onset_floor(sc, a.floor_cells as usize)
+        .map_err(Fail::pour)?;
+    if a.json {
+        let mut v = serde_json::to_value(&f).map_err(|e| Fail::input(e.to_string()))?;
+        v["task"] = serde_json::json!(sc.task.name());
+        v["kind"] = serde_json::json!("onset");
+        write_output(None, json(&v).as_bytes())
+    } else {
+        let text = format!(
+            "{} K={} onset floor ({} tilts at the first receiver, {} V0 cells): mean error at least {:.3} % ({:.3} % on {} cells); receiver 0 at least {:.3} %, each later receiver at least {:.3} %; the readings alone never tell V0 better than τ = {:.2} mL\n",
+            sc.task.name(),
+            f.glasses,
+            f.pours,
+            f.cells,
+            f.floor_pct,
+            f.coarse_pct,
+            f.cells / 2,
+            f.first_receiver_pct,
+            f.later_receiver_pct,
+            f.best_tau_ml,
+        );
+        write_output(None, text.as_bytes())
+    }
+}
+
+/// `pour --floor`: match-first's information floor, or the other tasks' onset floor.
 fn floor(a: &Args, sc: &Scenario) -> Result<(), Fail> {
     if sc.task != TaskKind::MatchFirst {
-        return Err(Fail::input(format!(
-            "--floor is defined for match-first only (the task is {}): in the other tasks what a planner learns depends on how it pours",
-            sc.task.name()
-        )));
+        return onset_floor(a, sc);
     }
     let model = barkeep_pour::latent::LatentPour::new(sc.clone()).map_err(pour_err)?;
     let episodes = a.episodes.unwrap_or(500) as usize;

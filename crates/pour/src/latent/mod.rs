@@ -38,6 +38,7 @@ pub mod eval;
 pub mod experiments;
 pub mod filter;
 pub mod floor;
+pub mod onset_floor;
 pub mod tabular;
 pub mod world;
 
