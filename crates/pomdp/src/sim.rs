@@ -360,6 +360,9 @@ pub struct EvalResult {
     pub steps: usize,
     /// Mean undiscounted return.
     pub mean_undiscounted: f64,
+    /// Each episode's discounted return, episode `i` (stream `i` of the seed) at index `i`: for
+    /// paired comparisons and for the mean of any leading run of episodes.
+    pub returns: Vec<f64>,
 }
 
 /// The default episode length for discount `g`: enough steps that `γ^L < 1e-3` (at most
@@ -420,6 +423,7 @@ pub fn summarise(episodes: &[Episode]) -> Result<EvalResult> {
         episodes: n,
         steps: episodes.iter().map(|e| e.steps).sum(),
         mean_undiscounted: episodes.iter().map(|e| e.undiscounted_return).sum::<f64>() / n as f64,
+        returns: episodes.iter().map(|e| e.discounted_return).collect(),
     })
 }
 
@@ -483,6 +487,23 @@ mod tests {
     use crate::belief::ExactUpdater;
     use crate::bounds::{qmdp_upper_bound, BoundOptions};
     use crate::gen::Builtin;
+
+    #[test]
+    fn the_summary_keeps_each_episodes_return_in_order() {
+        let eps: Vec<Episode> = [3.0, -1.0, 4.0]
+            .iter()
+            .map(|&r| Episode {
+                discounted_return: r,
+                undiscounted_return: 2.0 * r,
+                steps: 1,
+            })
+            .collect();
+        let s = summarise(&eps).unwrap();
+        assert_eq!(s.returns, vec![3.0, -1.0, 4.0]);
+        assert!((s.mean - 2.0).abs() < 1e-12);
+        assert!((s.mean_undiscounted - 4.0).abs() < 1e-12);
+        assert!(summarise(&[]).is_err());
+    }
 
     #[test]
     fn evaluation_is_thread_count_independent() {
