@@ -145,8 +145,8 @@ pub struct Args {
     /// show a better action.
     #[arg(long, value_name = "FILE.policy")]
     pub default_policy: Option<PathBuf>,
-    /// Print JSON: mean, std_error, ci95, episodes, steps, returns (each episode's, in order) (and, with --planner, the planner's
-    /// settings and its simulations per second).
+    /// Print JSON: mean, std_error, ci95, episodes, steps, returns (each episode's, in order),
+    /// and, with --planner, the planner's settings and its simulations per second.
     #[arg(long)]
     pub json: bool,
     /// No progress bar.

@@ -441,7 +441,6 @@ fn onset_floor(a: &Args, sc: &Scenario) -> Result<(), Fail> {
         .map_err(Fail::pour)?;
     if a.json {
         let mut v = serde_json::to_value(&f).map_err(|e| Fail::input(e.to_string()))?;
-        v["task"] = serde_json::json!(sc.task.name());
         v["kind"] = serde_json::json!("onset");
         write_output(None, json(&v).as_bytes())
     } else {

@@ -50,6 +50,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::agents::greedy::weighted_quantile;
 use super::{Scenario, TaskKind};
 use crate::error::{PourError, Result};
 use crate::geometry::Overshoot;
@@ -227,18 +228,14 @@ fn solve(r: &Relaxed, g: usize) -> (f64, f64) {
         .into_par_iter()
         .map(|i| bracket_risks(&v, d, r.tau(i, n - i), r.loss))
         .collect();
-    // no pour at all in n tilts: V0 in cells [0, j), known only by its prior
-    let prior_only: Vec<f64> = (0..=g)
-        .map(|j| {
-            if j == 0 {
-                0.0
-            } else {
-                prior_risk(&v[..j], r.loss)
-            }
+    // value[j]: support cells [0, j), i tilts used, none poured; after n tilts that poured
+    // nothing, V0 is known only by its prior
+    let mut value: Vec<f64> = (0..=g)
+        .map(|j| match j {
+            0 => 0.0,
+            _ => prior_risk(&v[..j], r.loss).min(r.cap),
         })
         .collect();
-    // value[j]: support cells [0, j), i tilts used, none poured
-    let mut value: Vec<f64> = prior_only.iter().map(|x| x.min(r.cap)).collect();
     let mut first_probe = edge(g);
     for i in (0..n).rev() {
         let t = &tables[i];
@@ -268,17 +265,7 @@ fn solve(r: &Relaxed, g: usize) -> (f64, f64) {
 /// The Bayes risk of V0 uniform over the cells `v` with no reading.
 fn prior_risk(v: &[f64], loss: Loss) -> f64 {
     let w: Vec<f64> = v.iter().map(|&x| weight(x, loss)).collect();
-    let total: f64 = w.iter().sum();
-    let mut acc = 0.0;
-    let mut k = 0;
-    for (c, &wc) in w.iter().enumerate() {
-        acc += wc;
-        if acc >= 0.5 * total {
-            k = c;
-            break;
-        }
-    }
-    let y = v[k];
+    let y = weighted_quantile(v, &w, 0.5);
     v.iter()
         .zip(&w)
         .map(|(&x, &wc)| wc * (x - y).abs())
