@@ -542,6 +542,142 @@ fn eval_plans_online_with_despot() {
 }
 
 #[test]
+fn eval_values_a_policy_and_despot_on_the_graph_of_the_beliefs_they_reach() {
+    let scratch = Scratch::new();
+    let policy = scratch.file("tiger.policy");
+    let policy = policy.to_str().unwrap();
+    ok(&[
+        "solve", "tiger", "--algo", "sarsop", "--output", policy, "--quiet",
+    ]);
+    // the optimal policy: listen until two readings net agree, then open; 135 steps of it are
+    // worth its bound less the tail past them
+    let p = json(&ok(&[
+        "eval",
+        "tiger",
+        "--policy",
+        policy,
+        "--belief-graph",
+        "1",
+        "--json",
+    ]));
+    assert_eq!(p["kind"], "belief-graph");
+    assert_eq!(p["planner"], "policy");
+    assert_eq!(
+        (p["expanded"].as_u64(), p["searches"].as_u64()),
+        (Some(5), Some(5))
+    );
+    let v = p["lower"].as_f64().unwrap();
+    assert!(
+        (19.33..19.372).contains(&v) && p["upper"] == p["lower"],
+        "{p}"
+    );
+    assert_eq!(p["nodes"][0]["counts"], serde_json::json!([1, 0, 0]));
+    // DESPOT at a few trials: its draws differ, the value is below the optimum's
+    let args = [
+        "eval",
+        "tiger",
+        "--planner",
+        "despot",
+        "--simulations",
+        "4",
+        "--scenarios",
+        "30",
+        "--depth",
+        "20",
+        "--sim-len",
+        "20",
+        "--belief-graph",
+        "40",
+        "--graph-reach",
+        "1e-4",
+        "--seed",
+        "2",
+        "--json",
+    ];
+    let d = json(&ok(&args));
+    assert_eq!(d["planner"], "despot");
+    assert_eq!(d["horizon"], 20);
+    assert_eq!(
+        d["searches"].as_u64().unwrap(),
+        40 * d["expanded"].as_u64().unwrap()
+    );
+    let (lo, hi) = (
+        d["ci95"][0].as_f64().unwrap(),
+        d["ci95"][1].as_f64().unwrap(),
+    );
+    assert!(
+        lo <= d["lower"].as_f64().unwrap() && d["lower"].as_f64().unwrap() <= hi,
+        "{d}"
+    );
+    assert!(d["upper"].as_f64().unwrap() < 19.372, "{d}");
+    // a budget of trials: the same at one thread or two
+    let one = json(&String::from_utf8(with_threads("1", &args).stdout).unwrap());
+    let two = json(&String::from_utf8(with_threads("2", &args).stdout).unwrap());
+    assert_eq!(one["lower"], d["lower"]);
+    assert_eq!(two["ci95"], d["ci95"]);
+    let human = ok(&["eval", "tiger", "--policy", policy, "--belief-graph", "1"]);
+    assert!(
+        human.contains("5 beliefs, 5 expanded") && human.contains("listen 1"),
+        "{human}"
+    );
+    // POMCP decides from its particles and its tree, not from the belief alone
+    let e = fails(
+        &[
+            "eval",
+            "tiger",
+            "--planner",
+            "pomcp",
+            "--belief-graph",
+            "10",
+        ],
+        2,
+    );
+    assert!(e.contains("--belief-graph") && e.contains("despot"), "{e}");
+    let e = fails(
+        &[
+            "eval",
+            "tiger",
+            "--policy",
+            policy,
+            "--belief-graph",
+            "1",
+            "--sim-num",
+            "5",
+        ],
+        2,
+    );
+    assert!(e.contains("--sim-num"), "{e}");
+    fails(
+        &[
+            "eval",
+            "tiger",
+            "--policy",
+            policy,
+            "--belief-graph",
+            "1",
+            "--graph-reach",
+            "2",
+        ],
+        2,
+    );
+    fails(
+        &["eval", "tiger", "--policy", policy, "--belief-graph", "0"],
+        2,
+    );
+    fails(
+        &[
+            "eval",
+            "lasertag",
+            "--planner",
+            "despot",
+            "--belief-graph",
+            "3",
+        ],
+        2,
+    );
+}
+
+#[test]
 fn despot_takes_a_policy_file_as_its_default_policy() {
     let scratch = Scratch::new();
     let policy = scratch.file("rs44.policy");

@@ -9,9 +9,12 @@ use barkeep_pomdp::belief::ExactUpdater;
 use barkeep_pomdp::policy::{read_policy_file_within, LoadedPolicy};
 use barkeep_pomdp::sim::{evaluate, EvalConfig, EvalResult};
 use barkeep_pomdp::TabularPomdp;
+use barkeep_pomdp_solvers::online::belief_graph::{
+    evaluate_on_beliefs, BeliefDecision, GraphConfig, GraphNode, GraphValue, PolicyDecision,
+};
 use barkeep_pomdp_solvers::online::despot::PolicyLower;
 use barkeep_pomdp_solvers::online::evaluate::{
-    evaluate_lasertag, evaluate_online, LeafName, OnlineConfig, PlannerName,
+    despot_decision, evaluate_lasertag, evaluate_online, LeafName, OnlineConfig, PlannerName,
 };
 use barkeep_pomdp_solvers::online::Budget;
 use barkeep_pomdp_solvers::SolverError;
@@ -145,6 +148,22 @@ pub struct Args {
     /// show a better action.
     #[arg(long, value_name = "FILE.policy")]
     pub default_policy: Option<PathBuf>,
+    /// Instead of episodes, evaluate on the graph of the beliefs reached: draw the planner's
+    /// action N times at each belief (1 to 10^6; once with --policy), follow every action drawn
+    /// and every observation, and solve the chain's --sim-len-step equations. Exact given the
+    /// draws' frequencies, with a bootstrap CI over them; for --policy and --planner despot,
+    /// which decide from the exact belief alone. See
+    /// `barkeep_pomdp_solvers::online::belief_graph`.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub belief_graph: Option<u64>,
+    /// --belief-graph: beliefs expanded at most (1 to 10^7); the rest are bounded by the reward
+    /// range.
+    #[arg(long, value_name = "M", default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
+    pub graph_beliefs: u64,
+    /// --belief-graph: a belief reached with a discounted probability below this is not
+    /// expanded, in [0, 1].
+    #[arg(long, value_name = "P", default_value_t = 1e-9)]
+    pub graph_reach: f64,
     /// Print JSON: mean, std_error, ci95, episodes, steps, returns (each episode's, in order),
     /// and, with --planner, the planner's settings and its simulations per second.
     #[arg(long)]
@@ -196,6 +215,128 @@ fn read_policy_for_model(
         )));
     }
     Ok(policy)
+}
+
+/// What `eval --belief-graph --json` prints.
+#[derive(Serialize)]
+struct GraphReport<'a> {
+    kind: &'static str,
+    #[serde(flatten)]
+    value: &'a GraphValue,
+    /// The planner, or `policy` for a policy file.
+    planner: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    policy: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    simulations_per_step: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    time_per_step: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    scenarios: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    depth: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    default_policy: Option<String>,
+    wall_s: f64,
+}
+
+/// `eval --belief-graph`: `decision` (a policy file's, or DESPOT's as `online` sets it up)
+/// evaluated on the graph of the beliefs it reaches, and printed.
+fn graph_eval(
+    a: &Args,
+    m: &TabularPomdp,
+    decision: &dyn BeliefDecision,
+    online: Option<&OnlineConfig>,
+    horizon: usize,
+) -> Result<(), Fail> {
+    if !(0.0..=1.0).contains(&a.graph_reach) {
+        return Err(Fail::input(format!(
+            "--graph-reach must be a probability in [0, 1], found {}",
+            a.graph_reach
+        )));
+    }
+    if a.sim_num.is_some() {
+        return Err(Fail::input(
+            "--sim-num counts episodes, and --belief-graph runs none: leave one out",
+        ));
+    }
+    let cfg = GraphConfig {
+        searches: a.belief_graph.unwrap_or(1) as usize,
+        max_beliefs: a.graph_beliefs as usize,
+        min_reach: a.graph_reach,
+        horizon,
+        seed: a.seed,
+        cancel: crate::stop::cancel(),
+        ..GraphConfig::default()
+    };
+    let start = std::time::Instant::now();
+    let v = evaluate_on_beliefs(m, decision, &cfg).map_err(Fail::solver)?;
+    let wall_s = start.elapsed().as_secs_f64();
+    if a.json {
+        return crate::out::print(json(&GraphReport {
+            kind: "belief-graph",
+            value: &v,
+            planner: if online.is_some() { "despot" } else { "policy" },
+            policy: a.policy.as_ref().map(|p| p.display().to_string()),
+            simulations_per_step: online
+                .filter(|_| a.time_per_step.is_none())
+                .map(|_| a.simulations),
+            time_per_step: a.time_per_step.filter(|_| online.is_some()),
+            scenarios: online.map(|o| o.scenarios),
+            depth: online.map(|o| o.depth),
+            default_policy: a.default_policy.as_ref().map(|p| p.display().to_string()),
+            wall_s,
+        }));
+    }
+    let value = if v.lower == v.upper {
+        format!("{:.4}", v.lower)
+    } else {
+        format!(
+            "in [{:.4}, {:.4}] (beliefs left unexpanded bounded by the reward range)",
+            v.lower, v.upper
+        )
+    };
+    crate::out::println(format_args!(
+        "expected discounted return over {horizon} steps {value}, 95% CI [{:.4}, {:.4}] over the planner's draws (bootstrap); {} beliefs, {} expanded, {} searches, {:.1} s{}",
+        v.ci95[0],
+        v.ci95[1],
+        v.beliefs,
+        v.expanded,
+        v.searches,
+        wall_s,
+        if v.complete { "" } else { "; stopped early" }
+    ))?;
+    let mut order: Vec<&GraphNode> = v
+        .nodes
+        .iter()
+        .filter(|n| n.expanded && !n.counts.is_empty())
+        .collect();
+    order.sort_by(|x, y| y.occupancy.total_cmp(&x.occupancy));
+    for n in order.iter().take(12) {
+        let shown = n.belief.len().min(6);
+        let mut belief: Vec<String> = n.belief[..shown]
+            .iter()
+            .map(|&(s, p)| format!("{}={p:.4}", m.state_label(s as usize)))
+            .collect();
+        if n.belief.len() > shown {
+            belief.push(format!("… {} more", n.belief.len() - shown));
+        }
+        let actions: Vec<String> = n
+            .counts
+            .iter()
+            .enumerate()
+            .filter(|(_, &c)| c > 0)
+            .map(|(i, c)| format!("{} {c}", m.action_label(i)))
+            .collect();
+        crate::out::println(format_args!(
+            "  {{{}}} occupancy {:.4}, depth {}: {}",
+            belief.join(", "),
+            n.occupancy,
+            n.depth,
+            actions.join(", ")
+        ))?;
+    }
+    Ok(())
 }
 
 /// What `eval --planner --json` prints.
@@ -301,6 +442,9 @@ pub fn run(a: Args) -> Result<(), Fail> {
         }
         (Some(path), _) => {
             let policy = read_policy_for_model(path, m, &a.model)?;
+            if a.belief_graph.is_some() {
+                return graph_eval(&a, m, &PolicyDecision(&policy), None, cfg.max_steps);
+            }
             let updater = ExactUpdater::new(m);
             let r = evaluate(m, |_| &policy, &updater, &cfg, &|| progress.tick()).input()?;
             (r, None)
@@ -379,6 +523,19 @@ pub fn run(a: Args) -> Result<(), Fail> {
                 default_policy,
                 seed: a.seed,
             };
+            if a.belief_graph.is_some() {
+                if lasertag.is_some() {
+                    return Err(Fail::input(
+                        "lasertag has no tabular form to follow beliefs on: leave out --belief-graph",
+                    ));
+                }
+                let despot = despot_decision(m, &online).map_err(|e| {
+                    Fail::input(format!(
+                        "--belief-graph: {e} (it takes --policy or --planner despot)"
+                    ))
+                })?;
+                return graph_eval(&a, m, &despot, Some(&online), cfg.max_steps);
+            }
             let run = match &lasertag {
                 Some(l) => evaluate_lasertag(l, &online, &cfg, &|| progress.tick()),
                 None => evaluate_online(m, &online, &cfg, &|| progress.tick()),

@@ -335,6 +335,30 @@ fn despot_bounds_of<'m>(m: &'m TabularPomdp, o: &OnlineConfig) -> Result<Tabular
     }
 }
 
+/// DESPOT as `o` configures it (its bounds, its default policy, `o.seed`), as a decision at an
+/// exact belief for [`super::belief_graph::evaluate_on_beliefs`]; refused for another planner.
+pub fn despot_decision<'m>(
+    m: &'m TabularPomdp,
+    o: &OnlineConfig,
+) -> Result<super::belief_graph::DespotDecision<'m>> {
+    if o.planner != PlannerName::Despot {
+        return Err(SolverError::invalid(
+            "planner",
+            format!(
+                "{}: only DESPOT decides from the exact belief alone, afresh at every step",
+                o.planner.name()
+            ),
+        ));
+    }
+    let config = o.despot(o.seed);
+    Despot::new(m, despot_bounds_of(m, o)?, config.clone())?;
+    Ok(super::belief_graph::DespotDecision::new(
+        m,
+        despot_bounds_of(m, o)?,
+        config,
+    ))
+}
+
 /// A boxed planner of any kind.
 pub type BoxedSearch<'m> = Box<dyn OnlineSearch + Send + 'm>;
 

@@ -7,6 +7,8 @@
 //! - [`despot`]: DESPOT (Somani, Ye, Hsu & Lee 2013; Ye et al., JAIR 2017), anytime and
 //!   regularised, on sampled scenarios with bounds from the model.
 //! - [`evaluate`]: any of them on a tabular model over episodes, behind one search signature.
+//! - [`belief_graph`]: a planner that decides from the exact belief alone (DESPOT, a policy
+//!   file), evaluated on the graph of the beliefs it reaches instead of over episodes.
 //! - [`pft`]: PFT-DPW (Sunberg & Kochenderfer 2018), a search on the belief MDP: every node holds
 //!   a belief from the caller's updater, and leaves are valued by a base policy run on the belief.
 //!
@@ -14,6 +16,7 @@
 //! [`Budget`] of simulations or time, keep the subtree below the actual action and observation
 //! between steps, and return [`SearchInfo`] diagnostics with each action.
 
+pub mod belief_graph;
 pub mod despot;
 pub mod evaluate;
 pub mod pft;
