@@ -409,7 +409,7 @@ pub fn evaluate_on_beliefs(
     let unexpanded_occupancy = (0..beliefs.len())
         .filter(|&i| !chain.expanded[i])
         .map(|i| occupancy[i])
-        .sum();
+        .fold(0.0, |x, y| x + y); // not `sum`, whose empty value is −0
     let nodes = beliefs
         .into_iter()
         .enumerate()
@@ -562,6 +562,8 @@ mod tests {
         assert!((v.lower - exact).abs() < 1e-9, "{} vs {exact}", v.lower);
         assert_eq!(v.lower, v.upper);
         assert!(v.complete);
+        // nothing left out (and printed as 0, not −0)
+        assert!(v.unexpanded_occupancy == 0.0 && v.unexpanded_occupancy.is_sign_positive());
         // the listens' running count −11..=11 at depths up to 11, and the count 12 reached at
         // the horizon and never expanded: 25 beliefs, 23 expanded
         assert_eq!(
