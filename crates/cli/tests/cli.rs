@@ -664,6 +664,22 @@ fn eval_values_a_policy_and_despot_on_the_graph_of_the_beliefs_they_reach() {
         &["eval", "tiger", "--policy", policy, "--belief-graph", "0"],
         2,
     );
+    // a policy for another model is refused for its sizes, with no warning that they agree
+    let e = fails(
+        &[
+            "eval",
+            "rocksample_4_4",
+            "--policy",
+            policy,
+            "--belief-graph",
+            "1",
+        ],
+        2,
+    );
+    assert!(
+        e.contains("257 states") && !e.contains("sizes agree"),
+        "{e}"
+    );
     fails(
         &[
             "eval",

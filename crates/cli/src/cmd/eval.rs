@@ -205,7 +205,6 @@ fn read_policy_for_model(
         .max(barkeep_pomdp::io::DEFAULT_READ_CAP);
     let (policy, named) =
         read_policy_file_within(path, m.n_actions(), m.state_factors(), cap).input()?;
-    warn_if_other_model(path, named.as_deref(), model);
     if policy.n_states() != m.n_states() {
         return Err(Fail::input(format!(
             "{}: the policy's vectors have {} entries, the model has {} states",
@@ -214,6 +213,8 @@ fn read_policy_for_model(
             m.n_states()
         )));
     }
+    // after the sizes' check, which the warning says passed
+    warn_if_other_model(path, named.as_deref(), model);
     Ok(policy)
 }
 
@@ -260,6 +261,10 @@ fn graph_eval(
             "--sim-num counts episodes, and --belief-graph runs none: leave one out",
         ));
     }
+    // a signal or the memory budget stops the expansion; the graph so far is then valued, its
+    // unexpanded beliefs bounded
+    crate::stop::install();
+    crate::stop::set_memory_budget(super::memory_budget_mb(None));
     let cfg = GraphConfig {
         searches: a.belief_graph.unwrap_or(1) as usize,
         max_beliefs: a.graph_beliefs as usize,
@@ -304,7 +309,11 @@ fn graph_eval(
         v.expanded,
         v.searches,
         wall_s,
-        if v.complete { "" } else { "; stopped early" }
+        if v.complete {
+            ""
+        } else {
+            "; stopped early by a signal or the memory budget"
+        }
     ))?;
     let mut order: Vec<&GraphNode> = v
         .nodes
