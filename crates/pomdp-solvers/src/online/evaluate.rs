@@ -351,12 +351,10 @@ pub fn despot_decision<'m>(
         ));
     }
     let config = o.despot(o.seed);
-    Despot::new(m, despot_bounds_of(m, o)?, config.clone())?;
-    Ok(super::belief_graph::DespotDecision::new(
-        m,
-        despot_bounds_of(m, o)?,
-        config,
-    ))
+    let bounds = despot_bounds_of(m, o)?;
+    // the settings checked once here, not at the first draw
+    Despot::new(m, bounds.clone(), config.clone())?;
+    Ok(super::belief_graph::DespotDecision::new(m, bounds, config))
 }
 
 /// A boxed planner of any kind.
