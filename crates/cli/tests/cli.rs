@@ -664,6 +664,11 @@ fn eval_values_a_policy_and_despot_on_the_graph_of_the_beliefs_they_reach() {
         &["eval", "tiger", "--policy", policy, "--belief-graph", "0"],
         2,
     );
+    // the graph's settings without the graph
+    fails(
+        &["eval", "tiger", "--policy", policy, "--graph-reach", "0.1"],
+        2,
+    );
     // a policy for another model is refused for its sizes, with no warning that they agree
     let e = fails(
         &[

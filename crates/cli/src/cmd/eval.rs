@@ -158,11 +158,16 @@ pub struct Args {
     pub belief_graph: Option<u64>,
     /// --belief-graph: beliefs expanded at most (1 to 10^7); the rest are bounded by the reward
     /// range.
-    #[arg(long, value_name = "M", default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
+    #[arg(long, value_name = "M", requires = "belief_graph", default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     pub graph_beliefs: u64,
     /// --belief-graph: a belief reached with a discounted probability below this is not
     /// expanded, in [0, 1].
-    #[arg(long, value_name = "P", default_value_t = 1e-9)]
+    #[arg(
+        long,
+        value_name = "P",
+        requires = "belief_graph",
+        default_value_t = 1e-9
+    )]
     pub graph_reach: f64,
     /// Print JSON: mean, std_error, ci95, episodes, steps, returns (each episode's, in order),
     /// and, with --planner, the planner's settings and its simulations per second.
