@@ -1,7 +1,9 @@
 //! A written policy is worth its bound: the policy that takes the action of the best vector at
 //! each belief, simulated, earns at least the lower bound the solver reported at the initial
 //! belief (within the simulation's 95 % confidence interval). Belief-based pruning once broke
-//! this: a RockSample 5,7 policy with a bound of 23.83 simulated to 19.2.
+//! this: a RockSample 5,7 policy with a bound of 23.83 simulated to 19.2. On the built-ins small
+//! enough, the policy's value is also bracketed exactly on the graph of the beliefs it reaches
+//! (`online::belief_graph`), with no sampling noise.
 
 mod common;
 
@@ -80,6 +82,56 @@ fn sarsop_policies_are_worth_their_bounds_on_the_builtins() {
     ] {
         let mut s = Sarsop::new(&m, SarsopConfig::default()).unwrap();
         check(name, &m, &mut s, iterations);
+    }
+}
+
+#[test]
+fn sarsop_policies_on_their_belief_graphs_are_worth_their_bounds_exactly() {
+    use barkeep_pomdp::policy::LoadedPolicy;
+    use barkeep_pomdp_solvers::online::belief_graph::{
+        evaluate_on_beliefs, GraphConfig, PolicyDecision,
+    };
+    // the policy followed on its own belief graph: not a sample but a bracket of its value,
+    // whose lower end (beliefs left out, below a reach of 1e-9, valued at the worst reward) must
+    // reach the bound less the tail past the horizon; on the smaller models the graph is whole
+    // and the value exact
+    for (name, m, iterations, whole) in [
+        ("tiger", Builtin::Tiger.build().unwrap(), 200, true),
+        (
+            "rocksample_4_4",
+            Builtin::RockSample(4, 4).build().unwrap(),
+            200,
+            true,
+        ),
+        // the case that failed: 100 trials, bound 23.83, policy 19.2 before plans were kept closed
+        (
+            "rocksample_5_7",
+            Builtin::RockSample(5, 7).build().unwrap(),
+            100,
+            true,
+        ),
+        ("tag", Builtin::Tag.build().unwrap(), 60, false),
+    ] {
+        let mut s = Sarsop::new(&m, SarsopConfig::default()).unwrap();
+        let (bound, policy) = solve(&mut s, iterations);
+        let cfg = GraphConfig {
+            horizon: 400,
+            ..GraphConfig::default()
+        };
+        let v =
+            evaluate_on_beliefs(&m, &PolicyDecision(&LoadedPolicy::Flat(policy)), &cfg).unwrap();
+        let (lo, hi) = m.reward_range();
+        let tail = m.discount().powi(400) * lo.abs().max(hi.abs()) / (1.0 - m.discount());
+        eprintln!(
+            "{name}: bound {bound:.6}, the policy on its {} beliefs [{:.6}, {:.6}]",
+            v.beliefs, v.lower, v.upper
+        );
+        assert_eq!(v.lower == v.upper, whole, "{name}: whole graph or not");
+        assert!(
+            v.lower >= bound - tail - 1e-9,
+            "{name}: the policy is worth at least {:.6}, below its bound {bound:.6}",
+            v.lower
+        );
     }
 }
 
