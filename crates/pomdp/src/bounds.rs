@@ -205,26 +205,121 @@ fn successors_first(t: &crate::SparseMatrix) -> Vec<usize> {
     order
 }
 
+/// The model's transitions laid out state by state for the MDP sweeps: for each state, for each
+/// action, its reward, its self-loop's probability and the other successors. One sweep then reads
+/// one stream instead of three arrays of every action's matrix and a reward array per action (on
+/// RockSample 11,11, 64 streams that no prefetcher follows: 125 ms a sweep, against 29 ms here).
+struct StateMajor {
+    /// `start[s * na + a]..start[s * na + a + 1]` indexes `to`/`p` for `(s, a)`
+    start: Vec<u32>,
+    reward: Vec<f64>,
+    stay: Vec<f64>,
+    to: Vec<u32>,
+    p: Vec<f64>,
+}
+
+impl StateMajor {
+    fn new(m: &TabularPomdp) -> Self {
+        let (ns, na) = (m.n_states(), m.n_actions());
+        let ts: Vec<&crate::SparseMatrix> = (0..na).map(|a| m.transition(a)).collect();
+        let nnz: usize = ts.iter().map(|t| t.nnz()).sum();
+        let mut sm = StateMajor {
+            start: Vec::with_capacity(ns * na + 1),
+            reward: Vec::with_capacity(ns * na),
+            stay: Vec::with_capacity(ns * na),
+            to: Vec::with_capacity(nnz),
+            p: Vec::with_capacity(nnz),
+        };
+        sm.start.push(0);
+        for s in 0..ns {
+            for (a, t) in ts.iter().enumerate() {
+                let mut stay = 0.0;
+                for (s2, p) in t.row_iter(s) {
+                    if s2 == s {
+                        stay += p;
+                    } else {
+                        sm.to.push(s2 as u32);
+                        sm.p.push(p);
+                    }
+                }
+                sm.reward.push(m.reward(s, a));
+                sm.stay.push(stay);
+                // `new`'s caller checked that the entries fit 32-bit offsets
+                sm.start.push(sm.to.len() as u32);
+            }
+        }
+        sm
+    }
+
+    /// `max_a` of `(s, a)`'s own equation solved with the other values held, exactly as
+    /// [`solve_own`] computes it (the same sums in the same order).
+    #[inline]
+    fn best(&self, s: usize, na: usize, v: &[f64], g: f64) -> f64 {
+        let mut best = f64::NEG_INFINITY;
+        for k in s * na..(s + 1) * na {
+            let (lo, hi) = (self.start[k] as usize, self.start[k + 1] as usize);
+            let mut rest = 0.0;
+            for (&s2, &p) in self.to[lo..hi].iter().zip(&self.p[lo..hi]) {
+                rest += p * v[s2 as usize];
+            }
+            best = best.max((self.reward[k] + g * rest) / (1.0 - g * self.stay[k]));
+        }
+        best
+    }
+}
+
 /// The MDP value function under full observability, by Gauss–Seidel sweeps from above in the
 /// states' order (a depth-first order scatters the reads: on RockSample 11,11 it took 101 sweeps
 /// of 200 ms against 63 of 40 ms), each update solving the state's self-loops in closed form
 /// (`max_a (R(s,a) + γ Σ_{s'≠s} T v(s')) / (1 − γ T(s|s,a))`, the fixed point of the state's own
 /// equation with the others held). The start lies above the values and the operator is monotone,
-/// so every sweep stays above them: an early stop is still an upper bound.
+/// so every sweep stays above them: an early stop is still an upper bound. The sweeps read the
+/// transitions state by state ([`StateMajor`]), built once, when the copy is no larger than the
+/// model's matrices (otherwise from the matrices, with the same arithmetic).
 fn mdp_values(m: &TabularPomdp, opts: &BoundOptions) -> Result<(Vec<f64>, usize, f64)> {
+    mdp_values_within(m, opts, STATE_MAJOR_BYTES)
+}
+
+/// [`mdp_values`] with at most `layout_bytes` for the state-major copy (none if it needs more).
+fn mdp_values_within(
+    m: &TabularPomdp,
+    opts: &BoundOptions,
+    layout_bytes: usize,
+) -> Result<(Vec<f64>, usize, f64)> {
     let g = check_discount(m)?;
     let (ns, na) = (m.n_states(), m.n_actions());
     let (_, hi) = m.reward_range();
     let mut v = vec![hi / (1.0 - g); ns];
     let ts: Vec<&crate::SparseMatrix> = (0..na).map(|a| m.transition(a)).collect();
+    // the copy costs 12 bytes an entry and 20 a state-action pair; it is made when that is no
+    // more than the model's own matrices hold (so a run's memory grows by at most that much, for
+    // the sweeps only) and within `layout_bytes`
+    let nnz: usize = ts.iter().map(|t| t.nnz()).sum();
+    let matrices: usize = (0..na)
+        .map(|a| {
+            (m.transition(a).nnz() + m.observation(a).nnz()).saturating_mul(12)
+                + 16 * (ns + 1)
+        })
+        .fold(0, usize::saturating_add);
+    let copy = nnz
+        .saturating_mul(12)
+        .saturating_add(ns.saturating_mul(na).saturating_mul(20));
+    let fits = u32::try_from(nnz).is_ok() && copy <= matrices.min(layout_bytes);
+    let layout = fits.then(|| StateMajor::new(m));
     let (mut it, mut residual) = (0, f64::INFINITY);
     while it < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
         residual = 0.0;
         for s in 0..ns {
-            let mut best = f64::NEG_INFINITY;
-            for (a, t) in ts.iter().enumerate() {
-                best = best.max(solve_own(t, s, &v, m.reward(s, a), g));
-            }
+            let best = match &layout {
+                Some(l) => l.best(s, na, &v, g),
+                None => {
+                    let mut best = f64::NEG_INFINITY;
+                    for (a, t) in ts.iter().enumerate() {
+                        best = best.max(solve_own(t, s, &v, m.reward(s, a), g));
+                    }
+                    best
+                }
+            };
             residual = residual.max((best - v[s]).abs());
             v[s] = best;
         }
@@ -232,6 +327,9 @@ fn mdp_values(m: &TabularPomdp, opts: &BoundOptions) -> Result<(Vec<f64>, usize,
     }
     Ok((v, it, residual))
 }
+
+/// The most memory [`mdp_values`] spends on its state-major copy of the transitions.
+const STATE_MAJOR_BYTES: usize = 1 << 30;
 
 /// The QMDP upper bound: `α_a(s) = R(s, a) + γ Σ T(s' | s, a) V_MDP(s')`.
 pub fn qmdp_upper_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundResult> {
@@ -406,6 +504,9 @@ mod tests {
                 }
             }
             let (ours, _, _) = mdp_values(m, &tight).unwrap();
+            // the state-major sweeps and the matrices' give the same values to the bit
+            let (plain, _, _) = mdp_values_within(m, &tight, 0).unwrap();
+            assert_eq!(ours, plain);
             assert!(ours.iter().zip(&v).all(|(x, y)| (x - y).abs() < 1e-7));
             let one = BoundOptions {
                 max_iterations: 1,
