@@ -208,31 +208,36 @@ fn successors_first(t: &crate::SparseMatrix) -> Vec<usize> {
 /// The model's transitions laid out state by state for the MDP sweeps: for each state, for each
 /// action, its reward, its self-loop's probability and the other successors. One sweep then reads
 /// one stream instead of three arrays of every action's matrix and a reward array per action (on
-/// RockSample 11,11, 64 streams that no prefetcher follows: 125 ms a sweep, against 29 ms here).
+/// the built-in RockSample 11,11, 64 streams: its 66 sweeps took 2.2–3.9 CPU-s, and 0.9–1.2 with
+/// the copy, BENCHMARKS.md).
 struct StateMajor {
     /// `start[s * na + a]..start[s * na + a + 1]` indexes `to`/`p` for `(s, a)`
     start: Vec<u32>,
+    /// `R(s, a)`, or for a pair whose only successor is `s` itself, its value (which the sweeps
+    /// cannot change: RockSample's checks, and its samples where no rock is)
     reward: Vec<f64>,
-    stay: Vec<f64>,
+    /// `1 − γ T(s | s, a)`, 0 for a pair whose value is constant
+    denom: Vec<f64>,
     to: Vec<u32>,
     p: Vec<f64>,
 }
 
 impl StateMajor {
-    fn new(m: &TabularPomdp) -> Self {
+    fn new(m: &TabularPomdp, g: f64) -> Self {
         let (ns, na) = (m.n_states(), m.n_actions());
         let ts: Vec<&crate::SparseMatrix> = (0..na).map(|a| m.transition(a)).collect();
         let nnz: usize = ts.iter().map(|t| t.nnz()).sum();
         let mut sm = StateMajor {
             start: Vec::with_capacity(ns * na + 1),
             reward: Vec::with_capacity(ns * na),
-            stay: Vec::with_capacity(ns * na),
+            denom: Vec::with_capacity(ns * na),
             to: Vec::with_capacity(nnz),
             p: Vec::with_capacity(nnz),
         };
         sm.start.push(0);
         for s in 0..ns {
             for (a, t) in ts.iter().enumerate() {
+                let first = sm.to.len();
                 let mut stay = 0.0;
                 for (s2, p) in t.row_iter(s) {
                     if s2 == s {
@@ -242,8 +247,15 @@ impl StateMajor {
                         sm.p.push(p);
                     }
                 }
-                sm.reward.push(m.reward(s, a));
-                sm.stay.push(stay);
+                let (r, d) = (m.reward(s, a), 1.0 - g * stay);
+                if sm.to.len() == first {
+                    // what `best` would compute with no other successor, once
+                    sm.reward.push((r + g * 0.0) / d);
+                    sm.denom.push(0.0);
+                } else {
+                    sm.reward.push(r);
+                    sm.denom.push(d);
+                }
                 // `new`'s caller checked that the entries fit 32-bit offsets
                 sm.start.push(sm.to.len() as u32);
             }
@@ -252,17 +264,29 @@ impl StateMajor {
     }
 
     /// `max_a` of `(s, a)`'s own equation solved with the other values held, exactly as
-    /// [`solve_own`] computes it (the same sums in the same order).
+    /// [`solve_own`] computes it (the same sums in the same order; a division by 1 is exact, so it
+    /// is left out, and a constant pair's value was computed once by the same expression).
     #[inline]
     fn best(&self, s: usize, na: usize, v: &[f64], g: f64) -> f64 {
         let mut best = f64::NEG_INFINITY;
         for k in s * na..(s + 1) * na {
-            let (lo, hi) = (self.start[k] as usize, self.start[k + 1] as usize);
-            let mut rest = 0.0;
-            for (&s2, &p) in self.to[lo..hi].iter().zip(&self.p[lo..hi]) {
-                rest += p * v[s2 as usize];
-            }
-            best = best.max((self.reward[k] + g * rest) / (1.0 - g * self.stay[k]));
+            let d = self.denom[k];
+            let q = if d == 0.0 {
+                self.reward[k]
+            } else {
+                let (lo, hi) = (self.start[k] as usize, self.start[k + 1] as usize);
+                let mut rest = 0.0;
+                for (&s2, &p) in self.to[lo..hi].iter().zip(&self.p[lo..hi]) {
+                    rest += p * v[s2 as usize];
+                }
+                let num = self.reward[k] + g * rest;
+                if d == 1.0 {
+                    num
+                } else {
+                    num / d
+                }
+            };
+            best = best.max(q);
         }
         best
     }
@@ -305,7 +329,7 @@ fn mdp_values_within(
         .saturating_mul(12)
         .saturating_add(ns.saturating_mul(na).saturating_mul(20));
     let fits = u32::try_from(nnz).is_ok() && copy <= matrices.min(layout_bytes);
-    let layout = fits.then(|| StateMajor::new(m));
+    let layout = fits.then(|| StateMajor::new(m, g));
     let (mut it, mut residual) = (0, f64::INFINITY);
     while it < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
         residual = 0.0;
