@@ -321,8 +321,7 @@ fn mdp_values_within(
     let nnz: usize = ts.iter().map(|t| t.nnz()).sum();
     let matrices: usize = (0..na)
         .map(|a| {
-            (m.transition(a).nnz() + m.observation(a).nnz()).saturating_mul(12)
-                + 16 * (ns + 1)
+            (m.transition(a).nnz() + m.observation(a).nnz()).saturating_mul(12) + 16 * (ns + 1)
         })
         .fold(0, usize::saturating_add);
     let copy = nnz

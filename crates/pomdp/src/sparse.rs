@@ -10,6 +10,80 @@ pub struct SparseMatrix {
     vals: Vec<f64>,
 }
 
+/// A [`SparseMatrix`] built one row at a time, with [`SparseMatrix::from_rows`]'s rules for each
+/// row, without holding the rows apart first.
+#[derive(Debug, Clone)]
+pub struct RowsBuilder {
+    n_cols: usize,
+    row_ptr: Vec<usize>,
+    cols: Vec<u32>,
+    vals: Vec<f64>,
+    scratch: Vec<(usize, f64)>,
+}
+
+impl RowsBuilder {
+    /// An empty matrix of `n_cols` columns.
+    pub fn new(n_cols: usize) -> Self {
+        Self::with_capacity(n_cols, 0, 0)
+    }
+
+    /// [`RowsBuilder::new`] with room for `rows` rows and `entries` entries (a matrix built by
+    /// growing its arrays leaves the smaller copies behind in the allocator).
+    pub fn with_capacity(n_cols: usize, rows: usize, entries: usize) -> Self {
+        let mut row_ptr = Vec::with_capacity(rows + 1);
+        row_ptr.push(0);
+        RowsBuilder {
+            n_cols,
+            row_ptr,
+            cols: Vec::with_capacity(entries),
+            vals: Vec::with_capacity(entries),
+            scratch: Vec::new(),
+        }
+    }
+
+    /// Appends a row of `(column, value)` pairs: columns sorted, zero values dropped, a
+    /// duplicate column keeping the last value given.
+    ///
+    /// # Panics
+    /// When a column is `>= n_cols` (callers validate user data first).
+    pub fn push_row(&mut self, row: impl IntoIterator<Item = (usize, f64)>) {
+        let scratch = &mut self.scratch;
+        scratch.clear();
+        scratch.extend(row);
+        // stable sort keeps the order of duplicates, so the scan below can keep the last one
+        // (already sorted rows, the usual case, cost one pass)
+        if !scratch.is_sorted_by_key(|&(c, _)| c) {
+            scratch.sort_by_key(|&(c, _)| c);
+        }
+        let mut i = 0;
+        while i < scratch.len() {
+            let mut j = i;
+            while j + 1 < scratch.len() && scratch[j + 1].0 == scratch[i].0 {
+                j += 1;
+            }
+            let (c, v) = scratch[j];
+            assert!(c < self.n_cols, "column {c} out of range {}", self.n_cols);
+            if v != 0.0 {
+                self.cols.push(c as u32);
+                self.vals.push(v);
+            }
+            i = j + 1;
+        }
+        self.row_ptr.push(self.cols.len());
+    }
+
+    /// The matrix of the rows pushed.
+    pub fn finish(self) -> SparseMatrix {
+        SparseMatrix {
+            n_rows: self.row_ptr.len() - 1,
+            n_cols: self.n_cols,
+            row_ptr: self.row_ptr,
+            cols: self.cols,
+            vals: self.vals,
+        }
+    }
+}
+
 impl SparseMatrix {
     /// Builds a matrix from rows of `(column, value)` pairs. Columns are sorted and zero values
     /// dropped; duplicate columns keep the last value given.
@@ -20,38 +94,11 @@ impl SparseMatrix {
     where
         R: IntoIterator<Item = (usize, f64)>,
     {
-        let mut row_ptr = vec![0];
-        let mut cols = Vec::new();
-        let mut vals = Vec::new();
-        let mut scratch: Vec<(usize, f64)> = Vec::new();
+        let mut b = RowsBuilder::new(n_cols);
         for row in rows {
-            scratch.clear();
-            scratch.extend(row);
-            // stable sort keeps the order of duplicates, so `dedup` below can keep the last one
-            scratch.sort_by_key(|&(c, _)| c);
-            let mut i = 0;
-            while i < scratch.len() {
-                let mut j = i;
-                while j + 1 < scratch.len() && scratch[j + 1].0 == scratch[i].0 {
-                    j += 1;
-                }
-                let (c, v) = scratch[j];
-                assert!(c < n_cols, "column {c} out of range {n_cols}");
-                if v != 0.0 {
-                    cols.push(c as u32);
-                    vals.push(v);
-                }
-                i = j + 1;
-            }
-            row_ptr.push(cols.len());
+            b.push_row(row);
         }
-        SparseMatrix {
-            n_rows: row_ptr.len() - 1,
-            n_cols,
-            row_ptr,
-            cols,
-            vals,
-        }
+        b.finish()
     }
 
     /// The number of rows.

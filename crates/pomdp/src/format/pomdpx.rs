@@ -36,7 +36,7 @@ use super::reader::{Limits, ReadOptions};
 use crate::error::Result;
 use crate::factors::StateFactors;
 use crate::model::ValueKind;
-use crate::sparse::SparseMatrix;
+use crate::sparse::{RowsBuilder, SparseMatrix};
 use crate::tabular::{TabularParts, TabularPomdp};
 use crate::xml::{read_located, XmlCtx};
 
@@ -83,6 +83,9 @@ const MIN_WRITES: usize = 1 << 24;
 /// A table of at most this many cells is kept dense; a larger one (a flat model's transitions,
 /// `|A|·|S|²` cells) keeps only its non-zero cells, at most [`Limits::max_entries`] of them.
 const DENSE_CELLS: usize = 1 << 24;
+
+/// Flattening indexes the non-zeros of a table's rows when a row has at least this many cells.
+const INDEXED_ROW_CELLS: usize = 16;
 
 /// The deepest element nesting accepted (POMDPX needs 6).
 const MAX_DEPTH: usize = 64;
@@ -351,6 +354,52 @@ impl Cells {
     }
 }
 
+/// A table's rows (one per assignment of its parents, the last slot's values along a row) as
+/// their non-zero cells, so that flattening reads a row's non-zeros instead of scanning its cells
+/// (RockSample 11,11's robot moves: 121 cells a row, for each of 4 million state-action pairs).
+struct TableRows {
+    start: Vec<usize>,
+    cells: Vec<(usize, f64)>,
+}
+
+impl TableRows {
+    fn new(t: &Table) -> Self {
+        let n = t.sizes.last().copied().unwrap_or(1).max(1);
+        let n_rows = t.sizes[..t.sizes.len().saturating_sub(1)]
+            .iter()
+            .product::<usize>();
+        let mut start = Vec::with_capacity(n_rows + 1);
+        let mut cells = Vec::new();
+        start.push(0);
+        match &t.data {
+            Cells::Dense(d) => {
+                for row in d.chunks(n).take(n_rows) {
+                    cells.extend(row.iter().copied().enumerate().filter(|&(_, q)| q != 0.0));
+                    start.push(cells.len());
+                }
+            }
+            Cells::Sparse(m, _) => {
+                let mut it = m.iter().filter(|&(_, &q)| q != 0.0).peekable();
+                for r in 0..n_rows {
+                    let end = (r + 1) * n;
+                    while let Some((&i, &q)) = it.next_if(|&(&i, _)| i < end) {
+                        cells.push((i - r * n, q));
+                    }
+                    start.push(cells.len());
+                }
+            }
+        }
+        // a dense table holds every row (its cells are the product of its sizes)
+        start.resize(n_rows + 1, cells.len());
+        TableRows { start, cells }
+    }
+
+    /// Row `r`'s non-zero cells, as (value of the last slot, probability).
+    fn row(&self, r: usize) -> &[(usize, f64)] {
+        &self.cells[self.start[r]..self.start[r + 1]]
+    }
+}
+
 /// The row-major index of `values` over `sizes` (the last fastest; `values` may be shorter,
 /// then it is the index over the leading sizes).
 fn encode(values: impl IntoIterator<Item = usize>, sizes: &[usize]) -> usize {
@@ -369,11 +418,6 @@ fn decode(mut i: usize, sizes: &[usize], digits: &mut [usize]) {
 }
 
 impl Table {
-    /// The offset of the row whose leading slots take `values` (all but the last slot).
-    fn row(&self, values: impl Iterator<Item = usize>) -> usize {
-        encode(values, &self.sizes) * self.sizes.last().copied().unwrap_or(1)
-    }
-
     /// The value at the full assignment `values` (one per slot).
     fn at(&self, values: impl Iterator<Item = usize>) -> f64 {
         self.data.get(encode(values, &self.sizes))
@@ -952,23 +996,38 @@ impl Model {
         let mut digits = vec![0usize; self.states.len()];
         // the product of one distribution per variable, as (flat index, probability)
         // (`cells` holds one variable's row, read once for all the partial products)
+        // an index of the rows' non-zeros where rows are long (a short row is scanned as fast,
+        // and an index of a table with many short rows, RockSample 11,11's sensor, would be as
+        // large as the flat model's observations)
+        let index = |t: &&Table| {
+            (t.sizes.last().copied().unwrap_or(1) >= INDEXED_ROW_CELLS).then(|| TableRows::new(t))
+        };
+        let trans_rows: Vec<Option<TableRows>> = trans.iter().map(index).collect();
+        let obs_rows: Vec<Option<TableRows>> = obs.iter().map(index).collect();
         let product_rows = |tables: &[&Table],
+                            rows: &[Option<TableRows>],
                             sizes: &[usize],
                             a: usize,
                             digits: &[usize],
                             out: &mut Vec<(usize, f64)>,
-                            cells: &mut Vec<(usize, f64)>| {
+                            scanned: &mut Vec<(usize, f64)>| {
             out.clear();
             out.push((0, 1.0));
-            for (t, &n) in tables.iter().zip(sizes) {
+            for ((t, r), &n) in tables.iter().zip(rows).zip(sizes) {
                 let parents = &t.slots[..t.slots.len() - 1];
-                let base = t.row(parents.iter().map(|&p| value(p, a, digits)));
-                t.data.row_into(base, n, cells);
+                let at = encode(parents.iter().map(|&p| value(p, a, digits)), &t.sizes);
+                let cells: &[(usize, f64)] = match r {
+                    Some(r) => r.row(at),
+                    None => {
+                        t.data.row_into(at * n, n, scanned);
+                        scanned
+                    }
+                };
                 let len = out.len();
                 for k in 0..len {
                     let (idx, p) = out[k];
                     let mut first = true;
-                    for &(v, q) in cells.iter() {
+                    for &(v, q) in cells {
                         if first {
                             out[k] = (idx * n + v, p * q);
                             first = false;
@@ -994,14 +1053,26 @@ impl Model {
         let mut observations = Vec::with_capacity(n_a);
         let mut reward_sa = vec![0.0; n_s * n_a];
         for a in 0..n_a {
-            let mut rows = Vec::with_capacity(n_s);
-            let mut orows = Vec::with_capacity(n_s);
+            // room for as many entries as the previous action had (actions' rows are alike)
+            let hint = |m: Option<&SparseMatrix>| m.map_or(0, |m| m.nnz());
+            let mut rows = RowsBuilder::with_capacity(n_s, n_s, hint(transitions.last()));
+            let mut orows = RowsBuilder::with_capacity(n_seen, n_s, hint(observations.last()));
             for s in 0..n_s {
                 decode(s, &state_sizes, &mut digits);
-                product_rows(&trans, &state_sizes, a, &digits, &mut row, &mut cells);
+                product_rows(
+                    &trans,
+                    &trans_rows,
+                    &state_sizes,
+                    a,
+                    &digits,
+                    &mut row,
+                    &mut cells,
+                );
                 entries += row.len();
-                rows.push(row.clone());
-                product_rows(&obs, &obs_sizes, a, &digits, &mut row, &mut cells);
+                rows.push_row(row.iter().copied());
+                product_rows(
+                    &obs, &obs_rows, &obs_sizes, a, &digits, &mut row, &mut cells,
+                );
                 if !observed.is_empty() {
                     // the observed variables' values at this (current-step) state
                     let x = observed
@@ -1012,7 +1083,7 @@ impl Model {
                     }
                 }
                 entries += row.len();
-                orows.push(row.clone());
+                orows.push_row(row.iter().copied());
                 reward_sa[a * n_s + s] = self
                     .rewards
                     .iter()
@@ -1028,8 +1099,8 @@ impl Model {
                     ));
                 }
             }
-            transitions.push(SparseMatrix::from_rows(n_s, rows));
-            observations.push(SparseMatrix::from_rows(n_seen, orows));
+            transitions.push(rows.finish());
+            observations.push(orows.finish());
         }
         // the observations that can occur: where the observation variables already tell the
         // observed state (Tag's position reading), most products of the two never do
