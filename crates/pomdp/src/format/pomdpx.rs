@@ -994,16 +994,23 @@ impl Model {
             Slot::Obs(_) => 0,
         };
         let mut digits = vec![0usize; self.states.len()];
-        // the product of one distribution per variable, as (flat index, probability)
-        // (`cells` holds one variable's row, read once for all the partial products)
         // an index of the rows' non-zeros where rows are long (a short row is scanned as fast,
         // and an index of a table with many short rows, RockSample 11,11's sensor, would be as
-        // large as the flat model's observations)
+        // large as the flat model's observations), and only for a table of at most as many rows
+        // as the flat model (checked against the limits above), so that its size is bounded
         let index = |t: &&Table| {
-            (t.sizes.last().copied().unwrap_or(1) >= INDEXED_ROW_CELLS).then(|| TableRows::new(t))
+            let n = t.sizes.last().copied().unwrap_or(1);
+            let rows = t.sizes[..t.sizes.len().saturating_sub(1)]
+                .iter()
+                .try_fold(1usize, |x, &k| x.checked_mul(k));
+            (n >= INDEXED_ROW_CELLS && rows.is_some_and(|r| r <= n_s.saturating_mul(n_a)))
+                .then(|| TableRows::new(t))
         };
         let trans_rows: Vec<Option<TableRows>> = trans.iter().map(index).collect();
         let obs_rows: Vec<Option<TableRows>> = obs.iter().map(index).collect();
+        // the product of one distribution per variable, as (flat index, probability), each
+        // variable's row read once for all the partial products (from its index, or scanned
+        // into `scanned`)
         let product_rows = |tables: &[&Table],
                             rows: &[Option<TableRows>],
                             sizes: &[usize],
