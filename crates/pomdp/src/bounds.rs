@@ -223,10 +223,9 @@ struct StateMajor {
 }
 
 impl StateMajor {
-    fn new(m: &TabularPomdp, g: f64) -> Self {
+    /// The copy of `m`'s transitions `ts` (one per action), `nnz` entries in all.
+    fn new(m: &TabularPomdp, ts: &[&crate::SparseMatrix], nnz: usize, g: f64) -> Self {
         let (ns, na) = (m.n_states(), m.n_actions());
-        let ts: Vec<&crate::SparseMatrix> = (0..na).map(|a| m.transition(a)).collect();
-        let nnz: usize = ts.iter().map(|t| t.nnz()).sum();
         let mut sm = StateMajor {
             start: Vec::with_capacity(ns * na + 1),
             reward: Vec::with_capacity(ns * na),
@@ -320,15 +319,13 @@ fn mdp_values_within(
     // the sweeps only) and within `layout_bytes`
     let nnz: usize = ts.iter().map(|t| t.nnz()).sum();
     let matrices: usize = (0..na)
-        .map(|a| {
-            (m.transition(a).nnz() + m.observation(a).nnz()).saturating_mul(12) + 16 * (ns + 1)
-        })
+        .map(|a| (ts[a].nnz() + m.observation(a).nnz()).saturating_mul(12) + 16 * (ns + 1))
         .fold(0, usize::saturating_add);
     let copy = nnz
         .saturating_mul(12)
         .saturating_add(ns.saturating_mul(na).saturating_mul(20));
     let fits = u32::try_from(nnz).is_ok() && copy <= matrices.min(layout_bytes);
-    let layout = fits.then(|| StateMajor::new(m, g));
+    let layout = fits.then(|| StateMajor::new(m, &ts, nnz, g));
     let (mut it, mut residual) = (0, f64::INFINITY);
     while it < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
         residual = 0.0;

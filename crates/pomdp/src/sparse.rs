@@ -24,19 +24,11 @@ pub struct RowsBuilder {
 impl RowsBuilder {
     /// An empty matrix of `n_cols` columns.
     pub fn new(n_cols: usize) -> Self {
-        Self::with_capacity(n_cols, 0, 0)
-    }
-
-    /// [`RowsBuilder::new`] with room for `rows` rows and `entries` entries (a matrix built by
-    /// growing its arrays leaves the smaller copies behind in the allocator).
-    pub fn with_capacity(n_cols: usize, rows: usize, entries: usize) -> Self {
-        let mut row_ptr = Vec::with_capacity(rows + 1);
-        row_ptr.push(0);
         RowsBuilder {
             n_cols,
-            row_ptr,
-            cols: Vec::with_capacity(entries),
-            vals: Vec::with_capacity(entries),
+            row_ptr: vec![0],
+            cols: Vec::new(),
+            vals: Vec::new(),
             scratch: Vec::new(),
         }
     }

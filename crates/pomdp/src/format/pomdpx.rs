@@ -363,11 +363,9 @@ struct TableRows {
 }
 
 impl TableRows {
-    fn new(t: &Table) -> Self {
+    /// The index of `t`, whose rows number `n_rows` (the product of its parents' sizes).
+    fn new(t: &Table, n_rows: usize) -> Self {
         let n = t.sizes.last().copied().unwrap_or(1).max(1);
-        let n_rows = t.sizes[..t.sizes.len().saturating_sub(1)]
-            .iter()
-            .product::<usize>();
         let mut start = Vec::with_capacity(n_rows + 1);
         let mut cells = Vec::new();
         start.push(0);
@@ -389,8 +387,6 @@ impl TableRows {
                 }
             }
         }
-        // a dense table holds every row (its cells are the product of its sizes)
-        start.resize(n_rows + 1, cells.len());
         TableRows { start, cells }
     }
 
@@ -1003,8 +999,8 @@ impl Model {
             let rows = t.sizes[..t.sizes.len().saturating_sub(1)]
                 .iter()
                 .try_fold(1usize, |x, &k| x.checked_mul(k));
-            (n >= INDEXED_ROW_CELLS && rows.is_some_and(|r| r <= n_s.saturating_mul(n_a)))
-                .then(|| TableRows::new(t))
+            rows.filter(|&r| n >= INDEXED_ROW_CELLS && r <= n_s.saturating_mul(n_a))
+                .map(|r| TableRows::new(t, r))
         };
         let trans_rows: Vec<Option<TableRows>> = trans.iter().map(index).collect();
         let obs_rows: Vec<Option<TableRows>> = obs.iter().map(index).collect();
@@ -1060,10 +1056,8 @@ impl Model {
         let mut observations = Vec::with_capacity(n_a);
         let mut reward_sa = vec![0.0; n_s * n_a];
         for a in 0..n_a {
-            // room for as many entries as the previous action had (actions' rows are alike)
-            let hint = |m: Option<&SparseMatrix>| m.map_or(0, |m| m.nnz());
-            let mut rows = RowsBuilder::with_capacity(n_s, n_s, hint(transitions.last()));
-            let mut orows = RowsBuilder::with_capacity(n_seen, n_s, hint(observations.last()));
+            let mut rows = RowsBuilder::new(n_s);
+            let mut orows = RowsBuilder::new(n_seen);
             for s in 0..n_s {
                 decode(s, &state_sizes, &mut digits);
                 product_rows(
