@@ -46,15 +46,11 @@ impl Sets {
         s
     }
 
-    /// Joins the sets of `x` and `y`; whether they were apart.
-    fn union(&mut self, x: u32, y: u32) -> bool {
+    /// Joins the sets of `x` and `y`. A set's root is its least state.
+    fn union(&mut self, x: u32, y: u32) {
         let (a, b) = (self.find(x), self.find(y));
-        if a == b {
-            return false;
-        }
         let (lo, hi) = if a < b { (a, b) } else { (b, a) };
         self.parent[hi as usize] = lo;
-        true
     }
 }
 
@@ -91,8 +87,7 @@ impl StateClasses {
         // per observation, the first successor met in the current (set, action)
         let mut first = vec![u32::MAX; n_obs];
         let mut touched_obs: Vec<u32> = Vec::new();
-        let mut join = |sets: &mut Sets, reached: &mut [bool], states: &[u32]| -> bool {
-            let mut changed = false;
+        let mut join = |sets: &mut Sets, reached: &mut [bool], states: &[u32]| {
             for a in 0..m.n_actions() {
                 let (t, om) = (m.transition(a), m.observation(a));
                 for &s in states {
@@ -106,16 +101,13 @@ impl StateClasses {
                             if q <= 0.0 {
                                 continue;
                             }
-                            if !reached[s2 as usize] {
-                                reached[s2 as usize] = true;
-                                changed = true;
-                            }
+                            reached[s2 as usize] = true;
                             let f = &mut first[o as usize];
                             if *f == u32::MAX {
                                 *f = s2;
                                 touched_obs.push(o);
-                            } else if sets.union(*f, s2) {
-                                changed = true;
+                            } else {
+                                sets.union(*f, s2);
                             }
                         }
                     }
@@ -124,24 +116,54 @@ impl StateClasses {
                     first[o as usize] = u32::MAX;
                 }
             }
-            changed
         };
-        let mut changed = true;
-        while changed {
+        if cancel.requested() {
+            return None;
+        }
+        // The support of b₀ is fixed, so its unions hold once made. A class is a source again
+        // only when it changed: classes only grow, and a class keeps its root (its least
+        // state) until it joins a class with a smaller one, so a root with the size it had
+        // when last read names the same states, whose unions were all made then.
+        join(&mut sets, &mut reached, &root);
+        let mut read_at_size = vec![0u32; n];
+        let mut size = vec![0u32; n];
+        let mut roots = vec![u32::MAX; n];
+        let mut sources: Vec<Vec<u32>> = Vec::new();
+        loop {
             if cancel.requested() {
                 return None;
             }
-            changed = join(&mut sets, &mut reached, &root);
-            // every class of the states reached so far, as a source
-            let mut groups: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
-            for s in 0..n as u32 {
-                if reached[s as usize] {
-                    let r = sets.find(s);
-                    groups.entry(r).or_default().push(s);
+            size.iter_mut().for_each(|k| *k = 0);
+            for s in 0..n {
+                if reached[s] {
+                    let r = sets.find(s as u32);
+                    roots[s] = r;
+                    size[r as usize] += 1;
                 }
             }
-            for states in groups.values() {
-                changed |= join(&mut sets, &mut reached, states);
+            // the changed classes, in the order of their roots, each with its states in order
+            let mut slot: std::collections::HashMap<u32, usize> = Default::default();
+            sources.clear();
+            for s in 0..n {
+                if !reached[s] {
+                    continue;
+                }
+                let r = roots[s] as usize;
+                if read_at_size[r] == size[r] {
+                    continue;
+                }
+                let k = *slot.entry(r as u32).or_insert_with(|| {
+                    sources.push(Vec::with_capacity(size[r] as usize));
+                    sources.len() - 1
+                });
+                sources[k].push(s as u32);
+            }
+            if sources.is_empty() {
+                break;
+            }
+            for states in &sources {
+                read_at_size[roots[states[0] as usize] as usize] = states.len() as u32;
+                join(&mut sets, &mut reached, states);
             }
         }
         let n_reached = reached.iter().filter(|&&r| r).count();
@@ -232,6 +254,91 @@ mod tests {
         assert_eq!(c.largest(), 16);
         assert_eq!(c.len(), 17);
         assert!(StateClasses::detect(&Builtin::Tiger.build().unwrap()).is_none());
+    }
+
+    /// The classes' fixpoint the plain way: every pass reads `b₀`'s support and every class,
+    /// until a pass joins nothing and reaches nothing new. Returns each reached state's least
+    /// class-mate, `u32::MAX` for the states never reached.
+    fn classes_by_full_passes(m: &TabularPomdp) -> Vec<u32> {
+        let n = m.n_states();
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn find(p: &mut [u32], mut s: u32) -> u32 {
+            while p[s as usize] != s {
+                s = p[s as usize];
+            }
+            s
+        }
+        let mut reached: Vec<bool> = m.initial_belief().iter().map(|&p| p > 0.0).collect();
+        let root: Vec<u32> = (0..n as u32).filter(|&s| reached[s as usize]).collect();
+        loop {
+            let mut changed = false;
+            let mut groups: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
+            for s in 0..n as u32 {
+                if reached[s as usize] {
+                    groups.entry(find(&mut parent, s)).or_default().push(s);
+                }
+            }
+            for states in std::iter::once(&root).chain(groups.values()) {
+                for a in 0..m.n_actions() {
+                    let mut first = std::collections::HashMap::new();
+                    for &s in states {
+                        for (s2, p) in m.transition(a).row_iter(s as usize) {
+                            for (o, q) in m.observation(a).row_iter(s2) {
+                                if p * q <= 0.0 {
+                                    continue;
+                                }
+                                changed |= !std::mem::replace(&mut reached[s2], true);
+                                let f = *first.entry(o).or_insert(s2 as u32);
+                                let (x, y) = (find(&mut parent, f), find(&mut parent, s2 as u32));
+                                if x != y {
+                                    parent[x.max(y) as usize] = x.min(y);
+                                    changed = true;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        (0..n as u32)
+            .map(|s| {
+                if reached[s as usize] {
+                    find(&mut parent, s)
+                } else {
+                    u32::MAX
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_changed_classes_only_pass_finds_the_plain_fixpoint() {
+        for m in [
+            Builtin::RockSample(4, 4).build().unwrap(),
+            Builtin::RockSample(5, 7).build().unwrap(),
+            Builtin::Tag.build().unwrap(),
+        ] {
+            let c = StateClasses::detect(&m).expect("a fully observed part");
+            let plain = classes_by_full_passes(&m);
+            for (s, &mate) in plain.iter().enumerate() {
+                if mate == u32::MAX {
+                    continue;
+                }
+                // the same class as its least class-mate, and the same partition both ways
+                assert_eq!(c.of(s), c.of(mate as usize), "state {s}");
+                assert_eq!(c.members(c.of(s))[0], mate, "state {s}");
+            }
+            let unreached = plain.iter().filter(|&&r| r == u32::MAX).count();
+            let reached_classes = plain
+                .iter()
+                .filter(|&&r| r != u32::MAX)
+                .collect::<std::collections::BTreeSet<_>>()
+                .len();
+            assert_eq!(c.len(), reached_classes + usize::from(unreached > 0));
+        }
     }
 
     #[test]

@@ -382,10 +382,18 @@ pub fn fib_upper_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundRes
     let mut w = vec![0.0; no * na];
     let mut touched: Vec<usize> = Vec::new();
     let mut seen = vec![false; no];
+    // the vectors state by state (`by_state[s' * na + a'] = α_a'(s')`): a successor's values
+    // are then read side by side, not from na arrays apart
+    let mut by_state = vec![0.0; ns * na];
+    let mut next = vec![vec![0.0; ns]; na];
     let (mut it, mut residual) = (0, f64::INFINITY);
     while it < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
         residual = 0.0;
-        let mut next = vec![vec![0.0; ns]; na];
+        for (a2, alpha) in alphas.iter().enumerate() {
+            for (s2, &v) in alpha.iter().enumerate() {
+                by_state[s2 * na + a2] = v;
+            }
+        }
         for (a, next_a) in next.iter_mut().enumerate() {
             let (t, om) = (m.transition(a), m.observation(a));
             for (s, out) in next_a.iter_mut().enumerate() {
@@ -397,8 +405,9 @@ pub fn fib_upper_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundRes
                         }
                         let pq = p * q;
                         let row = &mut w[o * na..(o + 1) * na];
-                        for (x, alpha) in row.iter_mut().zip(&alphas) {
-                            *x += pq * alpha[s2];
+                        let values = &by_state[s2 * na..(s2 + 1) * na];
+                        for (x, &v) in row.iter_mut().zip(values) {
+                            *x += pq * v;
                         }
                     }
                 }
@@ -415,7 +424,7 @@ pub fn fib_upper_bound(m: &TabularPomdp, opts: &BoundOptions) -> Result<BoundRes
                 *out = v;
             }
         }
-        alphas = next;
+        std::mem::swap(&mut alphas, &mut next);
         it += 1;
     }
     into_policy(m, alphas, it, residual, opts)
