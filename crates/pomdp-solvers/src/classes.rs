@@ -128,6 +128,8 @@ impl StateClasses {
         let mut read_at_size = vec![0u32; n];
         let mut size = vec![0u32; n];
         let mut roots = vec![u32::MAX; n];
+        // per changed class's root, its place in `sources`
+        let mut slot = vec![0u32; n];
         let mut sources: Vec<Vec<u32>> = Vec::new();
         loop {
             if cancel.requested() {
@@ -142,7 +144,7 @@ impl StateClasses {
                 }
             }
             // the changed classes, in the order of their roots, each with its states in order
-            let mut slot: std::collections::HashMap<u32, usize> = Default::default();
+            // (a root is its class's least state, so it is met first and sets its slot)
             sources.clear();
             for s in 0..n {
                 if !reached[s] {
@@ -152,11 +154,11 @@ impl StateClasses {
                 if read_at_size[r] == size[r] {
                     continue;
                 }
-                let k = *slot.entry(r as u32).or_insert_with(|| {
+                if r == s {
+                    slot[r] = sources.len() as u32;
                     sources.push(Vec::with_capacity(size[r] as usize));
-                    sources.len() - 1
-                });
-                sources[k].push(s as u32);
+                }
+                sources[slot[r] as usize].push(s as u32);
             }
             if sources.is_empty() {
                 break;
