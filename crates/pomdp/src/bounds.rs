@@ -291,14 +291,26 @@ impl StateMajor {
     }
 }
 
-/// The MDP value function under full observability, by Gauss–Seidel sweeps from above in the
-/// states' order (a depth-first order scatters the reads: on RockSample 11,11 it took 101 sweeps
-/// of 200 ms against 63 of 40 ms), each update solving the state's self-loops in closed form
-/// (`max_a (R(s,a) + γ Σ_{s'≠s} T v(s')) / (1 − γ T(s|s,a))`, the fixed point of the state's own
-/// equation with the others held). The start lies above the values and the operator is monotone,
-/// so every sweep stays above them: an early stop is still an upper bound. The sweeps read the
-/// transitions state by state ([`StateMajor`]), built once, when the copy is no larger than the
-/// model's matrices (otherwise from the matrices, with the same arithmetic).
+/// The MDP value function under full observability, by Gauss–Seidel sweeps, each update solving
+/// the state's self-loops in closed form (`max_a (R(s,a) + γ Σ_{s'≠s} T v(s')) / (1 − γ T(s|s,a))`,
+/// the fixed point of the state's own equation with the others held). The result is always an
+/// upper bound on the values, also when the sweeps stop early.
+///
+/// 1. **From below**, sweeping forwards and backwards in turn, from `min R / (1 − γ)`: a start
+///    below the values that the monotone operator only raises, so values travel along the
+///    best actions' chains instead of waiting for a start above them to decay by γ a sweep
+///    (RockSample 11,11: 23 sweeps instead of 66, to the same fixed point).
+/// 2. **Lifted above**: with `r = max_s |T v(s) − v(s)|` read in one pass, `v + r / (1 − γ)`
+///    lies above the values (the operator is a γ-contraction) and the operator only lowers it.
+///    Where the sweeps reached the fixed point exactly (deterministic chains: RockSample) `r` is
+///    zero and nothing is added.
+/// 3. **From above**, forward sweeps from there until no value moves by more than the tolerance;
+///    each stays above the values, so an early stop is still an upper bound.
+///
+/// The sweeps read the transitions state by state ([`StateMajor`]), built once, when the copy is
+/// no larger than the model's matrices (otherwise from the matrices, with the same arithmetic).
+/// In states' order, not a depth-first one: that scatters the reads (on RockSample 11,11 it took
+/// 101 sweeps of 200 ms against 63 of 40 ms).
 fn mdp_values(m: &TabularPomdp, opts: &BoundOptions) -> Result<(Vec<f64>, usize, f64)> {
     mdp_values_within(m, opts, STATE_MAJOR_BYTES)
 }
@@ -311,8 +323,7 @@ fn mdp_values_within(
 ) -> Result<(Vec<f64>, usize, f64)> {
     let g = check_discount(m)?;
     let (ns, na) = (m.n_states(), m.n_actions());
-    let (_, hi) = m.reward_range();
-    let mut v = vec![hi / (1.0 - g); ns];
+    let (lo, _) = m.reward_range();
     let ts: Vec<&crate::SparseMatrix> = (0..na).map(|a| m.transition(a)).collect();
     // the copy costs 12 bytes an entry and 20 a state-action pair; it is made when that is no
     // more than the model's own matrices hold (so a run's memory grows by at most that much, for
@@ -326,24 +337,55 @@ fn mdp_values_within(
         .saturating_add(ns.saturating_mul(na).saturating_mul(20));
     let fits = u32::try_from(nnz).is_ok() && copy <= matrices.min(layout_bytes);
     let layout = fits.then(|| StateMajor::new(m, &ts, nnz, g));
-    let (mut it, mut residual) = (0, f64::INFINITY);
-    while it < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested() {
-        residual = 0.0;
-        for s in 0..ns {
-            let best = match &layout {
-                Some(l) => l.best(s, na, &v, g),
-                None => {
-                    let mut best = f64::NEG_INFINITY;
-                    for (a, t) in ts.iter().enumerate() {
-                        best = best.max(solve_own(t, s, &v, m.reward(s, a), g));
-                    }
-                    best
-                }
-            };
-            residual = residual.max((best - v[s]).abs());
-            v[s] = best;
+    let best = |s: usize, v: &[f64]| match &layout {
+        Some(l) => l.best(s, na, v, g),
+        None => {
+            let mut best = f64::NEG_INFINITY;
+            for (a, t) in ts.iter().enumerate() {
+                best = best.max(solve_own(t, s, v, m.reward(s, a), g));
+            }
+            best
         }
+    };
+    // one Gauss–Seidel sweep, forwards or backwards; returns the largest change
+    let sweep = |v: &mut [f64], backwards: bool| {
+        let mut residual = 0.0f64;
+        for i in 0..ns {
+            let s = if backwards { ns - 1 - i } else { i };
+            let b = best(s, v);
+            residual = residual.max((b - v[s]).abs());
+            v[s] = b;
+        }
+        residual
+    };
+    let go_on = |it: usize, residual: f64| {
+        it < opts.max_iterations && residual > opts.tolerance && !opts.cancel.requested()
+    };
+    let mut v = vec![lo / (1.0 - g); ns];
+    let (mut it, mut residual) = (0, f64::INFINITY);
+    while go_on(it, residual) {
+        residual = sweep(&mut v, it % 2 == 1);
         it += 1;
+    }
+    // how far one more update would move any value, without moving it
+    let r = (0..ns)
+        .map(|s| (best(s, &v) - v[s]).abs())
+        .fold(0.0, f64::max);
+    if r == 0.0 {
+        return Ok((v, it, 0.0));
+    }
+    let lift = r / (1.0 - g);
+    v.iter_mut().for_each(|x| *x += lift);
+    residual = f64::INFINITY;
+    let mut above = 0;
+    while go_on(it, residual) {
+        residual = sweep(&mut v, false);
+        it += 1;
+        above += 1;
+    }
+    if above == 0 {
+        // stopped before any sweep from above: the lift is what bounds the distance
+        residual = lift;
     }
     Ok((v, it, residual))
 }
@@ -509,7 +551,7 @@ mod tests {
                 assert!(v.values.iter().zip(e).all(|(x, y)| *x <= y + 1e-9));
             }
         }
-        // the MDP values behind QMDP, from above, against plain value iteration
+        // the MDP values behind QMDP against plain value iteration
         for m in &models {
             let (ns, g) = (m.n_states(), m.discount());
             let mut v = vec![0.0; ns];
@@ -537,13 +579,22 @@ mod tests {
             let (plain, _, _) = mdp_values_within(m, &tight, 0).unwrap();
             assert_eq!(ours, plain);
             assert!(ours.iter().zip(&v).all(|(x, y)| (x - y).abs() < 1e-7));
-            let one = BoundOptions {
-                max_iterations: 1,
-                ..tight
-            };
-            let (early, _, _) = mdp_values(m, &one).unwrap();
-            assert!(early.iter().zip(&v).all(|(x, y)| *x >= y - 1e-9));
+            // stopped after any number of sweeps, from below or from above, the values are
+            // still an upper bound (the lift covers a stop while the sweeps run from below)
+            let (_, sweeps, _) = mdp_values(m, &tight).unwrap();
+            for k in 1..=sweeps {
+                let early = BoundOptions {
+                    max_iterations: k,
+                    ..tight
+                };
+                let (early, _, _) = mdp_values(m, &early).unwrap();
+                assert!(early.iter().zip(&v).all(|(x, y)| *x >= y - 1e-9), "{k}");
+            }
         }
+        // RockSample's chains are deterministic: the sweeps from below reach the fixed point
+        // exactly, and nothing is lifted
+        let (_, _, residual) = mdp_values(&models[2], &tight).unwrap();
+        assert_eq!(residual, 0.0);
         // RockSample's blind chains have no cycles but self-loops: the first sweep is exact and
         // the second only confirms it
         let rs = blind_lower_bound(&models[2], &tight).unwrap();
