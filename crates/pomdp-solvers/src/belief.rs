@@ -222,9 +222,9 @@ impl PackedBelief {
 /// [`SparseBelief::exact_hash`] and then compared by the caller: the index holds no copy of them.
 #[derive(Debug, Clone, Default)]
 pub struct BeliefIndex {
-    first: std::collections::HashMap<u64, u32>,
+    first: rustc_hash::FxHashMap<u64, u32>,
     /// The rare second and later beliefs of a hash.
-    more: std::collections::HashMap<u64, Vec<u32>>,
+    more: rustc_hash::FxHashMap<u64, Vec<u32>>,
 }
 
 impl BeliefIndex {

@@ -14,7 +14,7 @@ use barkeep_pomdp::bounds::{blind_lower_bound, BoundOptions, Cancel};
 use barkeep_pomdp::policy::{AlphaVector, AlphaVectorPolicy};
 use barkeep_pomdp::TabularPomdp;
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use crate::belief::{SparseBelief, Successors, Workspace};
 use crate::classes::StateClasses;
@@ -623,7 +623,7 @@ impl LowerBound {
             alphas,
             fresh: Vec::new(),
             work: std::cell::Cell::new(0),
-            forward: HashMap::new(),
+            forward: HashMap::default(),
             archive: Blocks::new(m.n_states(), classes),
         })
     }
@@ -678,7 +678,7 @@ impl LowerBound {
         }
         self.retain(|i| !out[i]);
         let hot = self.alphas.index();
-        let mut cold: HashMap<u64, usize> = HashMap::new();
+        let mut cold: HashMap<u64, usize> = HashMap::default();
         for (j, &id) in self.archive.ids.iter().enumerate() {
             // a vector that came back to the set (Perseus, PBVI) keeps only its copy there
             if !hot.contains_key(&id) {
@@ -927,7 +927,8 @@ impl LowerBound {
             (Some(c), Some(classes)) => {
                 // only the class's states: its successors' u, once each
                 let mut values = vec![FLOOR; self.n_states];
-                let mut u: HashMap<u32, f64> = HashMap::new();
+                let mut u: HashMap<u32, f64> =
+                    HashMap::with_capacity_and_hasher(classes.members(c).len(), Default::default());
                 let t = m.transition(a);
                 for &s in classes.members(c) {
                     let (cols, probs) = t.row(s as usize);

@@ -218,7 +218,7 @@ pub struct Sarsop<'m> {
     /// The binning predictor, with [`SarsopConfig::predictor`].
     bins: Option<Bins>,
     /// With δ-dominance: each vector's own belief (by id, the tree node whose backup made it).
-    witness: std::collections::HashMap<u64, u32>,
+    witness: rustc_hash::FxHashMap<u64, u32>,
 }
 
 /// SARSOP's binning predictor of the optimal value: a grid over two features of a belief, its
@@ -508,7 +508,7 @@ impl<'m> Sarsop<'m> {
             kappa: cfg.trial_improvement,
             stalled: false,
             bins,
-            witness: std::collections::HashMap::new(),
+            witness: Default::default(),
         })
     }
 
