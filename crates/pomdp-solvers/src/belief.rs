@@ -82,7 +82,7 @@ impl SparseBelief {
     /// [`SparseBelief::same_bits`]): an index of beliefs by it, comparing on a match, holds no
     /// second copy of each belief.
     pub fn exact_hash(&self) -> u64 {
-        let mut h = std::hash::DefaultHasher::new();
+        let mut h = rustc_hash::FxHasher::default();
         for &(s, p) in &self.entries {
             std::hash::Hash::hash(&(s, p.to_bits()), &mut h);
         }

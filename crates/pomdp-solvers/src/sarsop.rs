@@ -667,7 +667,7 @@ impl<'m> Sarsop<'m> {
 
     fn remember(&mut self, node: &Node) {
         let key = node.b.key();
-        let mut h = std::hash::DefaultHasher::new();
+        let mut h = rustc_hash::FxHasher::default();
         std::hash::Hash::hash(&key, &mut h);
         let h = std::hash::Hasher::finish(&h);
         let seen = self
