@@ -150,6 +150,27 @@ impl SparseMatrix {
         c.iter().zip(v).map(|(&c, &v)| (c as usize, v))
     }
 
+    /// The same rows with column `c` of row `i` renamed `f(i, c)`, `n_cols` columns in all. `f`
+    /// must keep each row's columns in increasing order and below `n_cols` (checked in debug
+    /// builds): the layout and the values are copied as they are.
+    pub(crate) fn with_columns(&self, n_cols: usize, f: impl Fn(usize, usize) -> u32) -> Self {
+        let mut cols = Vec::with_capacity(self.cols.len());
+        for i in 0..self.n_rows {
+            for k in self.row_range(i) {
+                cols.push(f(i, self.cols[k] as usize));
+            }
+            debug_assert!(cols[self.row_range(i)].is_sorted_by(|a, b| a < b));
+        }
+        debug_assert!(cols.iter().all(|&c| (c as usize) < n_cols));
+        SparseMatrix {
+            n_rows: self.n_rows,
+            n_cols,
+            row_ptr: self.row_ptr.clone(),
+            cols,
+            vals: self.vals.clone(),
+        }
+    }
+
     /// The transpose, in compressed-row form.
     pub fn transpose(&self) -> SparseMatrix {
         let mut counts = vec![0usize; self.n_cols + 1];

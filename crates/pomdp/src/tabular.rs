@@ -575,59 +575,100 @@ impl TabularPomdp {
             )
         })?;
         let x_of: Vec<usize> = (0..n).map(|s| factors.split(s).0).collect();
-        // the pairs some entry holds, numbered in increasing order
-        let mut index = std::collections::BTreeMap::new();
-        for o in &self.obs {
-            for (s2, &x) in x_of.iter().enumerate() {
-                for (c, _) in o.row_iter(s2) {
-                    index.insert(x * self.n_obs + c, 0usize);
+        let nnz: usize = self.obs.iter().map(SparseMatrix::nnz).sum();
+        // the pairs some entry holds, numbered in increasing order: a table over all pairs when
+        // it is no larger than the matrices' entries (RockSample 11,11: 244 pairs for 3.7 million
+        // entries), else the sorted distinct pairs, searched
+        let keys = |f: &mut dyn FnMut(usize)| {
+            for o in &self.obs {
+                for (s2, &x) in x_of.iter().enumerate() {
+                    for &c in o.row(s2).0 {
+                        f(x * self.n_obs + c as usize);
+                    }
                 }
             }
+        };
+        let (number, pairs): (Box<dyn Fn(usize) -> u32>, Vec<usize>) =
+            if n_pairs <= nnz.max(1 << 16) {
+                let mut table = vec![u32::MAX; n_pairs];
+                keys(&mut |k| table[k] = 0);
+                let mut pairs = Vec::new();
+                for (k, slot) in table.iter_mut().enumerate() {
+                    if *slot == 0 {
+                        *slot = pairs.len() as u32;
+                        pairs.push(k);
+                    }
+                }
+                (Box::new(move |k| table[k]), pairs)
+            } else {
+                let mut pairs = Vec::with_capacity(nnz);
+                keys(&mut |k| pairs.push(k));
+                pairs.sort_unstable();
+                pairs.dedup();
+                let sorted = pairs.clone();
+                (
+                    Box::new(move |k| sorted.partition_point(|&p| p < k) as u32),
+                    pairs,
+                )
+            };
+        if u32::try_from(pairs.len()).is_err() {
+            return Err(PomdpError::invalid(
+                "state factors",
+                "the (observed part, observation) pairs overflow",
+            ));
         }
-        for (k, v) in index.values_mut().enumerate() {
-            *v = k;
-        }
-        debug_assert!(index.len() <= n_pairs);
-        // the columns of a row keep their order (one x per row), so per-outcome rewards stay
-        // aligned with the entries
-        let observations: Vec<SparseMatrix> = self
+        // a row's columns keep their order (one x per row), so the matrices keep their rows'
+        // layout and the per-outcome rewards stay aligned with the entries
+        let obs: Vec<SparseMatrix> = self
             .obs
             .iter()
-            .map(|o| {
-                SparseMatrix::from_rows(
-                    index.len(),
-                    (0..n).map(|s2| {
-                        o.row_iter(s2)
-                            .map(|(c, p)| (index[&(x_of[s2] * self.n_obs + c)], p))
-                            .collect::<Vec<_>>()
-                    }),
-                )
-            })
+            .map(|o| o.with_columns(pairs.len(), |s2, c| number(x_of[s2] * self.n_obs + c)))
             .collect();
-        let identity: Vec<usize> = (0..n).collect();
-        let (reward_sa, outcome_rewards) = self.rewards_as_written(&identity, &identity);
-        let observation_names = Some(
-            index
-                .keys()
+        let obs_t = obs.iter().map(SparseMatrix::transpose).collect();
+        let obs_names = Some(
+            pairs
+                .iter()
                 .map(|&pair| {
                     let (x, o) = (pair / self.n_obs, pair % self.n_obs);
                     format!("x{x}_{}", self.observation_label(o))
                 })
                 .collect(),
         );
-        TabularPomdp::new(TabularParts {
+        // everything else is the model's own: already checked, and its transposes already made
+        Ok(TabularPomdp {
+            n_obs: pairs.len(),
+            obs,
+            obs_t,
+            obs_names,
+            samplers: Samplers::default(),
+            factors: Some(factors),
+            ..self.clone_without_observations()
+        })
+    }
+
+    /// A copy of the model with no observation matrices (for [`TabularPomdp::with_observed_part`],
+    /// which replaces them: the copy does not hold the old ones too).
+    fn clone_without_observations(&self) -> Self {
+        TabularPomdp {
+            n_states: self.n_states,
+            n_actions: self.n_actions,
+            n_obs: self.n_obs,
             discount: self.discount,
             value_kind: self.value_kind,
-            transitions: self.trans.clone(),
-            observations,
-            reward_sa,
-            outcome_rewards,
+            trans: self.trans.clone(),
+            trans_t: self.trans_t.clone(),
+            obs: Vec::new(),
+            obs_t: Vec::new(),
+            reward_sa: self.reward_sa.clone(),
+            outcome: self.outcome.clone(),
             initial: self.initial.clone(),
             state_names: self.state_names.clone(),
             action_names: self.action_names.clone(),
-            observation_names,
-        })?
-        .with_state_factors(factors)
+            obs_names: None,
+            terminal: self.terminal.clone(),
+            samplers: Samplers::default(),
+            factors: None,
+        }
     }
 
     /// State names, if any.
@@ -995,5 +1036,112 @@ impl ObsWeight for TabularPomdp {
 impl DiscreteActions for TabularPomdp {
     fn actions(&self) -> Vec<usize> {
         (0..self.n_actions).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::factors::StateFactors;
+    use crate::gen::{RockSample, Tag};
+
+    /// The twin as it was built before it reused the model's own checked parts: every
+    /// observation row rebuilt through a sorted map of the pairs, and the whole model checked and
+    /// transposed again by [`TabularPomdp::new`].
+    fn twin_from_parts(m: &TabularPomdp, factors: StateFactors) -> TabularPomdp {
+        let n = m.n_states;
+        let x_of: Vec<usize> = (0..n).map(|s| factors.split(s).0).collect();
+        let mut index = std::collections::BTreeMap::new();
+        for o in &m.obs {
+            for (s2, &x) in x_of.iter().enumerate() {
+                for (c, _) in o.row_iter(s2) {
+                    index.insert(x * m.n_obs + c, 0usize);
+                }
+            }
+        }
+        for (k, v) in index.values_mut().enumerate() {
+            *v = k;
+        }
+        let observations = m
+            .obs
+            .iter()
+            .map(|o| {
+                SparseMatrix::from_rows(
+                    index.len(),
+                    (0..n).map(|s2| {
+                        o.row_iter(s2)
+                            .map(|(c, p)| (index[&(x_of[s2] * m.n_obs + c)], p))
+                            .collect::<Vec<_>>()
+                    }),
+                )
+            })
+            .collect();
+        let identity: Vec<usize> = (0..n).collect();
+        let (reward_sa, outcome_rewards) = m.rewards_as_written(&identity, &identity);
+        let observation_names = Some(
+            index
+                .keys()
+                .map(|&pair| {
+                    format!(
+                        "x{}_{}",
+                        pair / m.n_obs,
+                        m.observation_label(pair % m.n_obs)
+                    )
+                })
+                .collect(),
+        );
+        TabularPomdp::new(TabularParts {
+            discount: m.discount,
+            value_kind: m.value_kind,
+            transitions: m.trans.clone(),
+            observations,
+            reward_sa,
+            outcome_rewards,
+            initial: m.initial.clone(),
+            state_names: m.state_names.clone(),
+            action_names: m.action_names.clone(),
+            observation_names,
+        })
+        .unwrap()
+        .with_state_factors(factors)
+        .unwrap()
+    }
+
+    #[test]
+    fn the_observed_twin_is_the_model_built_from_its_parts() {
+        let tag = TabularPomdp::from_explicit(&Tag { appl_quirks: false }).unwrap();
+        let tag_f = StateFactors::new(vec![29, 30], vec![true, false]).unwrap();
+        let rs = RockSample {
+            exit_keeps_rocks: true,
+            ..RockSample::new(4, 4).unwrap()
+        };
+        let rs_f = rs.factors().unwrap();
+        let rs = TabularPomdp::from_explicit(&rs).unwrap();
+        // per-outcome rewards, and a cost convention
+        let text = "discount: 0.9\nvalues: cost\nstates: 3\nactions: 2\nobservations: 2\n\
+                    T: 0 uniform\nT: 1 identity\nO: * : 0 : 0 0.7\nO: * : 0 : 1 0.3\n\
+                    O: * : 1 : 1 1\nO: * : 2 : 0 0.5\nO: * : 2 : 1 0.5\n\
+                    R: * : 0 : 1 : 1 5\nR: 1 : 1 : 0 : 0 -2\n";
+        let outcome = crate::format::read_pomdp(text.as_bytes(), "o.pomdp").unwrap();
+        assert!(outcome.has_outcome_rewards());
+        let outcome_f = StateFactors::new(vec![3], vec![true]).unwrap();
+        // 300 × 300 pairs, more than the entries: numbered by the sorted pairs, not by a table
+        let wide = crate::gen::random::random_pomdp(5, 300, 2, 300, 0.9).unwrap();
+        let wide_f = StateFactors::new(vec![300], vec![true]).unwrap();
+        assert!(wide.obs.iter().map(SparseMatrix::nnz).sum::<usize>() < 300 * 300 - (1 << 16));
+        for (m, f) in [
+            (tag, tag_f),
+            (rs, rs_f),
+            (outcome, outcome_f),
+            (wide, wide_f),
+        ] {
+            let twin = m.with_observed_part(f.clone()).unwrap();
+            let reference = twin_from_parts(&m, f);
+            assert!(twin == reference, "{:?}", twin.difference(&reference, 0.0));
+            assert_eq!(twin.obs_t, reference.obs_t);
+            assert_eq!(twin.trans_t, reference.trans_t);
+            assert_eq!(twin.terminal, reference.terminal);
+            assert_eq!(twin.obs_names, reference.obs_names);
+        }
     }
 }
