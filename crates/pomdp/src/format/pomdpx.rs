@@ -36,7 +36,7 @@ use super::reader::{Limits, ReadOptions};
 use crate::error::Result;
 use crate::factors::StateFactors;
 use crate::model::ValueKind;
-use crate::sparse::{RowsBuilder, SparseMatrix};
+use crate::sparse::RowsBuilder;
 use crate::tabular::{TabularParts, TabularPomdp};
 use crate::xml::{read_located, XmlCtx};
 
@@ -1107,12 +1107,12 @@ impl Model {
         // observed state (Tag's position reading), most products of the two never do
         let mut seen_index: Vec<Option<usize>> = (0..n_seen).map(|_| None).collect();
         if !observed.is_empty() {
+            // every stored entry is marked (a stored entry is never zero; a negative one is
+            // kept, for the model's check to refuse), so that every column has a new number
             for o in &observations {
                 for s in 0..n_s {
-                    for (c, p) in o.row_iter(s) {
-                        if p > 0.0 {
-                            seen_index[c] = Some(0);
-                        }
+                    for (c, _) in o.row_iter(s) {
+                        seen_index[c] = Some(0);
                     }
                 }
             }
@@ -1121,18 +1121,14 @@ impl Model {
                 *e = Some(k);
                 k += 1;
             }
+            // the numbering keeps the columns' order, so the rows keep their layout
+            let number: Vec<u32> = seen_index
+                .iter()
+                .map(|e| e.map_or(u32::MAX, |j| j as u32))
+                .collect();
             observations = observations
                 .iter()
-                .map(|o| {
-                    SparseMatrix::from_rows(
-                        k,
-                        (0..n_s).map(|s| {
-                            o.row_iter(s)
-                                .filter_map(|(c, p)| seen_index[c].map(|j| (j, p)))
-                                .collect::<Vec<_>>()
-                        }),
-                    )
-                })
+                .map(|o| o.with_columns(k, |_, c| number[c]))
                 .collect();
         }
         let mut initial = Vec::with_capacity(n_s);
