@@ -1107,8 +1107,8 @@ impl Model {
         // observed state (Tag's position reading), most products of the two never do
         let mut seen_index: Vec<Option<usize>> = (0..n_seen).map(|_| None).collect();
         if !observed.is_empty() {
-            // every stored entry is marked (a stored entry is never zero; a negative one is
-            // kept, for the model's check to refuse), so that every column has a new number
+            // every stored entry is marked (stored entries are never zero, and the tables' rows
+            // were checked for negative ones), so that every column used has a new number
             for o in &observations {
                 for s in 0..n_s {
                     for (c, _) in o.row_iter(s) {
