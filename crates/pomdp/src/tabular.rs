@@ -577,8 +577,8 @@ impl TabularPomdp {
         let x_of: Vec<usize> = (0..n).map(|s| factors.split(s).0).collect();
         let nnz: usize = self.obs.iter().map(SparseMatrix::nnz).sum();
         // the pairs some entry holds, numbered in increasing order: a table over all pairs when
-        // it is no larger than the matrices' entries (RockSample 11,11: 244 pairs for 3.7 million
-        // entries), else the sorted distinct pairs, searched
+        // it is no larger than the matrices' entries (RockSample 11,11: 122 × 2 pairs, for
+        // millions of entries), else the sorted distinct pairs, searched
         let keys = |f: &mut dyn FnMut(usize)| {
             for o in &self.obs {
                 for (s2, &x) in x_of.iter().enumerate() {
