@@ -85,8 +85,31 @@ impl Group {
 
     /// The best column from `first` on at the rows and weights `entries`, with its vector's
     /// index (the first of equals; `None` when there is none).
+    ///
+    /// On an x86-64 CPU with AVX2 the same code runs compiled for AVX2: the eight sums of a
+    /// block are then two 4-wide operations instead of four 2-wide ones. Without FMA each lane
+    /// still multiplies and then adds, in the same order, so the values are the same to the bit
+    /// on every CPU.
     #[inline]
     fn best_from(&self, entries: &[(u32, f64)], first: usize) -> Option<(usize, f64)> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above
+            return unsafe { self.best_from_avx2(entries, first) };
+        }
+        self.best_from_portable(entries, first)
+    }
+
+    /// [`Group::best_from`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn best_from_avx2(&self, entries: &[(u32, f64)], first: usize) -> Option<(usize, f64)> {
+        self.best_from_portable(entries, first)
+    }
+
+    /// [`Group::best_from`] for any CPU.
+    #[inline(always)]
+    fn best_from_portable(&self, entries: &[(u32, f64)], first: usize) -> Option<(usize, f64)> {
         let mut best: Option<(usize, f64)> = None;
         let len = self.at.len();
         for (bi, block) in self.blocks.iter().enumerate().skip(first / LANES) {
@@ -1260,6 +1283,37 @@ mod tests {
 
     fn random_belief(rng: &mut impl Rng, n: usize) -> SparseBelief {
         crate::belief::random_belief(rng, n, 0.6, 0.1)
+    }
+
+    #[test]
+    fn the_best_column_is_the_same_to_the_bit_on_every_cpu() {
+        // on a CPU with AVX2 `best_from` runs the AVX2 build: it must agree with the portable
+        // one exactly, ties and the start column included
+        let mut rng = barkeep_pomdp::rng::rng_for(3, 0);
+        let width = 50;
+        let columns: usize = 37;
+        let blocks: Vec<Box<[[f64; LANES]]>> = (0..columns.div_ceil(LANES))
+            .map(|_| {
+                (0..width)
+                    .map(|_| std::array::from_fn(|_| (rng.random::<f64>() * 20.0).round() - 10.0))
+                    .collect()
+            })
+            .collect();
+        let group = Group {
+            width,
+            blocks,
+            at: (0..columns as u32).map(|i| 3 * i).collect(),
+        };
+        for _ in 0..200 {
+            let b = random_belief(&mut rng, width);
+            let first = rng.random_range(0..columns + 2);
+            let fast = group.best_from(&b.entries, first);
+            let portable = group.best_from_portable(&b.entries, first);
+            assert_eq!(
+                fast.map(|(i, v)| (i, v.to_bits())),
+                portable.map(|(i, v)| (i, v.to_bits()))
+            );
+        }
     }
 
     #[test]
