@@ -377,13 +377,11 @@ fn mdp_values_within(
     let lift = r / (1.0 - g);
     v.iter_mut().for_each(|x| *x += lift);
     residual = f64::INFINITY;
-    let mut above = 0;
     while go_on(it, residual) {
         residual = sweep(&mut v, false);
         it += 1;
-        above += 1;
     }
-    if above == 0 {
+    if residual == f64::INFINITY {
         // stopped before any sweep from above: the lift is what bounds the distance
         residual = lift;
     }
