@@ -171,6 +171,11 @@ impl SparseMatrix {
         }
     }
 
+    /// The columns of all the rows, in storage order.
+    pub(crate) fn columns(&self) -> impl Iterator<Item = usize> + '_ {
+        self.cols.iter().map(|&c| c as usize)
+    }
+
     /// The transpose, in compressed-row form.
     pub fn transpose(&self) -> SparseMatrix {
         let mut counts = vec![0usize; self.n_cols + 1];
@@ -225,6 +230,27 @@ impl SparseMatrix {
         }
         c.last().map(|&c| c as usize)
     }
+}
+
+/// Numbers the keys below `n` that `used` names, in increasing order: per key its number
+/// (`u32::MAX` for a key never named), and the keys named, in order. The table renames columns
+/// with [`SparseMatrix::with_columns`] when only some of them occur.
+pub(crate) fn number_used(
+    n: usize,
+    used: impl IntoIterator<Item = usize>,
+) -> (Vec<u32>, Vec<usize>) {
+    let mut number = vec![u32::MAX; n];
+    for k in used {
+        number[k] = 0;
+    }
+    let mut keys = Vec::new();
+    for (k, slot) in number.iter_mut().enumerate() {
+        if *slot == 0 {
+            *slot = keys.len() as u32;
+            keys.push(k);
+        }
+    }
+    (number, keys)
 }
 
 #[cfg(test)]

@@ -579,38 +579,30 @@ impl TabularPomdp {
         // the pairs some entry holds, numbered in increasing order: a table over all pairs when
         // it is no larger than the matrices' entries (RockSample 11,11: 122 × 2 pairs, for
         // millions of entries), else the sorted distinct pairs, searched
-        let keys = |f: &mut dyn FnMut(usize)| {
-            for o in &self.obs {
-                for (s2, &x) in x_of.iter().enumerate() {
-                    for &c in o.row(s2).0 {
-                        f(x * self.n_obs + c as usize);
-                    }
-                }
-            }
+        let x_of = &x_of;
+        let keys = || {
+            self.obs.iter().flat_map(move |o| {
+                (0..n).flat_map(move |s2| {
+                    o.row(s2)
+                        .0
+                        .iter()
+                        .map(move |&c| x_of[s2] * self.n_obs + c as usize)
+                })
+            })
         };
-        let (number, pairs): (Box<dyn Fn(usize) -> u32>, Vec<usize>) =
-            if n_pairs <= nnz.max(1 << 16) {
-                let mut table = vec![u32::MAX; n_pairs];
-                keys(&mut |k| table[k] = 0);
-                let mut pairs = Vec::new();
-                for (k, slot) in table.iter_mut().enumerate() {
-                    if *slot == 0 {
-                        *slot = pairs.len() as u32;
-                        pairs.push(k);
-                    }
-                }
-                (Box::new(move |k| table[k]), pairs)
-            } else {
-                let mut pairs = Vec::with_capacity(nnz);
-                keys(&mut |k| pairs.push(k));
-                pairs.sort_unstable();
-                pairs.dedup();
-                let sorted = pairs.clone();
-                (
-                    Box::new(move |k| sorted.partition_point(|&p| p < k) as u32),
-                    pairs,
-                )
-            };
+        let (table, pairs) = if n_pairs <= nnz.max(1 << 16) {
+            let (table, pairs) = crate::sparse::number_used(n_pairs, keys());
+            (Some(table), pairs)
+        } else {
+            let mut pairs: Vec<usize> = keys().collect();
+            pairs.sort_unstable();
+            pairs.dedup();
+            (None, pairs)
+        };
+        let number = |k: usize| match &table {
+            Some(t) => t[k],
+            None => pairs.partition_point(|&p| p < k) as u32,
+        };
         if u32::try_from(pairs.len()).is_err() {
             return Err(PomdpError::invalid(
                 "state factors",

@@ -36,7 +36,7 @@ use super::reader::{Limits, ReadOptions};
 use crate::error::Result;
 use crate::factors::StateFactors;
 use crate::model::ValueKind;
-use crate::sparse::RowsBuilder;
+use crate::sparse::{RowsBuilder, SparseMatrix};
 use crate::tabular::{TabularParts, TabularPomdp};
 use crate::xml::{read_located, XmlCtx};
 
@@ -1105,31 +1105,20 @@ impl Model {
         }
         // the observations that can occur: where the observation variables already tell the
         // observed state (Tag's position reading), most products of the two never do
-        let mut seen_index: Vec<Option<usize>> = (0..n_seen).map(|_| None).collect();
+        // (every stored entry counts: stored entries are never zero, and the tables' rows were
+        // checked for negative ones)
+        let mut seen = None;
         if !observed.is_empty() {
-            // every stored entry is marked (stored entries are never zero, and the tables' rows
-            // were checked for negative ones), so that every column used has a new number
-            for o in &observations {
-                for s in 0..n_s {
-                    for (c, _) in o.row_iter(s) {
-                        seen_index[c] = Some(0);
-                    }
-                }
-            }
-            let mut k = 0;
-            for e in seen_index.iter_mut().filter(|e| e.is_some()) {
-                *e = Some(k);
-                k += 1;
-            }
+            let (number, used) = crate::sparse::number_used(
+                n_seen,
+                observations.iter().flat_map(SparseMatrix::columns),
+            );
             // the numbering keeps the columns' order, so the rows keep their layout
-            let number: Vec<u32> = seen_index
-                .iter()
-                .map(|e| e.map_or(u32::MAX, |j| j as u32))
-                .collect();
             observations = observations
                 .iter()
-                .map(|o| o.with_columns(k, |_, c| number[c]))
+                .map(|o| o.with_columns(used.len(), |_, c| number[c]))
                 .collect();
+            seen = Some(number);
         }
         let mut initial = Vec::with_capacity(n_s);
         for s in 0..n_s {
@@ -1177,15 +1166,13 @@ impl Model {
                     .collect(),
                 n_seen,
             )
-            .map(|names| {
-                if observed.is_empty() {
-                    return names;
-                }
-                names
+            .map(|names| match &seen {
+                None => names,
+                Some(number) => names
                     .into_iter()
-                    .zip(&seen_index)
-                    .filter_map(|(n, k)| k.map(|_| n))
-                    .collect()
+                    .zip(number)
+                    .filter_map(|(n, &j)| (j != u32::MAX).then_some(n))
+                    .collect(),
             }),
         };
         let model = TabularPomdp::new(parts).map_err(|e| ctx.err(0, e.to_string()))?;
