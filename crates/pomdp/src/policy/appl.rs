@@ -57,6 +57,8 @@ pub fn write_factored_policy_to(
 /// its own storage without building a policy first.
 pub struct PolicyWriter<'w> {
     w: &'w mut dyn std::io::Write,
+    /// The vector being written, whole: one write per vector.
+    line: Vec<u8>,
 }
 
 impl<'w> PolicyWriter<'w> {
@@ -113,7 +115,10 @@ impl<'w> PolicyWriter<'w> {
             w,
             "<AlphaVector vectorLength=\"{length}\" numObsValue=\"{n_obs_values}\" numVectors=\"{vectors}\">"
         )?;
-        Ok(PolicyWriter { w })
+        Ok(PolicyWriter {
+            w,
+            line: Vec::new(),
+        })
     }
 
     /// Writes one vector.
@@ -132,14 +137,29 @@ impl<'w> PolicyWriter<'w> {
         obs_value: usize,
         values: impl Iterator<Item = f64>,
     ) -> std::io::Result<()> {
-        write!(
-            self.w,
+        use std::io::Write as _;
+        let line = &mut self.line;
+        line.clear();
+        // writing to a vector cannot fail
+        let _ = write!(
+            line,
             "<Vector action=\"{action}\" obsValue=\"{obs_value}\">"
-        )?;
+        );
+        // the last value written and where its text is: most values of a dense vector repeat
+        // the one before (98.5 % in RockSample 7,8's), so most are copied, not formatted again
+        let mut last: Option<(u64, std::ops::Range<usize>)> = None;
         for x in values {
-            write!(self.w, "{x:?} ")?;
+            let start = line.len();
+            match &last {
+                Some((bits, text)) if *bits == x.to_bits() => line.extend_from_within(text.clone()),
+                _ => {
+                    let _ = write!(line, "{x:?} ");
+                }
+            }
+            last = Some((x.to_bits(), start..line.len()));
         }
-        self.w.write_all(b"</Vector>\n")
+        line.extend_from_slice(b"</Vector>\n");
+        self.w.write_all(line)
     }
 
     /// Closes the document.
@@ -179,12 +199,23 @@ fn attr_usize(ctx: &Ctx<'_>, pos: u64, e: &BytesStart<'_>, name: &str) -> Result
 }
 
 fn numbers(ctx: &Ctx<'_>, pos: u64, text: &str, what: &str) -> Result<Vec<f64>> {
+    // a number written as the one before it is that number again: most values of a dense
+    // vector repeat the one before, and comparing the text is cheaper than parsing it
+    let mut last: Option<(&str, f64)> = None;
     text.split_ascii_whitespace()
         .map(|t| {
-            t.parse::<f64>()
+            if let Some((before, x)) = last {
+                if before == t {
+                    return Ok(x);
+                }
+            }
+            let x = t
+                .parse::<f64>()
                 .ok()
                 .filter(|x| x.is_finite())
-                .ok_or_else(|| ctx.err(pos, format!("{what}: `{t}` is not a finite number")))
+                .ok_or_else(|| ctx.err(pos, format!("{what}: `{t}` is not a finite number")))?;
+            last = Some((t, x));
+            Ok(x)
         })
         .collect()
 }
@@ -623,6 +654,48 @@ mod tests {
         // a flat file still reads as flat for a factored model
         let (q, _) = read_policy_for(&write_policy(&flat, "m"), "f", 2, Some(&f)).unwrap();
         assert_eq!(q, LoadedPolicy::Flat(flat));
+    }
+
+    #[test]
+    fn repeated_values_are_written_and_read_as_each_on_its_own() {
+        // the writer copies a value's text when it repeats the one before, and the reader reuses
+        // a number when its text repeats: runs, alternations, and 0 against −0 (equal numbers
+        // with other bits and other text) must come out as each formatted on its own
+        let values = vec![
+            -73.5, -73.5, -73.5, 0.0, -0.0, -0.0, 0.0, 1e-7, 1e-7, 2.5, -73.5, 2.5, 2.5, 1e300,
+        ];
+        let p = AlphaVectorPolicy::new(
+            values.len(),
+            2,
+            vec![
+                AlphaVector {
+                    action: 1,
+                    values: values.clone(),
+                },
+                AlphaVector {
+                    action: 0,
+                    values: values.iter().rev().copied().collect(),
+                },
+            ],
+        )
+        .unwrap();
+        let text = write_policy(&p, "runs.pomdp");
+        let plain: String = values.iter().map(|x| format!("{x:?} ")).collect();
+        assert!(
+            text.contains(&format!(
+                "<Vector action=\"1\" obsValue=\"0\">{plain}</Vector>"
+            )),
+            "{text}"
+        );
+        let back = read_policy(&text, "runs.policy", 2).unwrap();
+        for (a, b) in back.vectors().iter().zip(p.vectors()) {
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a.values), bits(&b.values));
+        }
+        // a bad number after a repeated good one is still refused, where it is
+        let bad = "<Policy><AlphaVector vectorLength=\"3\"><Vector action=\"0\">1 1 1x</Vector></AlphaVector></Policy>";
+        let e = read_policy(bad, "b.policy", 1).unwrap_err().to_string();
+        assert!(e.contains("`1x`"), "{e}");
     }
 
     #[test]
