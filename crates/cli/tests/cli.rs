@@ -285,6 +285,38 @@ fn the_built_in_twins_declare_their_parts_and_solve_to_factored_policies() {
 }
 
 #[test]
+fn gen_and_convert_write_the_format_their_output_file_names() {
+    // without --format the extension says which: a `.pomdp` file holds Cassandra's text and a
+    // `.pomdpx` file XML, whatever the command's default for stdout; --format still wins
+    let scratch = Scratch::new();
+    let path = |name: &str| scratch.file(name).to_str().unwrap().to_string();
+    let head = |name: &str| std::fs::read_to_string(scratch.file(name)).unwrap()[..5].to_string();
+    ok(&["gen", "tiger", "-o", &path("g.pomdpx")]);
+    ok(&["gen", "tiger", "-o", &path("g.pomdp")]);
+    ok(&["convert", "tiger", "-o", &path("c.pomdp")]);
+    ok(&["convert", "tiger", "-o", &path("c.POMDPX")]);
+    ok(&["convert", "tiger", "-o", &path("c.txt")]);
+    ok(&[
+        "convert",
+        "tiger",
+        "--format",
+        "pomdp",
+        "-o",
+        &path("f.pomdpx"),
+    ]);
+    assert_eq!(head("g.pomdpx"), "<?xml");
+    assert_eq!(head("g.pomdp"), "# wri");
+    assert_eq!(head("c.pomdp"), "# wri");
+    assert_eq!(head("c.POMDPX"), "<?xml");
+    assert_eq!(head("c.txt"), "<?xml");
+    assert_eq!(head("f.pomdpx"), "# wri");
+    assert_eq!(
+        ok(&["gen", "tiger"]),
+        ok(&["convert", &path("g.pomdpx"), "--format", "pomdp"])
+    );
+}
+
+#[test]
 fn convert_writes_pomdpx_that_reads_back_as_the_same_model() {
     let scratch = Scratch::new();
     let x = scratch.file("rs44.pomdpx");

@@ -21,9 +21,9 @@ pub struct Args {
     /// Write to FILE instead of stdout.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
-    /// The file format.
-    #[arg(long, value_enum, default_value = "pomdp")]
-    pub format: Format,
+    /// The file format [default: from FILE's extension, `.pomdpx` or `.pomdp`; else pomdp].
+    #[arg(long, value_enum)]
+    pub format: Option<Format>,
     /// For pour: match-first, equal-split or fixed-serving.
     #[arg(long)]
     pub task: Option<String>,
@@ -60,9 +60,24 @@ pub struct ConvertArgs {
     /// Write to FILE instead of stdout.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
-    /// The format to write.
-    #[arg(long, value_enum, default_value = "pomdpx")]
-    pub format: Format,
+    /// The format to write [default: from FILE's extension, `.pomdp` or `.pomdpx`; else pomdpx].
+    #[arg(long, value_enum)]
+    pub format: Option<Format>,
+}
+
+impl Format {
+    /// The format asked for, else the one the output's extension names, else `default`.
+    fn chosen(asked: Option<Format>, output: Option<&std::path::Path>, default: Format) -> Format {
+        let named = output
+            .and_then(|p| p.extension())
+            .and_then(|e| e.to_str())
+            .and_then(|e| match e.to_ascii_lowercase().as_str() {
+                "pomdp" => Some(Format::Pomdp),
+                "pomdpx" => Some(Format::Pomdpx),
+                _ => None,
+            });
+        asked.or(named).unwrap_or(default)
+    }
 }
 
 /// Writes `m` in `format` to `output` (stdout when none), streamed; `id` names a POMDPX problem.
@@ -93,7 +108,8 @@ pub fn convert(a: ConvertArgs) -> Result<(), Fail> {
     let id = std::path::Path::new(&a.model)
         .file_stem()
         .map_or(a.model.clone(), |s| s.to_string_lossy().into_owned());
-    write_model(&m, a.format, a.output.as_deref(), &id)
+    let format = Format::chosen(a.format, a.output.as_deref(), Format::Pomdpx);
+    write_model(&m, format, a.output.as_deref(), &id)
 }
 
 /// Runs `gen`.
@@ -110,7 +126,8 @@ pub fn run(a: Args) -> Result<(), Fail> {
         (other, _) => return Err(Fail::input(format!("unknown model `{other}`: expected tiger, tag or rocksample N K"))),
     };
     let m = builtin.build().input()?;
-    write_model(&m, a.format, a.output.as_deref(), &a.model)
+    let format = Format::chosen(a.format, a.output.as_deref(), Format::Pomdp);
+    write_model(&m, format, a.output.as_deref(), &a.model)
 }
 
 /// The discretised latent-fill pouring POMDP.
@@ -137,5 +154,6 @@ fn pour(a: &Args) -> Result<(), Fail> {
     }
     let model = LatentPour::new(sc).map_err(Fail::pour)?;
     let d = DiscretePour::new(&model, a.tabular.discretisation()?).map_err(Fail::pour)?;
-    write_model(&d.pomdp, a.format, a.output.as_deref(), "pour")
+    let format = Format::chosen(a.format, a.output.as_deref(), Format::Pomdp);
+    write_model(&d.pomdp, format, a.output.as_deref(), "pour")
 }

@@ -44,7 +44,15 @@ pub fn load_model(name: &str, cap_bytes: u64) -> crate::Result<crate::TabularPom
                 ));
             }
         }
-        let bytes = crate::io::read_bytes_capped(path, cap_bytes.min(crate::io::DEFAULT_READ_CAP))?;
+        // a file of known size is read up to what the budget leaves (checked above); a stream
+        // (a pipe, /dev/zero) up to the default cap as well
+        let regular = std::fs::metadata(path).is_ok_and(|m| m.is_file());
+        let cap = if regular {
+            cap_bytes
+        } else {
+            cap_bytes.min(crate::io::DEFAULT_READ_CAP)
+        };
+        let bytes = crate::io::read_bytes_capped(path, cap)?;
         let mut opts = ReadOptions::default();
         opts.limits.max_bytes = cap_bytes.saturating_sub(bytes.len() as u64);
         let file = path.display().to_string();
