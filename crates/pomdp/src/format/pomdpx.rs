@@ -23,9 +23,10 @@
 //! its [`StateFactors`] (observed part and hidden part, as APPL indexes them), which the factored
 //! form of a policy is written and read with.
 //!
-//! The file is read in one pass of XML events into its (small) element tree; every table's size
-//! and the flat model's are checked against [`Limits`] before they are allocated, and every
-//! problem is reported with its line and column.
+//! The file is read in one pass of XML events into its element tree (small for a factored file;
+//! a flat file's is a few times its text), counted against [`Limits::max_bytes`] as it grows;
+//! every table's size and the flat model's are then checked against what the tree leaves of it
+//! before they are allocated, and every problem is reported with its line and column.
 
 use std::collections::HashMap;
 
@@ -59,9 +60,12 @@ pub fn read_pomdpx_with(text: &[u8], file: &str, opts: &ReadOptions) -> Result<T
         }
     };
     let ctx = Ctx { file, text };
-    let root = parse_tree(&ctx)?;
+    let (root, tree_bytes) = parse_tree(&ctx, opts.limits.max_bytes)?;
+    // the element tree is held while the model is built: what it takes is not the model's
+    let mut opts = *opts;
+    opts.limits.max_bytes = opts.limits.max_bytes.saturating_sub(tree_bytes);
     let model = Model::read(&ctx, &root, &opts.limits)?;
-    model.flatten(&ctx, opts)
+    model.flatten(&ctx, &opts)
 }
 
 /// True when `text` looks like XML (its first non-blank byte is `<`): how a caller tells a
@@ -124,14 +128,32 @@ impl El {
     }
 }
 
-/// The element tree of the document, from one pass of XML events.
-fn parse_tree(ctx: &Ctx<'_>) -> Result<El> {
+/// Bytes counted for an element besides its strings: itself, twice (a vector of elements grows
+/// by doubling, so up to half of its room is spare).
+const ELEMENT_BYTES: u64 = 2 * std::mem::size_of::<El>() as u64;
+
+/// The element tree of the document, from one pass of XML events, and the bytes it holds (as
+/// counted: the elements, their names, attributes and text). Refused once those pass
+/// `max_bytes`, where they pass it: a file of many small elements needs many times its size.
+fn parse_tree(ctx: &Ctx<'_>, max_bytes: u64) -> Result<(El, u64)> {
     let text = ctx.text;
     let mut reader = Reader::from_str(text);
     reader.config_mut().trim_text(true);
     let mut stack: Vec<El> = vec![El::default()];
+    let mut held: u64 = 0;
+    let mut elements: u64 = 0;
     loop {
         let (pos, ev) = read_located(&mut reader, ctx)?;
+        if held > max_bytes {
+            return Err(ctx.err(
+                pos,
+                format!(
+                    "the document's elements so far ({elements}) take about {:.0} MB to hold, more than the {:.0} MB allowed (the memory budget less the text)",
+                    held as f64 / 1e6,
+                    max_bytes as f64 / 1e6
+                ),
+            ));
+        }
         match ev {
             Event::Eof => break,
             Event::Start(ref e) | Event::Empty(ref e) => {
@@ -152,6 +174,13 @@ fn parse_tree(ctx: &Ctx<'_>) -> Result<El> {
                         .into_owned();
                     attrs.push((key, value));
                 }
+                elements += 1;
+                held += ELEMENT_BYTES
+                    + name.len() as u64
+                    + attrs
+                        .iter()
+                        .map(|(k, v)| (k.len() + v.len() + 48) as u64)
+                        .sum::<u64>();
                 let el = El {
                     name,
                     attrs,
@@ -166,7 +195,10 @@ fn parse_tree(ctx: &Ctx<'_>) -> Result<El> {
             }
             Event::End(_) => {
                 // quick-xml checks that end tags match their start tags
-                let el = stack.pop().expect("an open element");
+                let mut el = stack.pop().expect("an open element");
+                // a closed element keeps no spare room (most have a short text or two children)
+                el.children.shrink_to_fit();
+                el.text.shrink_to_fit();
                 stack
                     .last_mut()
                     .ok_or_else(|| ctx.err(pos, "an end tag without its start tag"))?
@@ -182,11 +214,13 @@ fn parse_tree(ctx: &Ctx<'_>) -> Result<El> {
                     top.text.push(' ');
                 }
                 top.text.push_str(&s);
+                held += s.len() as u64 + 1;
             }
             Event::CData(t) => {
                 let top = stack.last_mut().expect("the document");
                 top.text.push(' ');
                 top.text.push_str(&String::from_utf8_lossy(&t));
+                held += t.len() as u64 + 1;
             }
             _ => {}
         }
@@ -200,7 +234,7 @@ fn parse_tree(ctx: &Ctx<'_>) -> Result<El> {
     let root = roots
         .next()
         .ok_or_else(|| ctx.err(0, "no <pomdpx> element: this is not a POMDPX file"))?;
-    Ok(root)
+    Ok((root, held))
 }
 
 /// Where a variable name points.
@@ -1314,6 +1348,39 @@ mod tests {
     }
 
     #[test]
+    fn a_document_of_many_small_elements_is_refused_as_its_tree_grows() {
+        // 800 kB of `<a/>` hold 200 000 elements, over 40 MB as a tree: refused at 10 MB, with
+        // where; with room, the file is read on to its real fault
+        let text = format!("<pomdpx>\n{}\n</pomdpx>", "<a/>".repeat(200_000));
+        let opts = |max_bytes| ReadOptions {
+            limits: Limits {
+                max_bytes,
+                ..Limits::default()
+            },
+            ..ReadOptions::default()
+        };
+        let e = read_pomdpx_with(text.as_bytes(), "many.pomdpx", &opts(10_000_000))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("many.pomdpx:2:") && e.contains("elements so far") && e.contains("10 MB"),
+            "{e}"
+        );
+        let e = read_pomdpx_with(text.as_bytes(), "many.pomdpx", &opts(1 << 30))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("needs a <Discount>"), "{e}");
+        // the tree's count is at least what its elements take
+        let ctx = Ctx {
+            file: "many.pomdpx",
+            text: &text,
+        };
+        let (root, tree) = parse_tree(&ctx, u64::MAX).unwrap();
+        assert_eq!(root.children.len(), 200_000);
+        assert!(tree >= 200_000 * std::mem::size_of::<El>() as u64, "{tree}");
+    }
+
+    #[test]
     fn errors_say_where_and_what() {
         let e = error_of(&TIGER.replace("0.85 0.15 0.15 0.85", "0.85 0.15 0.15"));
         assert!(
@@ -1350,10 +1417,16 @@ mod tests {
         );
         assert!(error_of("<notpomdpx/>").contains("no <pomdpx> element"));
         assert!(error_of("discount: 0.95").contains("no <pomdpx>"));
-        // a table too large for the limits is refused before it is allocated
+        // a table too large for the limits is refused before it is allocated: 64 bytes are
+        // left once the element tree is held
+        let ctx = Ctx {
+            file: "big.pomdpx",
+            text: TIGER,
+        };
+        let (_, tree) = parse_tree(&ctx, u64::MAX).unwrap();
         let opts = ReadOptions {
             limits: Limits {
-                max_bytes: 64,
+                max_bytes: tree + 64,
                 ..Limits::default()
             },
             ..ReadOptions::default()
