@@ -259,14 +259,39 @@ pub fn read_policy_named(
 /// `fullyObs` variables): a flat file (`numObsValue="1"`, vectors over every state) gives
 /// [`LoadedPolicy::Flat`], a factored one (`numObsValue="|X|"`, vectors over the hidden part,
 /// each for one `obsValue`) [`LoadedPolicy::Factored`]. Without `factors` a factored file is
-/// refused. Also returns the `model="…"` the file names.
+/// refused. Also returns the `model="…"` the file names. The vectors may take as much memory as
+/// a file of dense vectors this long could need (8 bytes for every 2 of text), and at least
+/// [`crate::io::DEFAULT_READ_CAP`]; [`read_policy_for_within`] sets the limit.
 pub fn read_policy_for(
     text: &str,
     file: &str,
     n_actions: usize,
     factors: Option<&StateFactors>,
 ) -> Result<(LoadedPolicy, Option<String>)> {
+    let max_bytes = (4 * text.len() as u64).max(crate::io::DEFAULT_READ_CAP);
+    read_policy_for_within(text, file, n_actions, factors, max_bytes)
+}
+
+/// [`read_policy_for`], refusing the file where its vectors would pass `max_bytes` (8 bytes a
+/// value, however few the file writes: an empty `<SparseVector>` is a whole vector of zeros), and
+/// before anything is read when its `numVectors` already says they would.
+pub fn read_policy_for_within(
+    text: &str,
+    file: &str,
+    n_actions: usize,
+    factors: Option<&StateFactors>,
+    max_bytes: u64,
+) -> Result<(LoadedPolicy, Option<String>)> {
     let ctx = Ctx { file, text };
+    let too_many =
+        |vectors: u64, n: usize| vectors.saturating_mul(n as u64).saturating_mul(8) > max_bytes;
+    let refusal = |vectors: u64, n: usize, what: &str| {
+        format!(
+            "{what} {vectors} vectors of {n} values: about {:.0} MB, more than the {:.0} MB allowed for the policy's vectors",
+            vectors as f64 * n as f64 * 8.0 / 1e6,
+            max_bytes as f64 / 1e6
+        )
+    };
     let mut n_obs: usize = 1;
     let mut obs_of: Vec<usize> = Vec::new();
     let mut model: Option<String> = None;
@@ -313,6 +338,9 @@ pub fn read_policy_for(
                         n_obs = k.max(1);
                         length = Some(n);
                         declared = attr_usize(&ctx, pos, &e, "numVectors")?;
+                        if let Some(d) = declared.filter(|&d| too_many(d as u64, n)) {
+                            return Err(ctx.err(pos, refusal(d as u64, n, "numVectors declares")));
+                        }
                     }
                     name @ (b"Vector" | b"SparseVector") => {
                         let Some(n) = length else {
@@ -332,6 +360,10 @@ pub fn read_policy_for(
                             } else {
                                 format!("obsValue={x} is out of range: numObsValue is {n_obs}")
                             }));
+                        }
+                        let count = vectors.len() as u64 + 1;
+                        if too_many(count, n) {
+                            return Err(ctx.err(pos, refusal(count, n, "this vector makes")));
                         }
                         obs_of.push(x);
                         let dense = name == b"Vector";
@@ -501,7 +533,7 @@ pub fn read_policy_file_for(
 }
 
 /// [`read_policy_file_for`], refusing a file above `cap_bytes` (from its size, before anything
-/// is read). A flat policy of a large model is large: 15 000 vectors over RockSample 7,8's 12 545
+/// is read), and vectors that would take more than `cap_bytes` ([`read_policy_for_within`]). A flat policy of a large model is large: 15 000 vectors over RockSample 7,8's 12 545
 /// states are 1.4 GB of text, and about as much again once read.
 pub fn read_policy_file_within(
     path: impl AsRef<std::path::Path>,
@@ -510,11 +542,12 @@ pub fn read_policy_file_within(
     cap_bytes: u64,
 ) -> Result<(LoadedPolicy, Option<String>)> {
     let path = path.as_ref();
-    read_policy_for(
+    read_policy_for_within(
         &policy_text(path, cap_bytes)?,
         &path.display().to_string(),
         n_actions,
         factors,
+        cap_bytes,
     )
 }
 
@@ -696,6 +729,33 @@ mod tests {
         let bad = "<Policy><AlphaVector vectorLength=\"3\"><Vector action=\"0\">1 1 1x</Vector></AlphaVector></Policy>";
         let e = read_policy(bad, "b.policy", 1).unwrap_err().to_string();
         assert!(e.contains("`1x`"), "{e}");
+    }
+
+    #[test]
+    fn vectors_past_the_limit_are_refused_before_they_are_made() {
+        // an empty <SparseVector> is 40 bytes of text and a whole vector of zeros: three of
+        // 1000 values are 24 kB, past a limit of 20 kB at the third, where it starts
+        let doc = |declared: &str| {
+            format!(
+                "<Policy><AlphaVector vectorLength=\"1000\"{declared}>\n{}</AlphaVector></Policy>",
+                "<SparseVector action=\"0\" obsValue=\"0\"/>\n".repeat(3)
+            )
+        };
+        let read = |text: &str, max| read_policy_for_within(text, "p.policy", 1, None, max);
+        let e = read(&doc(""), 20_000).unwrap_err().to_string();
+        assert!(
+            e.starts_with("p.policy:4:") && e.contains("3 vectors of 1000 values"),
+            "{e}"
+        );
+        assert_eq!(read(&doc(""), 24_000).unwrap().0.len(), 3);
+        // a declared count past the limit is refused before any vector is read
+        let e = read(&doc(" numVectors=\"3\""), 20_000)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("p.policy:1:") && e.contains("numVectors declares 3"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -10,8 +10,8 @@ pub use alpha::{AlphaVector, AlphaVectorPolicy};
 pub use alpha_file::{read_alpha, write_alpha};
 pub use appl::{
     read_policy, read_policy_file, read_policy_file_for, read_policy_file_named,
-    read_policy_file_within, read_policy_for, read_policy_named, write_factored_policy_to,
-    write_policy, write_policy_file, write_policy_to, PolicyWriter,
+    read_policy_file_within, read_policy_for, read_policy_for_within, read_policy_named,
+    write_factored_policy_to, write_policy, write_policy_file, write_policy_to, PolicyWriter,
 };
 pub use factored::{FactoredPolicy, LoadedPolicy};
 
