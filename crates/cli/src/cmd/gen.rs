@@ -8,7 +8,6 @@ use barkeep_pomdp::format::{write_pomdp, write_pomdpx_to};
 use barkeep_pomdp::gen::Builtin;
 use barkeep_pomdp::TabularPomdp;
 
-use super::write_output;
 use crate::fail::{Fail, InputContext};
 
 /// Arguments of `gen`.
@@ -88,7 +87,10 @@ fn write_model(
     id: &str,
 ) -> Result<(), Fail> {
     match format {
-        Format::Pomdp => write_output(output, write_pomdp(m).as_bytes()),
+        Format::Pomdp => match output {
+            Some(p) => barkeep_pomdp::format::write_pomdp_file(m, p).map_err(Fail::pomdp),
+            None => crate::out::write_bytes(write_pomdp(m).as_bytes()),
+        },
         Format::Pomdpx => match output {
             Some(p) => {
                 barkeep_pomdp::io::write_with(p, |w| write_pomdpx_to(w, m, id)).map_err(Fail::pomdp)

@@ -19,7 +19,7 @@ mod writer;
 pub use pomdpx::{looks_like_xml, read_pomdpx, read_pomdpx_with};
 pub use pomdpx_writer::{write_pomdpx, write_pomdpx_file, write_pomdpx_to};
 pub use reader::{read_pomdp, read_pomdp_file, read_pomdp_with, Limits, ReadOptions};
-pub use writer::{write_pomdp, write_pomdp_file};
+pub use writer::{write_pomdp, write_pomdp_file, write_pomdp_to};
 
 /// Loads a model by name, as the command line and the Python package take one: a `.pomdp` or
 /// POMDPX file (told apart by their first bytes), or else a built-in model's name (`tiger`,

@@ -33,11 +33,30 @@ fn num(out: &mut String, v: f64) {
 /// (otherwise that space is numbered); rewards are written in the model's own convention
 /// (`values: cost` models get their costs back).
 pub fn write_pomdp(m: &TabularPomdp) -> String {
+    let mut bytes = Vec::new();
+    // writing to memory cannot fail, and the text is ASCII or the model's UTF-8 names
+    let _ = write_pomdp_to(&mut bytes, m);
+    String::from_utf8(bytes).unwrap_or_default()
+}
+
+/// How much text [`write_pomdp_to`] gathers before it writes it on.
+const CHUNK: usize = 1 << 16;
+
+/// Streams [`write_pomdp`]'s text to `w`, a state's lines at a time: a large model's text is
+/// never held whole (RockSample 11,11's is 1.1 GB).
+pub fn write_pomdp_to(w: &mut dyn std::io::Write, m: &TabularPomdp) -> std::io::Result<()> {
     let (ns, na, no) = (m.n_states(), m.n_actions(), m.n_observations());
     let snames = usable_names(m.state_names());
     let anames = usable_names(m.action_names());
     let onames = usable_names(m.observation_names());
-    let mut out = String::with_capacity(64 * (ns * na + 16));
+    let mut out = String::with_capacity(2 * CHUNK);
+    let pass_on = |out: &mut String, w: &mut dyn std::io::Write, last: bool| {
+        if last || out.len() >= CHUNK {
+            w.write_all(out.as_bytes())?;
+            out.clear();
+        }
+        std::io::Result::Ok(())
+    };
     let space = |out: &mut String, key: &str, names: Option<&[String]>, n: usize| {
         out.push_str(key);
         match names {
@@ -90,6 +109,7 @@ pub fn write_pomdp(m: &TabularPomdp) -> String {
                 num(&mut out, p);
                 out.push('\n');
             }
+            pass_on(&mut out, w, false)?;
         }
     }
     out.push('\n');
@@ -107,6 +127,7 @@ pub fn write_pomdp(m: &TabularPomdp) -> String {
                 num(&mut out, p);
                 out.push('\n');
             }
+            pass_on(&mut out, w, false)?;
         }
     }
     out.push('\n');
@@ -146,12 +167,13 @@ pub fn write_pomdp(m: &TabularPomdp) -> String {
                 num(&mut out, r);
                 out.push('\n');
             }
+            pass_on(&mut out, w, false)?;
         }
     }
-    out
+    pass_on(&mut out, w, true)
 }
 
-/// Writes `m` to a file atomically (a temporary file beside it, then a rename).
+/// Writes `m` to a file atomically (a temporary file beside it, then a rename), streamed.
 pub fn write_pomdp_file(m: &TabularPomdp, path: impl AsRef<std::path::Path>) -> crate::Result<()> {
-    crate::io::write_atomic(path.as_ref(), write_pomdp(m).as_bytes())
+    crate::io::write_with(path.as_ref(), |w| write_pomdp_to(w, m))
 }
