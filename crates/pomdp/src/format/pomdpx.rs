@@ -28,6 +28,7 @@
 //! every table's size and the flat model's are then checked against what the tree leaves of it
 //! before they are allocated, and every problem is reported with its line and column.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 
 use quick_xml::events::Event;
@@ -96,17 +97,59 @@ const MAX_DEPTH: usize = 64;
 
 type Ctx<'t> = XmlCtx<'t>;
 
-/// One element: its name, attributes, text and children, and where it starts.
+/// One element: its name, attributes, text and children, and where it starts. The name and (when
+/// it holds no entity) the text are slices of the document, not copies: a flat file's tree is
+/// tens of millions of `<Entry>`, `<Instance>` and `<ProbTable>` elements.
 #[derive(Debug, Default)]
-struct El {
-    name: String,
+struct El<'t> {
+    name: &'t str,
     attrs: Vec<(String, String)>,
-    text: String,
-    children: Vec<El>,
+    text: Cow<'t, str>,
+    children: Vec<El<'t>>,
     pos: u64,
 }
 
-impl El {
+/// Adds a piece of an element's text (pieces are joined by a space).
+fn add_text<'t>(text: &mut Cow<'t, str>, piece: Cow<'t, str>) {
+    if text.is_empty() {
+        *text = piece;
+    } else {
+        let t = text.to_mut();
+        t.push(' ');
+        t.push_str(&piece);
+    }
+}
+
+/// The name of the element whose tag starts at byte `pos` of `text`, as a slice of `text` (its
+/// bytes `name` follow the `<` there, or, should the offset be off, come later).
+fn name_in<'t>(text: &'t str, pos: u64, name: &[u8]) -> &'t str {
+    let at = usize::try_from(pos).unwrap_or(text.len()).min(text.len());
+    let named = |i: usize| text.as_bytes().get(i..i + name.len()) == Some(name);
+    let start = if named(at + 1) {
+        at + 1
+    } else {
+        // the reader took `name` from the text, so it is there
+        text.as_bytes()[at..]
+            .windows(name.len().max(1))
+            .position(|w| w == name)
+            .map_or(text.len(), |i| at + i)
+    };
+    text.get(start..start + name.len()).unwrap_or("")
+}
+
+/// `raw` as text of the document: a slice of it when it is borrowed from it (what a reader of a
+/// `&str` gives), else a copy.
+fn text_of<'t>(raw: Cow<'t, [u8]>) -> Cow<'t, str> {
+    match raw {
+        Cow::Borrowed(b) => match std::str::from_utf8(b) {
+            Ok(t) => Cow::Borrowed(t),
+            Err(_) => Cow::Owned(String::from_utf8_lossy(b).into_owned()),
+        },
+        Cow::Owned(b) => Cow::Owned(String::from_utf8_lossy(&b).into_owned()),
+    }
+}
+
+impl<'t> El<'t> {
     fn attr(&self, name: &str) -> Option<&str> {
         self.attrs
             .iter()
@@ -114,11 +157,11 @@ impl El {
             .map(|(_, v)| v.as_str())
     }
 
-    fn child(&self, name: &str) -> Option<&El> {
+    fn child(&self, name: &str) -> Option<&El<'t>> {
         self.children.iter().find(|c| c.name == name)
     }
 
-    fn need(&self, ctx: &Ctx<'_>, name: &str) -> Result<&El> {
+    fn need(&self, ctx: &Ctx<'_>, name: &str) -> Result<&El<'t>> {
         self.child(name).ok_or_else(|| {
             ctx.err(
                 self.pos,
@@ -130,16 +173,16 @@ impl El {
 
 /// Bytes counted for an element besides its strings: itself, twice (a vector of elements grows
 /// by doubling, so up to half of its room is spare).
-const ELEMENT_BYTES: u64 = 2 * std::mem::size_of::<El>() as u64;
+const ELEMENT_BYTES: u64 = 2 * std::mem::size_of::<El<'static>>() as u64;
 
 /// The element tree of the document, from one pass of XML events, and the bytes it holds (as
 /// counted: the elements, their names, attributes and text). Refused once those pass
 /// `max_bytes`, where they pass it: a file of many small elements needs many times its size.
-fn parse_tree(ctx: &Ctx<'_>, max_bytes: u64) -> Result<(El, u64)> {
+fn parse_tree<'t>(ctx: &Ctx<'t>, max_bytes: u64) -> Result<(El<'t>, u64)> {
     let text = ctx.text;
     let mut reader = Reader::from_str(text);
     reader.config_mut().trim_text(true);
-    let mut stack: Vec<El> = vec![El::default()];
+    let mut stack: Vec<El<'t>> = vec![El::default()];
     let mut held: u64 = 0;
     let mut elements: u64 = 0;
     loop {
@@ -160,7 +203,7 @@ fn parse_tree(ctx: &Ctx<'_>, max_bytes: u64) -> Result<(El, u64)> {
                 if stack.len() > MAX_DEPTH {
                     return Err(ctx.err(pos, format!("elements nested deeper than {MAX_DEPTH}")));
                 }
-                let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+                let name = name_in(text, pos, e.name().as_ref());
                 let mut attrs = Vec::new();
                 for a in e.attributes() {
                     let a =
@@ -176,7 +219,6 @@ fn parse_tree(ctx: &Ctx<'_>, max_bytes: u64) -> Result<(El, u64)> {
                 }
                 elements += 1;
                 held += ELEMENT_BYTES
-                    + name.len() as u64
                     + attrs
                         .iter()
                         .map(|(k, v)| (k.len() + v.len() + 48) as u64)
@@ -198,7 +240,9 @@ fn parse_tree(ctx: &Ctx<'_>, max_bytes: u64) -> Result<(El, u64)> {
                 let mut el = stack.pop().expect("an open element");
                 // a closed element keeps no spare room (most have a short text or two children)
                 el.children.shrink_to_fit();
-                el.text.shrink_to_fit();
+                if let Cow::Owned(t) = &mut el.text {
+                    t.shrink_to_fit();
+                }
                 stack
                     .last_mut()
                     .ok_or_else(|| ctx.err(pos, "an end tag without its start tag"))?
@@ -206,21 +250,20 @@ fn parse_tree(ctx: &Ctx<'_>, max_bytes: u64) -> Result<(El, u64)> {
                     .push(el);
             }
             Event::Text(t) => {
+                // a slice of the document unless it holds an entity
                 let s = t
                     .unescape()
                     .map_err(|e| ctx.err(pos, format!("bad text: {e}")))?;
                 let top = stack.last_mut().expect("the document");
-                if !top.text.is_empty() {
-                    top.text.push(' ');
+                if matches!(s, Cow::Owned(_)) || !top.text.is_empty() {
+                    held += (top.text.len() + s.len() + 1) as u64;
                 }
-                top.text.push_str(&s);
-                held += s.len() as u64 + 1;
+                add_text(&mut top.text, s);
             }
             Event::CData(t) => {
                 let top = stack.last_mut().expect("the document");
-                top.text.push(' ');
-                top.text.push_str(&String::from_utf8_lossy(&t));
-                held += t.len() as u64 + 1;
+                held += (top.text.len() + t.len() + 1) as u64;
+                add_text(&mut top.text, text_of(t.into_inner()));
             }
             _ => {}
         }
@@ -254,7 +297,7 @@ struct Domain {
 }
 
 impl Domain {
-    fn read(ctx: &Ctx<'_>, el: &El, prefix: &str, limits: &Limits) -> Result<Domain> {
+    fn read(ctx: &Ctx<'_>, el: &El<'_>, prefix: &str, limits: &Limits) -> Result<Domain> {
         let values: Vec<String> = if let Some(e) = el.child("ValueEnum") {
             e.text
                 .split_ascii_whitespace()
@@ -476,7 +519,7 @@ impl Model {
         }
     }
 
-    fn read(ctx: &Ctx<'_>, root: &El, limits: &Limits) -> Result<Model> {
+    fn read(ctx: &Ctx<'_>, root: &El<'_>, limits: &Limits) -> Result<Model> {
         let d = root.need(ctx, "Discount")?;
         let discount: f64 = d
             .text
@@ -498,7 +541,7 @@ impl Model {
         let mut observations = Vec::new();
         let mut actions = Vec::new();
         let mut names: HashMap<String, Slot> = HashMap::new();
-        let mut name = |ctx: &Ctx<'_>, el: &El, n: &str, slot: Slot| -> Result<()> {
+        let mut name = |ctx: &Ctx<'_>, el: &El<'_>, n: &str, slot: Slot| -> Result<()> {
             if names.insert(n.to_string(), slot).is_some() {
                 return Err(ctx.err(el.pos, format!("the variable name `{n}` is used twice")));
             }
@@ -511,7 +554,7 @@ impl Model {
                     .filter(|s| !s.is_empty())
                     .ok_or_else(|| ctx.err(v.pos, format!("<{}> needs a `{a}` attribute", v.name)))
             };
-            match v.name.as_str() {
+            match v.name {
                 "StateVar" => {
                     let (prev, curr) = (attr("vnamePrev")?, attr("vnameCurr")?);
                     let i = states.len();
@@ -591,7 +634,7 @@ impl Model {
     fn read_section(
         &self,
         ctx: &Ctx<'_>,
-        root: &El,
+        root: &El<'_>,
         section: &str,
         item: &str,
         limits: &Limits,
@@ -610,7 +653,7 @@ impl Model {
         Ok(out)
     }
 
-    fn slot(&self, ctx: &Ctx<'_>, el: &El, name: &str) -> Result<Slot> {
+    fn slot(&self, ctx: &Ctx<'_>, el: &El<'_>, name: &str) -> Result<Slot> {
         self.names
             .get(name)
             .copied()
@@ -618,7 +661,7 @@ impl Model {
     }
 
     /// A `<CondProb>` (its parents, then its variable) or a `<Func>` (its parents only).
-    fn read_table(&self, ctx: &Ctx<'_>, el: &El, cond: bool, limits: &Limits) -> Result<Table> {
+    fn read_table(&self, ctx: &Ctx<'_>, el: &El<'_>, cond: bool, limits: &Limits) -> Result<Table> {
         let var = el.need(ctx, "Var")?;
         let var_name = var.text.trim();
         let parent = el.need(ctx, "Parent")?;
@@ -708,7 +751,7 @@ impl Model {
     fn fill(
         &self,
         ctx: &Ctx<'_>,
-        entry: &El,
+        entry: &El<'_>,
         slots: &[Slot],
         sizes: &[usize],
         cond: bool,
@@ -1377,7 +1420,10 @@ mod tests {
         };
         let (root, tree) = parse_tree(&ctx, u64::MAX).unwrap();
         assert_eq!(root.children.len(), 200_000);
-        assert!(tree >= 200_000 * std::mem::size_of::<El>() as u64, "{tree}");
+        assert!(
+            tree >= 200_000 * std::mem::size_of::<El<'static>>() as u64,
+            "{tree}"
+        );
     }
 
     #[test]
