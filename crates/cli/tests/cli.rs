@@ -507,6 +507,26 @@ fn solve_then_eval() {
     );
     let mean = e["mean"].as_f64().unwrap();
     assert!(lo < mean && mean < hi);
+    // one episode has no spread to tell: no standard error and no CI, said so in words
+    let one = &[
+        "eval",
+        "tiger",
+        "--policy",
+        p,
+        "--sim-num",
+        "1",
+        "--seed",
+        "3",
+    ];
+    let text = ok(one);
+    assert!(
+        text.contains("one episode gives no standard error or CI"),
+        "{text}"
+    );
+    let mut with_json = one.to_vec();
+    with_json.push("--json");
+    let e1 = json(&ok(&with_json));
+    assert!(e1["std_error"].is_null() && e1["ci95"][0].is_null(), "{e1}");
     // the blind policy listens forever: exactly -1 per step
     let expected = -(1.0 - 0.95f64.powi(40)) / 0.05;
     assert!((mean - expected).abs() < 1e-9, "{mean} vs {expected}");

@@ -410,7 +410,12 @@ pub fn summarise(episodes: &[Episode]) -> Result<EvalResult> {
     } else {
         0.0
     };
-    let se = (var / n as f64).sqrt();
+    // one episode tells nothing of the spread: its standard error is unbounded, as is its CI
+    let se = if n > 1 {
+        (var / n as f64).sqrt()
+    } else {
+        f64::INFINITY
+    };
     let h = if n > 1 {
         t_quantile_975(n - 1) * se
     } else {

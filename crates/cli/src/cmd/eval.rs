@@ -587,10 +587,17 @@ pub fn run(a: Args) -> Result<(), Fail> {
             wall_s: *wall,
         }))?,
         (_, false) => {
-            crate::out::println(format_args!(
-                "mean discounted return {:.4} ± {:.4} (s.e.), 95% CI [{:.4}, {:.4}] over {} episodes of at most {} steps ({} steps in all)",
-                r.mean, r.std_error, r.ci95[0], r.ci95[1], r.episodes, cfg.max_steps, r.steps
-            ))?;
+            if r.episodes > 1 {
+                crate::out::println(format_args!(
+                    "mean discounted return {:.4} ± {:.4} (s.e.), 95% CI [{:.4}, {:.4}] over {} episodes of at most {} steps ({} steps in all)",
+                    r.mean, r.std_error, r.ci95[0], r.ci95[1], r.episodes, cfg.max_steps, r.steps
+                ))?;
+            } else {
+                crate::out::println(format_args!(
+                    "discounted return {:.4} of one episode of at most {} steps ({} steps; one episode gives no standard error or CI: --sim-num 2 or more does)",
+                    r.mean, cfg.max_steps, r.steps
+                ))?;
+            }
             if let Some((planner, o, rate, wall)) = &report {
                 let budget = match a.time_per_step {
                     Some(t) => format!("{t} CPU s per step"),
