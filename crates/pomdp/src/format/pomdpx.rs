@@ -109,8 +109,14 @@ struct El<'t> {
     pos: u64,
 }
 
-/// Adds a piece of an element's text (pieces are joined by a space).
-fn add_text<'t>(text: &mut Cow<'t, str>, piece: Cow<'t, str>) {
+/// Adds a piece of an element's text (pieces are joined by a space). Returns the bytes this
+/// added to what the text holds of its own (a slice of the document holds none).
+fn add_text<'t>(text: &mut Cow<'t, str>, piece: Cow<'t, str>) -> u64 {
+    let own = |t: &Cow<'_, str>| match t {
+        Cow::Owned(s) => s.capacity() as u64,
+        Cow::Borrowed(_) => 0,
+    };
+    let before = own(text);
     if text.is_empty() {
         *text = piece;
     } else {
@@ -118,6 +124,7 @@ fn add_text<'t>(text: &mut Cow<'t, str>, piece: Cow<'t, str>) {
         t.push(' ');
         t.push_str(&piece);
     }
+    own(text).saturating_sub(before)
 }
 
 /// The name of the element whose tag starts at byte `pos` of `text`, as a slice of `text` (its
@@ -171,12 +178,12 @@ impl<'t> El<'t> {
     }
 }
 
-/// Bytes counted for an element besides its strings: itself, twice (a vector of elements grows
-/// by doubling, so up to half of its room is spare).
+/// Bytes counted for an element besides its attributes and its own text: itself, twice (a vector
+/// of elements grows by doubling, so up to half of its room is spare).
 const ELEMENT_BYTES: u64 = 2 * std::mem::size_of::<El<'static>>() as u64;
 
 /// The element tree of the document, from one pass of XML events, and the bytes it holds (as
-/// counted: the elements, their names, attributes and text). Refused once those pass
+/// counted: the elements, their attributes and the texts that are not slices of the document). Refused once those pass
 /// `max_bytes`, where they pass it: a file of many small elements needs many times its size.
 fn parse_tree<'t>(ctx: &Ctx<'t>, max_bytes: u64) -> Result<(El<'t>, u64)> {
     let text = ctx.text;
@@ -255,15 +262,11 @@ fn parse_tree<'t>(ctx: &Ctx<'t>, max_bytes: u64) -> Result<(El<'t>, u64)> {
                     .unescape()
                     .map_err(|e| ctx.err(pos, format!("bad text: {e}")))?;
                 let top = stack.last_mut().expect("the document");
-                if matches!(s, Cow::Owned(_)) || !top.text.is_empty() {
-                    held += (top.text.len() + s.len() + 1) as u64;
-                }
-                add_text(&mut top.text, s);
+                held += add_text(&mut top.text, s);
             }
             Event::CData(t) => {
                 let top = stack.last_mut().expect("the document");
-                held += (top.text.len() + t.len() + 1) as u64;
-                add_text(&mut top.text, text_of(t.into_inner()));
+                held += add_text(&mut top.text, text_of(t.into_inner()));
             }
             _ => {}
         }
@@ -1321,6 +1324,16 @@ mod tests {
             }
         }
         assert_eq!(m.initial_belief(), &[0.5, 0.5]);
+        // names written with character references, and a table split by a comment into two
+        // texts, read as the same model (the texts that are not slices of the file are copies)
+        let escaped = TIGER.replace("listen", "l&#105;sten").replace(
+            "0.85 0.15 0.15 0.85",
+            "0.85 0.15<!-- two texts -->0.15 0.85",
+        );
+        assert_ne!(escaped, TIGER);
+        let e = read_pomdpx(escaped.as_bytes(), "escaped.pomdpx").unwrap();
+        assert_eq!(e.difference(&m, 0.0), None);
+        assert_eq!(e.action_names(), m.action_names());
     }
 
     #[test]
