@@ -20,7 +20,7 @@ enum Command {
     Info(cmd::info::Args),
     /// Write a built-in model (tiger, tag, rocksample N K, pour) as a .pomdp or POMDPX file.
     Gen(cmd::gen::Args),
-    /// Write a model (a .pomdp or POMDPX file, or a built-in) in the other format.
+    /// Write a model (a .pomdp or POMDPX file, or a built-in) as a .pomdp or POMDPX file.
     Convert(cmd::gen::ConvertArgs),
     /// Compute a policy and its bounds.
     Solve(cmd::solve::Args),
