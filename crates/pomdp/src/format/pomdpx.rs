@@ -1441,6 +1441,15 @@ mod tests {
 
     #[test]
     fn errors_say_where_and_what() {
+        let e = error_of(&TIGER.replace("</pomdpx>", ""));
+        assert!(e.contains("<pomdpx> is not closed"), "{e}");
+        let deep = format!("<pomdpx>{}{}</pomdpx>", "<a>".repeat(70), "</a>".repeat(70));
+        assert!(error_of(&deep).contains("nested deeper than 64"));
+        let e = error_of(&TIGER.replace(
+            "listen - -</Instance><ProbTable>0.85",
+            "lisen - -</Instance><ProbTable>0.85",
+        ));
+        assert!(e.contains("`lisen` is not a value"), "{e}");
         let e = error_of(&TIGER.replace("0.85 0.15 0.15 0.85", "0.85 0.15 0.15"));
         assert!(
             e.contains("bad.pomdpx:") && e.contains("has 3 numbers") && e.contains("need 4"),
