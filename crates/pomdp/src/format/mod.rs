@@ -31,8 +31,10 @@ pub use writer::{write_pomdp, write_pomdp_file, write_pomdp_to};
 pub fn load_model(name: &str, cap_bytes: u64) -> crate::Result<crate::TabularPomdp> {
     let path = std::path::Path::new(name);
     if std::fs::symlink_metadata(path).is_ok() {
-        if let Ok(m) = std::fs::metadata(path) {
-            if m.is_file() && m.len() > cap_bytes {
+        // a file of known size is read up to what the budget leaves; a stream (a pipe,
+        // /dev/zero) up to the default cap as well
+        let cap = match std::fs::metadata(path) {
+            Ok(m) if m.is_file() && m.len() > cap_bytes => {
                 return Err(crate::PomdpError::invalid(
                     "model file",
                     format!(
@@ -43,14 +45,8 @@ pub fn load_model(name: &str, cap_bytes: u64) -> crate::Result<crate::TabularPom
                     ),
                 ));
             }
-        }
-        // a file of known size is read up to what the budget leaves (checked above); a stream
-        // (a pipe, /dev/zero) up to the default cap as well
-        let regular = std::fs::metadata(path).is_ok_and(|m| m.is_file());
-        let cap = if regular {
-            cap_bytes
-        } else {
-            cap_bytes.min(crate::io::DEFAULT_READ_CAP)
+            Ok(m) if m.is_file() => cap_bytes,
+            _ => cap_bytes.min(crate::io::DEFAULT_READ_CAP),
         };
         let bytes = crate::io::read_bytes_capped(path, cap)?;
         let mut opts = ReadOptions::default();
