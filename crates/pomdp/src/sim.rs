@@ -401,25 +401,17 @@ pub fn summarise(episodes: &[Episode]) -> Result<EvalResult> {
         return Err(PomdpError::invalid("evaluation", "no episodes"));
     }
     let mean = episodes.iter().map(|e| e.discounted_return).sum::<f64>() / n as f64;
-    let var = if n > 1 {
-        episodes
+    // one episode tells nothing of the spread: its standard error is unbounded, as is its CI
+    let (se, h) = if n > 1 {
+        let var = episodes
             .iter()
             .map(|e| (e.discounted_return - mean).powi(2))
             .sum::<f64>()
-            / (n - 1) as f64
+            / (n - 1) as f64;
+        let se = (var / n as f64).sqrt();
+        (se, t_quantile_975(n - 1) * se)
     } else {
-        0.0
-    };
-    // one episode tells nothing of the spread: its standard error is unbounded, as is its CI
-    let se = if n > 1 {
-        (var / n as f64).sqrt()
-    } else {
-        f64::INFINITY
-    };
-    let h = if n > 1 {
-        t_quantile_975(n - 1) * se
-    } else {
-        f64::INFINITY
+        (f64::INFINITY, f64::INFINITY)
     };
     Ok(EvalResult {
         mean,

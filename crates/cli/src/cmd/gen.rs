@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use barkeep_pomdp::format::{write_pomdp, write_pomdpx_to};
+use barkeep_pomdp::format::{write_pomdp_to, write_pomdpx_to};
 use barkeep_pomdp::gen::Builtin;
 use barkeep_pomdp::TabularPomdp;
 
@@ -86,21 +86,17 @@ fn write_model(
     output: Option<&std::path::Path>,
     id: &str,
 ) -> Result<(), Fail> {
-    match format {
-        Format::Pomdp => match output {
-            Some(p) => barkeep_pomdp::format::write_pomdp_file(m, p).map_err(Fail::pomdp),
-            None => crate::out::write_bytes(write_pomdp(m).as_bytes()),
-        },
-        Format::Pomdpx => match output {
-            Some(p) => {
-                barkeep_pomdp::io::write_with(p, |w| write_pomdpx_to(w, m, id)).map_err(Fail::pomdp)
-            }
-            None => {
-                let mut bytes = Vec::new();
-                write_pomdpx_to(&mut bytes, m, id).map_err(|e| Fail::other(e.to_string()))?;
-                crate::out::write_bytes(&bytes)
-            }
-        },
+    let write = |w: &mut dyn std::io::Write| match format {
+        Format::Pomdp => write_pomdp_to(w, m),
+        Format::Pomdpx => write_pomdpx_to(w, m, id),
+    };
+    match output {
+        Some(p) => barkeep_pomdp::io::write_with(p, write).map_err(Fail::pomdp),
+        None => {
+            let mut bytes = Vec::new();
+            write(&mut bytes).map_err(|e| Fail::other(e.to_string()))?;
+            crate::out::write_bytes(&bytes)
+        }
     }
 }
 
