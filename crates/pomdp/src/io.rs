@@ -302,8 +302,10 @@ pub fn not_utf8(path: &Path, e: std::string::FromUtf8Error) -> PomdpError {
     })
 }
 
-/// Reads `path` whole as bytes, with the cap of [`read_capped`].
-pub fn read_bytes_capped(path: &Path, cap: u64) -> Result<Vec<u8>> {
+/// Opens `path` for reading with the cap of [`read_capped`]: a folder is refused, and so is a
+/// regular file above `cap` bytes, from its size. Returns the file and, for a regular file, its
+/// size (`None` for a stream such as a pipe, which the caller must cap while reading).
+pub fn open_capped(path: &Path, cap: u64) -> Result<(File, Option<u64>)> {
     let input_error = |source| PomdpError::Input {
         path: path.to_path_buf(),
         source,
@@ -323,14 +325,19 @@ pub fn read_bytes_capped(path: &Path, cap: u64) -> Result<Vec<u8>> {
             limit: cap as u128,
         });
     }
-    let mut bytes = Vec::with_capacity(if meta.is_file() {
-        meta.len() as usize
-    } else {
-        0
-    });
+    Ok((f, meta.is_file().then_some(meta.len())))
+}
+
+/// Reads `path` whole as bytes, with the cap of [`read_capped`].
+pub fn read_bytes_capped(path: &Path, cap: u64) -> Result<Vec<u8>> {
+    let (f, size) = open_capped(path, cap)?;
+    let mut bytes = Vec::with_capacity(size.unwrap_or(0) as usize);
     f.take(cap + 1)
         .read_to_end(&mut bytes)
-        .map_err(input_error)?;
+        .map_err(|source| PomdpError::Input {
+            path: path.to_path_buf(),
+            source,
+        })?;
     if bytes.len() as u64 > cap {
         return Err(PomdpError::TooLarge {
             what: format!("input {} (a stream)", path.display()),

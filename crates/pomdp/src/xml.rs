@@ -56,13 +56,51 @@ impl XmlCtx<'_> {
     /// A parse error at byte offset `pos`.
     pub(crate) fn err(&self, pos: u64, message: impl Into<String>) -> PomdpError {
         let (line, column) = line_col(self.text, usize::try_from(pos).unwrap_or(usize::MAX));
-        PomdpError::Parse(ParseError {
-            file: self.file.to_string(),
-            diagnostics: vec![Diagnostic {
-                line,
-                column,
-                message: message.into(),
-            }],
-        })
+        located(self.file, line, column, message)
     }
+}
+
+/// A parse error in `file` at `line` and `column` (1-based).
+pub(crate) fn located(
+    file: &str,
+    line: u32,
+    column: u32,
+    message: impl Into<String>,
+) -> PomdpError {
+    PomdpError::Parse(ParseError {
+        file: file.to_string(),
+        diagnostics: vec![Diagnostic {
+            line,
+            column,
+            message: message.into(),
+        }],
+    })
+}
+
+/// The 1-based line and column of byte offset `pos` of the file at `path`, read again up to
+/// there (a streamed reader keeps none of the text behind it). Columns count characters: every
+/// byte in Latin-1, every byte that does not continue a UTF-8 sequence otherwise. A file that
+/// cannot be read again gives what was read of it.
+pub(crate) fn file_line_col(path: &std::path::Path, pos: u64, latin1: bool) -> (u32, u32) {
+    use std::io::Read;
+    let (mut line, mut column) = (1u64, 1u64);
+    if let Ok(f) = std::fs::File::open(path) {
+        let mut r = f.take(pos);
+        let mut buf = vec![0u8; 1 << 16];
+        while let Ok(n) = r.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            for &b in &buf[..n] {
+                if b == b'\n' {
+                    line += 1;
+                    column = 1;
+                } else if latin1 || b & 0xC0 != 0x80 {
+                    column += 1;
+                }
+            }
+        }
+    }
+    let cap = |x: u64| u32::try_from(x).unwrap_or(u32::MAX);
+    (cap(line), cap(column))
 }

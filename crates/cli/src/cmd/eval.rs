@@ -204,8 +204,8 @@ fn read_policy_for_model(
     m: &TabularPomdp,
     model: &str,
 ) -> Result<LoadedPolicy, Fail> {
-    // the text and the vectors read from it each take about the file's size, so a file up to
-    // half the memory budget is read (at least 1 GiB, as any file read here)
+    // a file is streamed, so only its vectors are held: they may take half the memory budget
+    // (at least 1 GiB, as any file read here), the model and the simulation the rest
     let cap = ((super::memory_budget_mb(None) * 1e6 / 2.0) as u64)
         .max(barkeep_pomdp::io::DEFAULT_READ_CAP);
     let (policy, named) =

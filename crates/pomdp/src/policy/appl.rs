@@ -6,8 +6,9 @@ use std::fmt::Write as _;
 
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
+use std::io::BufRead;
 
-use crate::xml::{read_located, XmlCtx};
+use crate::xml::{file_line_col, located, XmlCtx};
 
 use super::{AlphaVector, AlphaVectorPolicy, FactoredPolicy, LoadedPolicy};
 use crate::error::Result;
@@ -177,7 +178,43 @@ pub fn write_policy_file(
     crate::io::write_with(path.as_ref(), |w| write_policy_to(w, policy, model))
 }
 
-type Ctx<'t> = XmlCtx<'t>;
+/// Where a policy's text comes from, to locate errors in it.
+enum Origin<'t> {
+    /// Text in memory.
+    Text(&'t str),
+    /// A file streamed, read again up to an error to find its line (Latin-1 or UTF-8).
+    File {
+        path: &'t std::path::Path,
+        latin1: bool,
+    },
+}
+
+/// A policy's file name and origin, to locate errors.
+struct Ctx<'t> {
+    file: &'t str,
+    origin: Origin<'t>,
+}
+
+impl Ctx<'_> {
+    /// A parse error at byte offset `pos`.
+    fn err(&self, pos: u64, message: impl Into<String>) -> crate::error::PomdpError {
+        match self.origin {
+            Origin::Text(text) => XmlCtx {
+                file: self.file,
+                text,
+            }
+            .err(pos, message),
+            Origin::File { path, latin1 } => {
+                let (line, column) = file_line_col(path, pos, latin1);
+                located(self.file, line, column, message)
+            }
+        }
+    }
+
+    fn latin1(&self) -> bool {
+        matches!(self.origin, Origin::File { latin1: true, .. })
+    }
+}
 
 fn attr_usize(ctx: &Ctx<'_>, pos: u64, e: &BytesStart<'_>, name: &str) -> Result<Option<usize>> {
     let tag = String::from_utf8_lossy(e.name().as_ref()).into_owned();
@@ -199,32 +236,50 @@ fn attr_usize(ctx: &Ctx<'_>, pos: u64, e: &BytesStart<'_>, name: &str) -> Result
 }
 
 fn numbers(ctx: &Ctx<'_>, pos: u64, text: &str, what: &str) -> Result<Vec<f64>> {
+    let mut out = Vec::new();
+    push_numbers(ctx, pos, text, what, &mut out, usize::MAX)?;
+    Ok(out)
+}
+
+/// Appends the numbers of `text` to `out`, up to `limit` of them in `out`. Returns false, with
+/// `out` at the limit, when `text` holds more.
+fn push_numbers(
+    ctx: &Ctx<'_>,
+    pos: u64,
+    text: &str,
+    what: &str,
+    out: &mut Vec<f64>,
+    limit: usize,
+) -> Result<bool> {
     // a number written as the one before it is that number again: most values of a dense
     // vector repeat the one before, and comparing the text is cheaper than parsing it
     let mut last: Option<(&str, f64)> = None;
-    text.split_ascii_whitespace()
-        .map(|t| {
-            if let Some((before, x)) = last {
-                if before == t {
-                    return Ok(x);
-                }
+    for t in text.split_ascii_whitespace() {
+        if out.len() == limit {
+            return Ok(false);
+        }
+        let x = match last {
+            Some((before, x)) if before == t => x,
+            _ => {
+                let x = t
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| ctx.err(pos, format!("{what}: `{t}` is not a finite number")))?;
+                last = Some((t, x));
+                x
             }
-            let x = t
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| ctx.err(pos, format!("{what}: `{t}` is not a finite number")))?;
-            last = Some((t, x));
-            Ok(x)
-        })
-        .collect()
+        };
+        out.push(x);
+    }
+    Ok(true)
 }
 
 enum Open {
     Dense {
         action: usize,
         pos: u64,
-        text: String,
+        values: Vec<f64>,
     },
     Sparse {
         action: usize,
@@ -245,9 +300,17 @@ pub fn read_policy_named(
     file: &str,
     n_actions: usize,
 ) -> Result<(AlphaVectorPolicy, Option<String>)> {
-    match read_policy_for(text, file, n_actions, None)? {
+    flat_only(read_policy_for(text, file, n_actions, None)?, file)
+}
+
+/// The flat policy read without factors (a factored file is refused while it is read, so the
+/// error is not reached).
+fn flat_only(
+    read: (LoadedPolicy, Option<String>),
+    file: &str,
+) -> Result<(AlphaVectorPolicy, Option<String>)> {
+    match read {
         (LoadedPolicy::Flat(p), model) => Ok((p, model)),
-        // without factors a factored file is refused while it is read; this is not reached
         (LoadedPolicy::Factored(_), _) => Err(crate::error::PomdpError::invalid(
             "policy",
             format!("{file}: a factored policy needs the model's factors"),
@@ -282,7 +345,22 @@ pub fn read_policy_for_within(
     factors: Option<&StateFactors>,
     max_bytes: u64,
 ) -> Result<(LoadedPolicy, Option<String>)> {
-    let ctx = Ctx { file, text };
+    let ctx = Ctx {
+        file,
+        origin: Origin::Text(text),
+    };
+    read_from(text.as_bytes(), &ctx, n_actions, factors, max_bytes)
+}
+
+/// The reader behind every form: events from `src`, one at a time, so that only the vector being
+/// read is held besides the vectors read. Positions are byte offsets of `src`, located by `ctx`.
+fn read_from<R: BufRead>(
+    src: R,
+    ctx: &Ctx<'_>,
+    n_actions: usize,
+    factors: Option<&StateFactors>,
+    max_bytes: u64,
+) -> Result<(LoadedPolicy, Option<String>)> {
     let too_many =
         |vectors: u64, n: usize| vectors.saturating_mul(n as u64).saturating_mul(8) > max_bytes;
     let refusal = |vectors: u64, n: usize, what: &str| {
@@ -295,38 +373,88 @@ pub fn read_policy_for_within(
     let mut n_obs: usize = 1;
     let mut obs_of: Vec<usize> = Vec::new();
     let mut model: Option<String> = None;
-    let mut reader = Reader::from_str(text);
-    reader.config_mut().trim_text(true);
+    let mut reader = Reader::from_reader(src);
+    let mut buf: Vec<u8> = Vec::new();
     let mut length: Option<usize> = None;
     let mut declared: Option<usize> = None;
     let mut seen_policy = false;
     let mut vectors: Vec<AlphaVector> = Vec::new();
     let mut open: Option<Open> = None;
     let mut in_entry: Option<u64> = None;
+    // the elements open, outermost first (only the four of a policy are let in)
+    let mut open_elements: Vec<Vec<u8>> = Vec::new();
     loop {
-        let (pos, ev) = read_located(&mut reader, &ctx)?;
+        buf.clear();
+        let at = reader.buffer_position();
+        let ev = reader
+            .read_event_into(&mut buf)
+            .map_err(|e| ctx.err(reader.error_position(), format!("not well-formed XML: {e}")))?;
+        // a streamed file is checked here, an event at a time (text in memory is a `str`)
+        if !ctx.latin1() {
+            if let Err(e) = std::str::from_utf8(&ev) {
+                // the event's bytes start past its markup: `<`, `</`, `<?`, `<!--`, …
+                let markup = match ev {
+                    Event::Text(_) | Event::Eof => 0,
+                    Event::Start(_) | Event::Empty(_) => 1,
+                    Event::End(_) | Event::Decl(_) | Event::PI(_) => 2,
+                    Event::Comment(_) => 4,
+                    Event::CData(_) | Event::DocType(_) => 9,
+                };
+                let bad = at + markup + e.valid_up_to() as u64;
+                return Err(ctx.err(bad, format!("byte {bad} of the file is not UTF-8 (the file must be UTF-8, or declare ISO-8859-1)")));
+            }
+        }
+        // text is located at its first character that is not white space; white space alone,
+        // between elements, is nothing
+        let pos = match &ev {
+            Event::Text(t) => {
+                let lead = t.iter().take_while(|b| b.is_ascii_whitespace()).count();
+                if lead == t.len() {
+                    continue;
+                }
+                at + lead as u64
+            }
+            _ => at,
+        };
         match ev {
-            Event::Eof => break,
+            Event::Eof => {
+                if let Some(name) = open_elements.last() {
+                    let name = String::from_utf8_lossy(name);
+                    return Err(ctx.err(
+                        pos,
+                        format!("the file ends inside <{name}>: it is cut short"),
+                    ));
+                }
+                break;
+            }
             Event::Start(_) | Event::Empty(_) => {
                 let (e, self_closing) = match ev {
                     Event::Start(e) => (e, false),
                     Event::Empty(e) => (e, true),
                     _ => unreachable!(),
                 };
+                if !self_closing {
+                    open_elements.push(e.name().as_ref().to_vec());
+                }
                 match e.name().as_ref() {
                     b"Policy" => {
                         seen_policy = true;
-                        model = e
-                            .try_get_attribute("model")
-                            .ok()
-                            .flatten()
-                            .and_then(|a| a.unescape_value().ok().map(|v| v.into_owned()));
+                        model = e.try_get_attribute("model").ok().flatten().and_then(|a| {
+                            if ctx.latin1() {
+                                let text: String = a.value.iter().map(|&b| b as char).collect();
+                                quick_xml::escape::unescape(&text)
+                                    .ok()
+                                    .map(|v| v.into_owned())
+                            } else {
+                                a.unescape_value().ok().map(|v| v.into_owned())
+                            }
+                        });
                     }
                     b"AlphaVector" => {
-                        let n = attr_usize(&ctx, pos, &e, "vectorLength")?.ok_or_else(|| {
+                        let n = attr_usize(ctx, pos, &e, "vectorLength")?.ok_or_else(|| {
                             ctx.err(pos, "<AlphaVector> needs a `vectorLength` attribute")
                         })?;
-                        let k = attr_usize(&ctx, pos, &e, "numObsValue")?.unwrap_or(1);
+                        let k = attr_usize(ctx, pos, &e, "numObsValue")?.unwrap_or(1);
                         if k > 1 {
                             match factors.filter(|f| f.is_mixed()) {
                                 None => return Err(ctx.err(pos, format!("numObsValue={k}: this policy is factored by a model's fully observed variables (APPL's MOMDP form), and the model declares none; read it with the POMDPX model it was solved for"))),
@@ -337,7 +465,7 @@ pub fn read_policy_for_within(
                         }
                         n_obs = k.max(1);
                         length = Some(n);
-                        declared = attr_usize(&ctx, pos, &e, "numVectors")?;
+                        declared = attr_usize(ctx, pos, &e, "numVectors")?;
                         if let Some(d) = declared.filter(|&d| too_many(d as u64, n)) {
                             return Err(ctx.err(pos, refusal(d as u64, n, "numVectors declares")));
                         }
@@ -348,12 +476,12 @@ pub fn read_policy_for_within(
                                 ctx.err(pos, "a vector outside <AlphaVector vectorLength=…>")
                             );
                         };
-                        let action = attr_usize(&ctx, pos, &e, "action")?
+                        let action = attr_usize(ctx, pos, &e, "action")?
                             .ok_or_else(|| ctx.err(pos, "a vector needs an `action` attribute"))?;
                         if action >= n_actions {
                             return Err(ctx.err(pos, format!("action {action} is out of range: the model has {n_actions} actions")));
                         }
-                        let x = attr_usize(&ctx, pos, &e, "obsValue")?.unwrap_or(0);
+                        let x = attr_usize(ctx, pos, &e, "obsValue")?.unwrap_or(0);
                         if x >= n_obs {
                             return Err(ctx.err(pos, if n_obs == 1 {
                                 format!("obsValue={x}: the file declares numObsValue=1, a plain POMDP policy (obsValue 0)")
@@ -371,7 +499,7 @@ pub fn read_policy_for_within(
                             Open::Dense {
                                 action,
                                 pos,
-                                text: String::new(),
+                                values: Vec::new(),
                             }
                         } else {
                             Open::Sparse {
@@ -380,7 +508,7 @@ pub fn read_policy_for_within(
                             }
                         };
                         if self_closing {
-                            vectors.push(finish(&ctx, o, n)?);
+                            vectors.push(finish(ctx, o, n)?);
                         } else {
                             open = Some(o);
                         }
@@ -404,12 +532,22 @@ pub fn read_policy_for_within(
                     .unescape()
                     .map_err(|e| ctx.err(pos, format!("bad text: {e}")))?;
                 match (&mut open, in_entry) {
-                    (Some(Open::Dense { text, .. }), _) => {
-                        text.push(' ');
-                        text.push_str(&s);
+                    (Some(Open::Dense { pos, values, .. }), _) => {
+                        // the vector's whole length at its first value: the count of vectors
+                        // times this length was checked against the limit where it opened
+                        let n = length.unwrap_or(0);
+                        if values.capacity() == 0 {
+                            values.reserve_exact(n);
+                        }
+                        if !push_numbers(ctx, *pos, &s, "a <Vector>", values, n)? {
+                            return Err(ctx.err(
+                                *pos,
+                                format!("a <Vector> holds more than vectorLength={n} values"),
+                            ));
+                        }
                     }
                     (Some(Open::Sparse { entries, .. }), Some(epos)) => {
-                        let v = numbers(&ctx, epos, &s, "an <Entry>")?;
+                        let v = numbers(ctx, epos, &s, "an <Entry>")?;
                         let n = length.unwrap_or(0);
                         match v[..] {
                             [i, x] if i >= 0.0 && i.fract() == 0.0 && (i as usize) < n => entries.push((i as usize, x)),
@@ -421,25 +559,28 @@ pub fn read_policy_for_within(
                             pos,
                             format!(
                                 "unexpected text {:?}",
-                                s.chars().take(40).collect::<String>()
+                                s.trim().chars().take(40).collect::<String>()
                             ),
                         ))
                     }
                 }
             }
-            Event::End(e) => match e.name().as_ref() {
-                b"Vector" | b"SparseVector" => {
-                    if let Some(o) = open.take() {
-                        vectors.push(finish(&ctx, o, length.unwrap_or(0))?);
+            Event::End(e) => {
+                open_elements.pop();
+                match e.name().as_ref() {
+                    b"Vector" | b"SparseVector" => {
+                        if let Some(o) = open.take() {
+                            vectors.push(finish(ctx, o, length.unwrap_or(0))?);
+                        }
                     }
+                    b"Entry" => in_entry = None,
+                    _ => {}
                 }
-                b"Entry" => in_entry = None,
-                _ => {}
-            },
+            }
             _ => {}
         }
     }
-    let end = text.len() as u64;
+    let end = reader.buffer_position();
     if !seen_policy {
         return Err(ctx.err(0, "no <Policy> element: this is not an APPL policy file"));
     }
@@ -467,8 +608,11 @@ pub fn read_policy_for_within(
 
 fn finish(ctx: &Ctx<'_>, o: Open, n: usize) -> Result<AlphaVector> {
     match o {
-        Open::Dense { action, pos, text } => {
-            let values = numbers(ctx, pos, &text, "a <Vector>")?;
+        Open::Dense {
+            action,
+            pos,
+            values,
+        } => {
             if values.len() != n {
                 return Err(ctx.err(
                     pos,
@@ -515,10 +659,9 @@ pub fn read_policy_file_named(
     n_actions: usize,
 ) -> Result<(AlphaVectorPolicy, Option<String>)> {
     let path = path.as_ref();
-    read_policy_named(
-        &policy_text(path, crate::io::DEFAULT_READ_CAP)?,
+    flat_only(
+        read_policy_file_within(path, n_actions, None, crate::io::DEFAULT_READ_CAP)?,
         &path.display().to_string(),
-        n_actions,
     )
 }
 
@@ -533,8 +676,10 @@ pub fn read_policy_file_for(
 }
 
 /// [`read_policy_file_for`], refusing a file above `cap_bytes` (from its size, before anything
-/// is read), and vectors that would take more than `cap_bytes` ([`read_policy_for_within`]). A flat policy of a large model is large: 15 000 vectors over RockSample 7,8's 12 545
-/// states are 1.4 GB of text, and about as much again once read.
+/// is read), and vectors that would take more than `cap_bytes` ([`read_policy_for_within`]). A
+/// regular file is streamed: only the vectors are held, not the text (a flat policy of a large
+/// model is large: 15 000 vectors over RockSample 7,8's 12 545 states are 1.4 GB of text and
+/// 1.5 GB of vectors). A stream such as a pipe is read whole first, up to `cap_bytes`.
 pub fn read_policy_file_within(
     path: impl AsRef<std::path::Path>,
     n_actions: usize,
@@ -542,13 +687,32 @@ pub fn read_policy_file_within(
     cap_bytes: u64,
 ) -> Result<(LoadedPolicy, Option<String>)> {
     let path = path.as_ref();
-    read_policy_for_within(
-        &policy_text(path, cap_bytes)?,
-        &path.display().to_string(),
-        n_actions,
-        factors,
-        cap_bytes,
-    )
+    let file = path.display().to_string();
+    let (f, size) = crate::io::open_capped(path, cap_bytes)?;
+    if size.is_none() {
+        return read_policy_for_within(
+            &policy_text(path, cap_bytes)?,
+            &file,
+            n_actions,
+            factors,
+            cap_bytes,
+        );
+    }
+    let mut src = std::io::BufReader::with_capacity(1 << 16, f);
+    let head = src
+        .fill_buf()
+        .map_err(|source| crate::error::PomdpError::Input {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    let ctx = Ctx {
+        file: &file,
+        origin: Origin::File {
+            path,
+            latin1: declares_latin1(head),
+        },
+    };
+    read_from(src, &ctx, n_actions, factors, cap_bytes)
 }
 
 /// A policy file's text, capped at `cap` bytes.
@@ -627,6 +791,61 @@ mod tests {
         }
         let e = refused.unwrap_err().to_string();
         assert!(e.contains("too large"), "{e}");
+    }
+
+    #[test]
+    fn a_file_is_streamed_to_the_same_policy_and_the_same_located_errors() {
+        let dir =
+            std::env::temp_dir().join(format!("barkeep-policy-stream-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let from_file = |name: &str, bytes: &[u8]| {
+            let path = dir.join(name);
+            std::fs::write(&path, bytes).unwrap();
+            read_policy_file_within(&path, 3, None, 1 << 20)
+                .map_err(|e| e.to_string().replacen(&path.display().to_string(), name, 1))
+        };
+        let from_text = |name: &str, text: &str| {
+            read_policy_for_within(text, name, 3, None, 1 << 20).map_err(|e| e.to_string())
+        };
+        let p = tiger_like();
+        let text = write_policy(&p, "tiger.pomdp");
+        assert_eq!(
+            from_file("t.policy", text.as_bytes()),
+            from_text("t.policy", &text)
+        );
+        // errors on later lines, in attributes, in text after multi-byte characters, at the end
+        let bad = [
+            "<Policy>\n<AlphaVector vectorLength=\"2\">\n<Vector action=\"0\">1 x</Vector></AlphaVector></Policy>",
+            "<Policy model=\"é\">\n\n  <AlphaVector vectorLength=\"2\">\n <Vector action=\"7\">1 2</Vector></AlphaVector></Policy>",
+            "<!-- é -->\n<Policy><AlphaVector vectorLength=\"2\">\n  <Vector action=\"0\">1 2 3</Vector></AlphaVector></Policy>",
+            "<Policy><AlphaVector vectorLength=\"1\" numVectors=\"2\">\n<Vector action=\"0\">1</Vector></AlphaVector></Policy>",
+            "<Policy>\n  stray text <AlphaVector vectorLength=\"1\"/></Policy>",
+            "<Policy><AlphaVector vectorLength=\"1\">\n<Vector action=\"0\">1</Vector>",
+            "<Policy><AlphaVector vectorLength=\"1\">\n<Vector action=\"0\">1</Vectr></AlphaVector></Policy>",
+        ];
+        for (i, doc) in bad.iter().enumerate() {
+            let name = format!("b{i}.policy");
+            let (f, t) = (from_file(&name, doc.as_bytes()), from_text(&name, doc));
+            assert!(t.is_err(), "{doc}");
+            assert_eq!(f, t, "{doc}");
+        }
+        // a byte that is not UTF-8 is refused where it is; in a file that declares ISO-8859-1 it
+        // is a Latin-1 character
+        let doc = |decl: &str| {
+            let mut b = format!("<?xml version=\"1.0\"{decl}?>\n<Policy model=\"tigr").into_bytes();
+            b.push(0xE9);
+            b.extend_from_slice(&text.as_bytes()[text.find(".pomdp\"").unwrap()..]);
+            b
+        };
+        let e = from_file("u.policy", &doc("")).unwrap_err();
+        assert!(
+            e.starts_with("u.policy:2:20:") && e.contains("not UTF-8"),
+            "{e}"
+        );
+        let (q, model) = from_file("l.policy", &doc(" encoding=\"ISO-8859-1\"")).unwrap();
+        assert_eq!(model.as_deref(), Some("tigré.pomdp"));
+        assert_eq!(q, LoadedPolicy::Flat(p));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
