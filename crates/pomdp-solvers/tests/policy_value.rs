@@ -119,7 +119,7 @@ fn sarsop_policies_on_their_belief_graphs_are_worth_their_bounds_exactly() {
             ..GraphConfig::default()
         };
         let v =
-            evaluate_on_beliefs(&m, &PolicyDecision(&LoadedPolicy::Flat(policy)), &cfg).unwrap();
+            evaluate_on_beliefs(&m, &PolicyDecision(&LoadedPolicy::from(policy)), &cfg).unwrap();
         let (lo, hi) = m.reward_range();
         let tail = m.discount().powi(400) * lo.abs().max(hi.abs()) / (1.0 - m.discount());
         eprintln!(

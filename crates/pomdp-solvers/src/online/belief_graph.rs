@@ -658,7 +658,7 @@ mod tests {
         };
         let (policy, report) = solve(&config, &tiger).unwrap();
         let (lo, hi) = (report.lower_bound.unwrap(), report.upper_bound.unwrap());
-        let loaded = LoadedPolicy::Flat(policy);
+        let loaded = LoadedPolicy::from(policy);
         // 400 steps: the tail past them is below 0.95^400 · 200 < 1e-6
         let cfg = GraphConfig {
             horizon: 400,

@@ -41,7 +41,7 @@ use std::sync::Arc;
 
 use barkeep_pomdp::belief::ParticleBelief;
 use barkeep_pomdp::factors::StateFactors;
-use barkeep_pomdp::policy::{AlphaVectorPolicy, LoadedPolicy};
+use barkeep_pomdp::policy::{AlphaVectorPolicy, LoadedPolicy, WindowedPolicy};
 use barkeep_pomdp::rng::{mix64, rng_for};
 use barkeep_pomdp::{DiscreteActions, Generative, TabularPomdp};
 
@@ -363,6 +363,21 @@ impl StateMajor {
         Self::from_rows(&rows, n_states)
     }
 
+    /// The same from the compact form a policy file is read in.
+    fn from_windowed(p: &WindowedPolicy, n_states: usize) -> Self {
+        let nv = p.len();
+        let mut values = vec![0.0; n_states * nv];
+        for (v, w) in p.vectors().iter().enumerate() {
+            for s in 0..n_states {
+                values[s * nv + v] = w.value(s);
+            }
+        }
+        StateMajor {
+            values,
+            actions: p.vectors().iter().map(|w| w.action()).collect(),
+        }
+    }
+
     /// The vector with the largest total over the states `group` indexes in `states`, as
     /// (total, action); the first such vector on ties. Each vector's total is summed in the
     /// group's order.
@@ -421,7 +436,7 @@ impl PolicyLower {
     pub fn new(policy: &LoadedPolicy) -> Self {
         let n_states = policy.n_states();
         let form = match policy {
-            LoadedPolicy::Flat(p) => PolicyForm::Flat(StateMajor::new(p, n_states)),
+            LoadedPolicy::Flat(p) => PolicyForm::Flat(StateMajor::from_windowed(p, n_states)),
             LoadedPolicy::Factored(p) => {
                 let n_y = p.factors().n_y();
                 let per_x = (0..p.factors().n_x())
@@ -1154,7 +1169,7 @@ mod tests {
             },
         ];
         let flat = AlphaVectorPolicy::new(4, 2, vectors).unwrap();
-        let lower = PolicyLower::new(&LoadedPolicy::Flat(flat.clone()));
+        let lower = PolicyLower::new(&LoadedPolicy::from(flat.clone()));
         // states 0, 0, 1: vector 0 totals 4, vector 1 totals 6.5
         assert_eq!(lower.total(&[0, 0, 1]), Some((6.5, 1)));
         // states 2, 3, 3 (x = 1): vector 0 totals 3, vector 1 totals 3: the first on ties
@@ -1164,7 +1179,7 @@ mod tests {
         let factored = FactoredPolicy::from_flat(&flat, factors, f64::NEG_INFINITY).unwrap();
         // two vectors of four values; four of two, one per vector and observed value
         assert_eq!(
-            PolicyLower::bytes_for(&LoadedPolicy::Flat(flat.clone())),
+            PolicyLower::bytes_for(&LoadedPolicy::from(flat.clone())),
             64
         );
         let factored = LoadedPolicy::Factored(factored);
@@ -1190,7 +1205,7 @@ mod tests {
             ..Default::default()
         };
         let (policy, _) = crate::solve::solve(&config, &m).unwrap();
-        let lower = Arc::new(PolicyLower::new(&LoadedPolicy::Flat(policy.clone())));
+        let lower = Arc::new(PolicyLower::new(&LoadedPolicy::from(policy.clone())));
         let run = |bounds: TabularBounds<'_>| {
             let config = DespotConfig {
                 budget: Budget::Simulations(5),

@@ -10,7 +10,9 @@ use std::io::BufRead;
 
 use crate::xml::{file_line_col, located, XmlCtx};
 
-use super::{AlphaVector, AlphaVectorPolicy, FactoredPolicy, LoadedPolicy};
+use super::{
+    AlphaVector, AlphaVectorPolicy, FactoredPolicy, LoadedPolicy, WindowedPolicy, WindowedVector,
+};
 use crate::error::Result;
 use crate::factors::StateFactors;
 
@@ -310,7 +312,7 @@ fn flat_only(
     file: &str,
 ) -> Result<(AlphaVectorPolicy, Option<String>)> {
     match read {
-        (LoadedPolicy::Flat(p), model) => Ok((p, model)),
+        (LoadedPolicy::Flat(p), model) => Ok((p.to_flat(), model)),
         (LoadedPolicy::Factored(_), _) => Err(crate::error::PomdpError::invalid(
             "policy",
             format!("{file}: a factored policy needs the model's factors"),
@@ -361,15 +363,7 @@ fn read_from<R: BufRead>(
     factors: Option<&StateFactors>,
     max_bytes: u64,
 ) -> Result<(LoadedPolicy, Option<String>)> {
-    let too_many =
-        |vectors: u64, n: usize| vectors.saturating_mul(n as u64).saturating_mul(8) > max_bytes;
-    let refusal = |vectors: u64, n: usize, what: &str| {
-        format!(
-            "{what} {vectors} vectors of {n} values: about {:.0} MB, more than the {:.0} MB allowed for the policy's vectors",
-            vectors as f64 * n as f64 * 8.0 / 1e6,
-            max_bytes as f64 / 1e6
-        )
-    };
+    let mb = |bytes: f64| bytes / 1e6;
     let mut n_obs: usize = 1;
     let mut obs_of: Vec<usize> = Vec::new();
     let mut model: Option<String> = None;
@@ -378,7 +372,7 @@ fn read_from<R: BufRead>(
     let mut length: Option<usize> = None;
     let mut declared: Option<usize> = None;
     let mut seen_policy = false;
-    let mut vectors: Vec<AlphaVector> = Vec::new();
+    let mut vectors = Vectors::default();
     let mut open: Option<Open> = None;
     let mut in_entry: Option<u64> = None;
     // the elements open, outermost first (only the four of a policy are let in)
@@ -466,8 +460,16 @@ fn read_from<R: BufRead>(
                         n_obs = k.max(1);
                         length = Some(n);
                         declared = attr_usize(ctx, pos, &e, "numVectors")?;
-                        if let Some(d) = declared.filter(|&d| too_many(d as u64, n)) {
-                            return Err(ctx.err(pos, refusal(d as u64, n, "numVectors declares")));
+                        // a flat file's vectors may each shrink to a window: the least they take
+                        let least = if n_obs > 1 {
+                            8 * n as u64
+                        } else {
+                            std::mem::size_of::<WindowedVector>() as u64
+                        };
+                        if let Some(d) =
+                            declared.filter(|&d| (d as u64).saturating_mul(least) > max_bytes)
+                        {
+                            return Err(ctx.err(pos, format!("numVectors declares {d} vectors of {n} values: at least {:.0} MB, more than the {:.0} MB allowed for the policy's vectors", mb(d as f64 * least as f64), mb(max_bytes as f64))));
                         }
                     }
                     name @ (b"Vector" | b"SparseVector") => {
@@ -489,9 +491,9 @@ fn read_from<R: BufRead>(
                                 format!("obsValue={x} is out of range: numObsValue is {n_obs}")
                             }));
                         }
-                        let count = vectors.len() as u64 + 1;
-                        if too_many(count, n) {
-                            return Err(ctx.err(pos, refusal(count, n, "this vector makes")));
+                        // the vector is read whole before it is stored
+                        if vectors.bytes.saturating_add(8 * n as u64) > max_bytes {
+                            return Err(ctx.err(pos, format!("the {} vectors before this one hold {:.0} MB, and it needs {:.0} MB while it is read: more than the {:.0} MB allowed for the policy's vectors", vectors.len(), mb(vectors.bytes as f64), mb(8.0 * n as f64), mb(max_bytes as f64))));
                         }
                         obs_of.push(x);
                         let dense = name == b"Vector";
@@ -508,7 +510,7 @@ fn read_from<R: BufRead>(
                             }
                         };
                         if self_closing {
-                            vectors.push(finish(ctx, o, n)?);
+                            vectors.push(finish(ctx, o, n)?, n_obs > 1);
                         } else {
                             open = Some(o);
                         }
@@ -570,7 +572,7 @@ fn read_from<R: BufRead>(
                 match e.name().as_ref() {
                     b"Vector" | b"SparseVector" => {
                         if let Some(o) = open.take() {
-                            vectors.push(finish(ctx, o, length.unwrap_or(0))?);
+                            vectors.push(finish(ctx, o, length.unwrap_or(0))?, n_obs > 1);
                         }
                     }
                     b"Entry" => in_entry = None,
@@ -595,15 +597,41 @@ fn read_from<R: BufRead>(
     }
     let policy = match factors {
         Some(f) if n_obs > 1 => LoadedPolicy::Factored(
-            FactoredPolicy::new(f.clone(), n_actions, obs_of.into_iter().zip(vectors))
+            FactoredPolicy::new(f.clone(), n_actions, obs_of.into_iter().zip(vectors.whole))
                 .map_err(|e| ctx.err(end, e.to_string()))?,
         ),
         _ => LoadedPolicy::Flat(
-            AlphaVectorPolicy::new(n, n_actions, vectors)
+            WindowedPolicy::new(n, n_actions, vectors.windowed)
                 .map_err(|e| ctx.err(end, e.to_string()))?,
         ),
     };
     Ok((policy, model))
+}
+
+/// The vectors read: whole for a factored file, as windows for a flat one.
+#[derive(Default)]
+struct Vectors {
+    whole: Vec<AlphaVector>,
+    windowed: Vec<WindowedVector>,
+    /// What they hold, in bytes.
+    bytes: u64,
+}
+
+impl Vectors {
+    fn push(&mut self, v: AlphaVector, factored: bool) {
+        if factored {
+            self.bytes += (std::mem::size_of::<AlphaVector>() + 8 * v.values.len()) as u64;
+            self.whole.push(v);
+        } else {
+            let w = WindowedVector::new(v.action, &v.values);
+            self.bytes += (std::mem::size_of::<WindowedVector>() + 8 * w.window_len()) as u64;
+            self.windowed.push(w);
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.whole.len() + self.windowed.len()
+    }
 }
 
 fn finish(ctx: &Ctx<'_>, o: Open, n: usize) -> Result<AlphaVector> {
@@ -786,7 +814,7 @@ mod tests {
         let refused = read_policy_file_within(&path, 3, None, size - 1);
         std::fs::remove_dir_all(&dir).unwrap();
         match read.unwrap() {
-            (LoadedPolicy::Flat(q), _) => assert_eq!(q, p),
+            (LoadedPolicy::Flat(q), _) => assert_eq!(q.to_flat(), p),
             (LoadedPolicy::Factored(_), _) => panic!("a flat file read as factored"),
         }
         let e = refused.unwrap_err().to_string();
@@ -844,7 +872,7 @@ mod tests {
         );
         let (q, model) = from_file("l.policy", &doc(" encoding=\"ISO-8859-1\"")).unwrap();
         assert_eq!(model.as_deref(), Some("tigré.pomdp"));
-        assert_eq!(q, LoadedPolicy::Flat(p));
+        assert_eq!(q, LoadedPolicy::from(p));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -905,7 +933,7 @@ mod tests {
         assert!(e.contains("obsValue=2 is out of range"), "{e}");
         // a flat file still reads as flat for a factored model
         let (q, _) = read_policy_for(&write_policy(&flat, "m"), "f", 2, Some(&f)).unwrap();
-        assert_eq!(q, LoadedPolicy::Flat(flat));
+        assert_eq!(q, LoadedPolicy::from(flat));
     }
 
     #[test]
@@ -952,23 +980,29 @@ mod tests {
 
     #[test]
     fn vectors_past_the_limit_are_refused_before_they_are_made() {
-        // an empty <SparseVector> is 40 bytes of text and a whole vector of zeros: three of
-        // 1000 values are 24 kB, past a limit of 20 kB at the third, where it starts
-        let doc = |declared: &str| {
+        // a flat file's vectors are kept as windows, but each is read whole first: three of
+        // 1000 distinct values are 24 kB held, and the third needs 8 kB more while it is read
+        let distinct: String = (0..1000).map(|i| format!("{i} ")).collect();
+        let doc = |declared: &str, vector: &str| {
             format!(
                 "<Policy><AlphaVector vectorLength=\"1000\"{declared}>\n{}</AlphaVector></Policy>",
-                "<SparseVector action=\"0\" obsValue=\"0\"/>\n".repeat(3)
+                vector.repeat(3)
             )
         };
+        let dense = format!("<Vector action=\"0\">{distinct}</Vector>\n");
         let read = |text: &str, max| read_policy_for_within(text, "p.policy", 1, None, max);
-        let e = read(&doc(""), 20_000).unwrap_err().to_string();
+        let e = read(&doc("", &dense), 20_000).unwrap_err().to_string();
         assert!(
-            e.starts_with("p.policy:4:") && e.contains("3 vectors of 1000 values"),
+            e.starts_with("p.policy:4:") && e.contains("the 2 vectors before this one"),
             "{e}"
         );
-        assert_eq!(read(&doc(""), 24_000).unwrap().0.len(), 3);
-        // a declared count past the limit is refused before any vector is read
-        let e = read(&doc(" numVectors=\"3\""), 20_000)
+        assert_eq!(read(&doc("", &dense), 25_000).unwrap().0.len(), 3);
+        // an empty <SparseVector> is a whole vector of zeros while it is read, and no window
+        let empty = "<SparseVector action=\"0\" obsValue=\"0\"/>\n";
+        assert!(read(&doc("", empty), 7_999).is_err());
+        assert_eq!(read(&doc("", empty), 8_200).unwrap().0.len(), 3);
+        // a declared count past the least the vectors could take is refused before any is read
+        let e = read(&doc(" numVectors=\"3\"", empty), 100)
             .unwrap_err()
             .to_string();
         assert!(

@@ -1,4 +1,4 @@
-use super::{AlphaVector, AlphaVectorPolicy, Policy};
+use super::{AlphaVector, AlphaVectorPolicy, Policy, WindowedPolicy};
 use crate::error::{PomdpError, Result};
 use crate::factors::StateFactors;
 use crate::rng::SimRng;
@@ -263,8 +263,9 @@ impl Policy<Vec<f64>> for &FactoredPolicy {
 /// A policy as a file holds it: flat, or factored by the model's observed variables.
 #[derive(Debug, Clone, PartialEq)]
 pub enum LoadedPolicy {
-    /// Vectors over every state (`numObsValue="1"`).
-    Flat(AlphaVectorPolicy),
+    /// Vectors over every state (`numObsValue="1"`), each stored as a window of values and a
+    /// floor ([`WindowedPolicy`]; [`WindowedPolicy::to_flat`] gives them whole).
+    Flat(WindowedPolicy),
     /// Vectors over the hidden part, one set per observed value.
     Factored(FactoredPolicy),
 }
@@ -273,7 +274,7 @@ impl LoadedPolicy {
     /// The number of vectors in the file.
     pub fn len(&self) -> usize {
         match self {
-            LoadedPolicy::Flat(p) => p.vectors().len(),
+            LoadedPolicy::Flat(p) => p.len(),
             LoadedPolicy::Factored(p) => p.len(),
         }
     }
@@ -305,6 +306,13 @@ impl LoadedPolicy {
             LoadedPolicy::Flat(p) => p.value(b),
             LoadedPolicy::Factored(p) => p.value(b),
         }
+    }
+}
+
+impl From<AlphaVectorPolicy> for LoadedPolicy {
+    /// A flat policy in the compact form a file is read in.
+    fn from(p: AlphaVectorPolicy) -> Self {
+        LoadedPolicy::Flat(WindowedPolicy::from_flat(&p))
     }
 }
 

@@ -5,6 +5,7 @@ mod alpha;
 mod alpha_file;
 mod appl;
 mod factored;
+mod windowed;
 
 pub use alpha::{AlphaVector, AlphaVectorPolicy};
 pub use alpha_file::{read_alpha, write_alpha};
@@ -14,6 +15,7 @@ pub use appl::{
     write_factored_policy_to, write_policy, write_policy_file, write_policy_to, PolicyWriter,
 };
 pub use factored::{FactoredPolicy, LoadedPolicy};
+pub use windowed::{WindowedPolicy, WindowedVector};
 
 use crate::rng::SimRng;
 
