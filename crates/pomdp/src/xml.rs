@@ -84,6 +84,9 @@ pub(crate) fn located(
 pub(crate) fn file_line_col(path: &std::path::Path, pos: u64, latin1: bool) -> (u32, u32) {
     use std::io::Read;
     let (mut line, mut column) = (1u64, 1u64);
+    // continuation bytes still due for the last character counted: a character cut by `pos` is
+    // not before it (as `line_col` rounds down to a character's start)
+    let mut due = 0u8;
     if let Ok(f) = std::fs::File::open(path) {
         let mut r = f.take(pos);
         let mut buf = vec![0u8; 1 << 16];
@@ -95,11 +98,23 @@ pub(crate) fn file_line_col(path: &std::path::Path, pos: u64, latin1: bool) -> (
                 if b == b'\n' {
                     line += 1;
                     column = 1;
+                    due = 0;
                 } else if latin1 || b & 0xC0 != 0x80 {
                     column += 1;
+                    due = match b {
+                        _ if latin1 || b < 0xC0 => 0,
+                        0xC0..=0xDF => 1,
+                        0xE0..=0xEF => 2,
+                        _ => 3,
+                    };
+                } else {
+                    due = due.saturating_sub(1);
                 }
             }
         }
+    }
+    if due > 0 {
+        column -= 1;
     }
     let cap = |x: u64| u32::try_from(x).unwrap_or(u32::MAX);
     (cap(line), cap(column))

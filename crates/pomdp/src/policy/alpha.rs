@@ -44,21 +44,7 @@ impl AlphaVectorPolicy {
                     ),
                 ));
             }
-            if v.action >= n_actions {
-                return Err(PomdpError::invalid(
-                    "policy",
-                    format!(
-                        "alpha vector {i} names action {}, the model has {n_actions} actions",
-                        v.action
-                    ),
-                ));
-            }
-            if let Some(x) = v.values.iter().find(|x| !x.is_finite()) {
-                return Err(PomdpError::invalid(
-                    "policy",
-                    format!("alpha vector {i} holds {x}"),
-                ));
-            }
+            check_vector(i, v.action, n_actions, &v.values)?;
         }
         Ok(AlphaVectorPolicy {
             n_states,
@@ -95,22 +81,8 @@ impl AlphaVectorPolicy {
 
     /// Calls `f(i, α_i · b)` for every vector in order, reading only the support of `b` when it is
     /// sparse.
-    fn for_each_value(&self, b: &[f64], mut f: impl FnMut(usize, f64)) {
-        let support: Vec<(usize, f64)> = b
-            .iter()
-            .enumerate()
-            .filter(|(_, &p)| p != 0.0)
-            .map(|(s, &p)| (s, p))
-            .collect();
-        if support.len() * 2 > b.len() {
-            for (i, v) in self.vectors.iter().enumerate() {
-                f(i, v.dot(b));
-            }
-        } else {
-            for (i, v) in self.vectors.iter().enumerate() {
-                f(i, support.iter().map(|&(s, p)| v.values[s] * p).sum());
-            }
-        }
+    fn for_each_value(&self, b: &[f64], f: impl FnMut(usize, f64)) {
+        for_each_value_by(self.vectors.len(), b, |i, s| self.vectors[i].values[s], f);
     }
 
     /// `V(b) = max_α α · b`.
@@ -133,6 +105,56 @@ impl AlphaVectorPolicy {
             }
         });
         out
+    }
+}
+
+/// Refuses vector `i` (of either storage) when its action is not below `n_actions` or one of
+/// its values is not finite.
+pub(super) fn check_vector(
+    i: usize,
+    action: usize,
+    n_actions: usize,
+    values: &[f64],
+) -> Result<()> {
+    if action >= n_actions {
+        return Err(PomdpError::invalid(
+            "policy",
+            format!("alpha vector {i} names action {action}, the model has {n_actions} actions"),
+        ));
+    }
+    if let Some(x) = values.iter().find(|x| !x.is_finite()) {
+        return Err(PomdpError::invalid(
+            "policy",
+            format!("alpha vector {i} holds {x}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Calls `f(i, α_i · b)` for each of `n` vectors in order, `value(i, s)` being vector `i`'s value
+/// at state `s`: summed over every state in order when more than half of `b` is non-zero, over
+/// its support in order otherwise (a simulated belief is usually sparse: RockSample's spans at
+/// most 2^k of its states). Any storage of the vectors gives the same sums to the bit.
+pub(super) fn for_each_value_by(
+    n: usize,
+    b: &[f64],
+    value: impl Fn(usize, usize) -> f64,
+    mut f: impl FnMut(usize, f64),
+) {
+    let support: Vec<(usize, f64)> = b
+        .iter()
+        .enumerate()
+        .filter(|(_, &p)| p != 0.0)
+        .map(|(s, &p)| (s, p))
+        .collect();
+    let dense = support.len() * 2 > b.len();
+    for i in 0..n {
+        let x = if dense {
+            b.iter().enumerate().map(|(s, &p)| value(i, s) * p).sum()
+        } else {
+            support.iter().map(|&(s, p)| value(i, s) * p).sum()
+        };
+        f(i, x);
     }
 }
 

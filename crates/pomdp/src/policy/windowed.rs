@@ -8,6 +8,7 @@
 //! state. Values are read back exactly, and [`WindowedPolicy::best`] sums the same products in
 //! the same order as [`AlphaVectorPolicy::best`], so the two choose the same vectors to the bit.
 
+use super::alpha::{check_vector, for_each_value_by};
 use super::{AlphaVector, AlphaVectorPolicy};
 use crate::error::{PomdpError, Result};
 
@@ -78,11 +79,6 @@ impl WindowedVector {
     pub fn window_len(&self) -> usize {
         self.values.len()
     }
-
-    /// `α · b` over every state, in state order.
-    fn dot(&self, b: &[f64]) -> f64 {
-        b.iter().enumerate().map(|(s, &p)| self.value(s) * p).sum()
-    }
 }
 
 /// A value function as the upper surface of [`WindowedVector`]s, and the policy it implies: act
@@ -111,21 +107,9 @@ impl WindowedPolicy {
                     ),
                 ));
             }
-            if v.action >= n_actions {
-                return Err(PomdpError::invalid(
-                    "policy",
-                    format!(
-                        "alpha vector {i} names action {}, the model has {n_actions} actions",
-                        v.action
-                    ),
-                ));
-            }
-            if let Some(x) = v.values.iter().chain([&v.floor]).find(|x| !x.is_finite()) {
-                return Err(PomdpError::invalid(
-                    "policy",
-                    format!("alpha vector {i} holds {x}"),
-                ));
-            }
+            let floor = [v.floor];
+            check_vector(i, v.action, n_actions, &floor)?;
+            check_vector(i, v.action, n_actions, &v.values)?;
         }
         Ok(WindowedPolicy {
             n_states,
@@ -193,24 +177,13 @@ impl WindowedPolicy {
     /// The maximising vector's index and value at `b` (the first of equals), from the same
     /// products in the same order as [`AlphaVectorPolicy::best`].
     pub fn best(&self, b: &[f64]) -> (usize, f64) {
-        let support: Vec<(usize, f64)> = b
-            .iter()
-            .enumerate()
-            .filter(|(_, &p)| p != 0.0)
-            .map(|(s, &p)| (s, p))
-            .collect();
-        let dense = support.len() * 2 > b.len();
         let mut best = (0, f64::NEG_INFINITY);
-        for (i, v) in self.vectors.iter().enumerate() {
-            let x = if dense {
-                v.dot(b)
-            } else {
-                support.iter().map(|&(s, p)| v.value(s) * p).sum()
-            };
+        let value = |i: usize, s: usize| self.vectors[i].value(s);
+        for_each_value_by(self.vectors.len(), b, value, |i, x| {
             if x > best.1 {
                 best = (i, x);
             }
-        }
+        });
         best
     }
 
