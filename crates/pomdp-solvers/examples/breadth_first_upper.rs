@@ -3,8 +3,8 @@
 //! & Kim 2011) instead of SARSOP's trials. From SARSOP's initial bounds, the queued belief of
 //! largest `w · (U(b) − L(b))` is backed up in both bounds and added as a point, and its
 //! posteriors under the upper bound's best action are queued with the reach `w · γ · p(o)` (the
-//! root's is 1). Every time the points double, the upper bound is backed up again at all of them,
-//! newest first (where GapMin solves an augmented POMDP). The root's bounds are printed as they
+//! root's is 1). Every time the points double, and when the queue runs out, both bounds are
+//! backed up again at all of them, newest first (where GapMin solves an augmented POMDP). The root's bounds are printed as they
 //! move, beside the CPU time:
 //! `cargo run --release -p barkeep-pomdp-solvers --example breadth_first_upper -- [rocksample_4_4|FILE] [seconds] [lp]`
 //! (with `lp`, each sweep's posteriors are valued by LP interpolation).
@@ -53,16 +53,21 @@ impl Ord for Queued {
     }
 }
 
-/// Backs up the upper bound at `b` (posteriors by the sawtooth, or by LP) and records the value
-/// when it falls. Returns the successors and the best action.
+/// Backs up both bounds at `b` (the upper bound's posteriors by the sawtooth, or by LP), keeping
+/// what improves them. Returns the successors and the upper bound's best action.
 fn backup(
     m: &TabularPomdp,
     ws: &mut Workspace,
     u: &mut UpperBound,
+    l: &mut LowerBound,
     b: &SparseBelief,
     lp: bool,
 ) -> (Vec<barkeep_pomdp_solvers::belief::Successors>, usize) {
     let succ = ws.all_successors(m, b);
+    let lb = l.backup(m, b, &succ);
+    if lb.value > lb.before + 1e-12 {
+        l.add(lb.alpha);
+    }
     let values = if lp {
         u.child_values_lp(&succ, Cancel::NEVER)
     } else {
@@ -74,6 +79,24 @@ fn backup(
         u.update(b, q[a]);
     }
     (succ, a)
+}
+
+/// Backs up both bounds at every point, newest first, until the CPU clock reaches `deadline`.
+fn sweep(
+    m: &TabularPomdp,
+    ws: &mut Workspace,
+    u: &mut UpperBound,
+    l: &mut LowerBound,
+    points: &[SparseBelief],
+    lp: bool,
+    deadline: f64,
+) {
+    for b in points.iter().rev() {
+        if cpu_seconds() >= deadline {
+            break;
+        }
+        backup(m, ws, u, l, b, lp);
+    }
 }
 
 fn main() {
@@ -117,11 +140,7 @@ fn main() {
         if !seen.insert(b.exact_hash()) {
             continue;
         }
-        let (succ, a) = backup(&m, &mut ws, &mut u, &b, false);
-        let lb = l.backup(&m, &b, &succ);
-        if lb.value > lb.before + 1e-12 {
-            l.add(lb.alpha);
-        }
+        let (succ, a) = backup(&m, &mut ws, &mut u, &mut l, &b, false);
         for (_, p, post) in &succ[a].items {
             order += 1;
             let w = weight * g * p;
@@ -134,12 +153,7 @@ fn main() {
         }
         points.push(b);
         if points.len() >= next_sweep {
-            for b in points.iter().rev() {
-                if cpu_seconds() - start >= secs {
-                    break;
-                }
-                backup(&m, &mut ws, &mut u, b, lp);
-            }
+            sweep(&m, &mut ws, &mut u, &mut l, &points, lp, start + secs);
             println!(
                 "{:>8} points, queue {:>8}, reach {:.2e}: root {:.4} / {:.4} ({:.1} CPU-s)",
                 points.len(),
@@ -151,6 +165,10 @@ fn main() {
             );
             next_sweep *= 2;
         }
+    }
+    // the queue ran out: the points since the last sweep are backed up once more
+    if points.len() < next_sweep {
+        sweep(&m, &mut ws, &mut u, &mut l, &points, lp, start + secs);
     }
     println!(
         "final: {} points, root {:.4} / {:.4} ({:.1} CPU-s)",
