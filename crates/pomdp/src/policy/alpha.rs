@@ -82,7 +82,7 @@ impl AlphaVectorPolicy {
     /// Calls `f(i, α_i · b)` for every vector in order, reading only the support of `b` when it is
     /// sparse.
     fn for_each_value(&self, b: &[f64], f: impl FnMut(usize, f64)) {
-        for_each_value_by(self.vectors.len(), b, |i, s| self.vectors[i].values[s], f);
+        for_each_value_of(&self.vectors, b, f);
     }
 
     /// `V(b) = max_α α · b`.
@@ -131,14 +131,26 @@ pub(super) fn check_vector(
     Ok(())
 }
 
-/// Calls `f(i, α_i · b)` for each of `n` vectors in order, `value(i, s)` being vector `i`'s value
-/// at state `s`: summed over every state in order when more than half of `b` is non-zero, over
-/// its support in order otherwise (a simulated belief is usually sparse: RockSample's spans at
-/// most 2^k of its states). Any storage of the vectors gives the same sums to the bit.
-pub(super) fn for_each_value_by(
-    n: usize,
+/// A vector's value at a state, however it is stored.
+pub(super) trait ValueAt {
+    /// The value at state `s`.
+    fn at(&self, s: usize) -> f64;
+}
+
+impl ValueAt for AlphaVector {
+    #[inline]
+    fn at(&self, s: usize) -> f64 {
+        self.values[s]
+    }
+}
+
+/// Calls `f(i, α_i · b)` for every vector in order: summed over every state in order when more
+/// than half of `b` is non-zero, over its support in order otherwise (a simulated belief is
+/// usually sparse: RockSample's spans at most 2^k of its states). Any storage of the vectors gives
+/// the same sums to the bit.
+pub(super) fn for_each_value_of<V: ValueAt>(
+    vectors: &[V],
     b: &[f64],
-    value: impl Fn(usize, usize) -> f64,
     mut f: impl FnMut(usize, f64),
 ) {
     let support: Vec<(usize, f64)> = b
@@ -148,11 +160,11 @@ pub(super) fn for_each_value_by(
         .map(|(s, &p)| (s, p))
         .collect();
     let dense = support.len() * 2 > b.len();
-    for i in 0..n {
+    for (i, v) in vectors.iter().enumerate() {
         let x = if dense {
-            b.iter().enumerate().map(|(s, &p)| value(i, s) * p).sum()
+            b.iter().enumerate().map(|(s, &p)| v.at(s) * p).sum()
         } else {
-            support.iter().map(|&(s, p)| value(i, s) * p).sum()
+            support.iter().map(|&(s, p)| v.at(s) * p).sum()
         };
         f(i, x);
     }

@@ -8,7 +8,7 @@
 //! state. Values are read back exactly, and [`WindowedPolicy::best`] sums the same products in
 //! the same order as [`AlphaVectorPolicy::best`], so the two choose the same vectors to the bit.
 
-use super::alpha::{check_vector, for_each_value_by};
+use super::alpha::{check_vector, for_each_value_of, ValueAt};
 use super::{AlphaVector, AlphaVectorPolicy};
 use crate::error::{PomdpError, Result};
 
@@ -78,6 +78,13 @@ impl WindowedVector {
     /// The values stored in the window.
     pub fn window_len(&self) -> usize {
         self.values.len()
+    }
+}
+
+impl ValueAt for WindowedVector {
+    #[inline]
+    fn at(&self, s: usize) -> f64 {
+        self.value(s)
     }
 }
 
@@ -178,8 +185,7 @@ impl WindowedPolicy {
     /// products in the same order as [`AlphaVectorPolicy::best`].
     pub fn best(&self, b: &[f64]) -> (usize, f64) {
         let mut best = (0, f64::NEG_INFINITY);
-        let value = |i: usize, s: usize| self.vectors[i].value(s);
-        for_each_value_by(self.vectors.len(), b, value, |i, x| {
+        for_each_value_of(&self.vectors, b, |i, x| {
             if x > best.1 {
                 best = (i, x);
             }
