@@ -337,9 +337,11 @@ pub fn read_policy_for(
     read_policy_for_within(text, file, n_actions, factors, max_bytes)
 }
 
-/// [`read_policy_for`], refusing the file where its vectors would pass `max_bytes` (8 bytes a
-/// value, however few the file writes: an empty `<SparseVector>` is a whole vector of zeros), and
-/// before anything is read when its `numVectors` already says they would.
+/// [`read_policy_for`], refusing the file where its vectors would pass `max_bytes`: what the
+/// vectors read hold (a flat file's as windows, [`WindowedPolicy`]; a factored one's whole), plus
+/// 8 bytes a value for the one being read, however few the file writes (an empty
+/// `<SparseVector>` is a whole vector of zeros while it is read). A file whose `numVectors`
+/// already says the vectors could not fit is refused before any is read.
 pub fn read_policy_for_within(
     text: &str,
     file: &str,
