@@ -341,17 +341,21 @@ struct StateMajor {
 impl StateMajor {
     /// Vectors given as (action, values over `n_states` states).
     fn from_rows(rows: &[(usize, &[f64])], n_states: usize) -> Self {
-        let nv = rows.len();
+        Self::from_fn(rows.iter().map(|(a, _)| *a).collect(), n_states, |v, s| {
+            rows[v].1.get(s).copied().unwrap_or(0.0)
+        })
+    }
+
+    /// Vectors of the given actions, vector `v` worth `value(v, s)` at state `s`.
+    fn from_fn(actions: Vec<usize>, n_states: usize, value: impl Fn(usize, usize) -> f64) -> Self {
+        let nv = actions.len();
         let mut values = vec![0.0; n_states * nv];
-        for (v, (_, row)) in rows.iter().enumerate() {
-            for (s, &x) in row.iter().enumerate().take(n_states) {
-                values[s * nv + v] = x;
+        for v in 0..nv {
+            for s in 0..n_states {
+                values[s * nv + v] = value(v, s);
             }
         }
-        StateMajor {
-            values,
-            actions: rows.iter().map(|(a, _)| *a).collect(),
-        }
+        StateMajor { values, actions }
     }
 
     fn new(p: &AlphaVectorPolicy, n_states: usize) -> Self {
@@ -365,17 +369,10 @@ impl StateMajor {
 
     /// The same from the compact form a policy file is read in.
     fn from_windowed(p: &WindowedPolicy, n_states: usize) -> Self {
-        let nv = p.len();
-        let mut values = vec![0.0; n_states * nv];
-        for (v, w) in p.vectors().iter().enumerate() {
-            for s in 0..n_states {
-                values[s * nv + v] = w.value(s);
-            }
-        }
-        StateMajor {
-            values,
-            actions: p.vectors().iter().map(|w| w.action()).collect(),
-        }
+        let w = p.vectors();
+        Self::from_fn(w.iter().map(|v| v.action()).collect(), n_states, |v, s| {
+            w[v].value(s)
+        })
     }
 
     /// The vector with the largest total over the states `group` indexes in `states`, as

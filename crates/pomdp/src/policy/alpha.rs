@@ -70,19 +70,7 @@ impl AlphaVectorPolicy {
     /// support is read: a simulated belief is usually sparse (RockSample's spans at most 2^k of
     /// its states), so each vector costs its support, not |S|.
     pub fn best(&self, b: &[f64]) -> (usize, f64) {
-        let mut best = (0, f64::NEG_INFINITY);
-        self.for_each_value(b, |i, x| {
-            if x > best.1 {
-                best = (i, x);
-            }
-        });
-        best
-    }
-
-    /// Calls `f(i, α_i · b)` for every vector in order, reading only the support of `b` when it is
-    /// sparse.
-    fn for_each_value(&self, b: &[f64], f: impl FnMut(usize, f64)) {
-        for_each_value_of(&self.vectors, b, f);
+        best_of(&self.vectors, b)
     }
 
     /// `V(b) = max_α α · b`.
@@ -98,7 +86,7 @@ impl AlphaVectorPolicy {
     /// For each action, the best value of its vectors at `b` (−∞ for an action with none).
     pub fn action_values(&self, b: &[f64]) -> Vec<f64> {
         let mut out = vec![f64::NEG_INFINITY; self.n_actions];
-        self.for_each_value(b, |i, x| {
+        for_each_value_of(&self.vectors, b, |i, x| {
             let a = self.vectors[i].action;
             if x > out[a] {
                 out[a] = x;
@@ -168,6 +156,18 @@ pub(super) fn for_each_value_of<V: ValueAt>(
         };
         f(i, x);
     }
+}
+
+/// The maximising vector's index and value at `b`, the first of equals
+/// ([`for_each_value_of`]'s sums).
+pub(super) fn best_of<V: ValueAt>(vectors: &[V], b: &[f64]) -> (usize, f64) {
+    let mut best = (0, f64::NEG_INFINITY);
+    for_each_value_of(vectors, b, |i, x| {
+        if x > best.1 {
+            best = (i, x);
+        }
+    });
+    best
 }
 
 impl Policy<Vec<f64>> for &AlphaVectorPolicy {

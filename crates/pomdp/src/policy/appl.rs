@@ -626,7 +626,7 @@ impl Vectors {
             self.whole.push(v);
         } else {
             let w = WindowedVector::new(v.action, &v.values);
-            self.bytes += (std::mem::size_of::<WindowedVector>() + 8 * w.window_len()) as u64;
+            self.bytes += w.bytes() as u64;
             self.windowed.push(w);
         }
     }

@@ -8,7 +8,7 @@
 //! state. Values are read back exactly, and [`WindowedPolicy::best`] sums the same products in
 //! the same order as [`AlphaVectorPolicy::best`], so the two choose the same vectors to the bit.
 
-use super::alpha::{check_vector, for_each_value_of, ValueAt};
+use super::alpha::{best_of, check_vector, ValueAt};
 use super::{AlphaVector, AlphaVectorPolicy};
 use crate::error::{PomdpError, Result};
 
@@ -78,6 +78,11 @@ impl WindowedVector {
     /// The values stored in the window.
     pub fn window_len(&self) -> usize {
         self.values.len()
+    }
+
+    /// The bytes it takes, its window's values included.
+    pub fn bytes(&self) -> usize {
+        std::mem::size_of::<WindowedVector>() + 8 * self.values.len()
     }
 }
 
@@ -175,22 +180,13 @@ impl WindowedPolicy {
     }
     /// The bytes the vectors' values take.
     pub fn bytes(&self) -> usize {
-        self.vectors
-            .iter()
-            .map(|v| std::mem::size_of::<WindowedVector>() + 8 * v.values.len())
-            .sum()
+        self.vectors.iter().map(WindowedVector::bytes).sum()
     }
 
     /// The maximising vector's index and value at `b` (the first of equals), from the same
     /// products in the same order as [`AlphaVectorPolicy::best`].
     pub fn best(&self, b: &[f64]) -> (usize, f64) {
-        let mut best = (0, f64::NEG_INFINITY);
-        for_each_value_of(&self.vectors, b, |i, x| {
-            if x > best.1 {
-                best = (i, x);
-            }
-        });
-        best
+        best_of(&self.vectors, b)
     }
 
     /// The action of the maximising vector.
