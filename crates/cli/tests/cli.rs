@@ -426,7 +426,10 @@ fn sarsops_parts_can_be_switched_off() {
     // it is higher after the same trials, and every run brackets the same optimum
     let plain_saw = bounds("p7.json", &["--no-refined-sawtooth"]);
     let no_delayed = bounds("p8.json", &["--no-delayed-upper"]);
-    for b in [plain_saw, no_delayed] {
+    // without the rollouts of the lower bound's policy: other trials, the same optimum
+    let no_rollouts = bounds("p9.json", &["--no-rollouts"]);
+    assert_ne!(no_rollouts, classes, "--no-rollouts changed nothing");
+    for b in [plain_saw, no_delayed, no_rollouts] {
         assert!(
             b.0 <= b.1 && b.0 <= classes.1 && classes.0 <= b.1,
             "{b:?} {classes:?}"

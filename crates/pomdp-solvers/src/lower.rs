@@ -760,6 +760,11 @@ impl LowerBound {
         }
     }
 
+    /// The action of vector `i`.
+    pub fn action(&self, i: usize) -> usize {
+        self.alphas.actions[i]
+    }
+
     /// Copies of all vectors.
     pub fn alphas(&self) -> Vec<Alpha> {
         (0..self.len()).map(|i| self.alpha(i)).collect()
@@ -892,6 +897,26 @@ impl LowerBound {
                 None => self.best(post),
             },
             || self.refresh(b, &snap.at).0,
+        )
+    }
+
+    /// The point-based backup at `b` of action `a` alone (`succ[a]` its successors; the other
+    /// entries are not read): the vector of the plan that takes `a` and then the best vector at
+    /// each posterior, a bound like any backup's, for `1/|A|` of the work.
+    pub fn backup_action(
+        &self,
+        m: &TabularPomdp,
+        b: &SparseBelief,
+        succ: &[Successors],
+        a: usize,
+    ) -> LowerBackup {
+        self.backup_with(
+            m,
+            b,
+            succ,
+            |x| x == a,
+            |_, _, post| self.best(post),
+            || self.best(b),
         )
     }
 

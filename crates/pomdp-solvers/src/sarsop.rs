@@ -37,6 +37,15 @@
 //! and completing the sawtooth's best point at the rest of the belief
 //! ([`SarsopConfig::refined_sawtooth`]).
 //!
+//! And beyond the paper, **rollouts of the lower bound's policy** ([`SarsopConfig::rollouts`], on
+//! by default): between trials, a path from the root that takes the best vector's action at each
+//! belief and draws the observation by its probability, with the lower bound backed up along it
+//! for the actions taken, deepest first. SARSOP's trials go where the upper bound is optimistic,
+//! so the beliefs the lower bound's own policy reaches can stay unvisited. Its vectors then value
+//! the policy far below what it earns. On Hallway2 a 15-s bound of 0.39 belongs to a policy that
+//! simulates to 0.54. The rollouts run more often while they raise the root's lower bound and
+//! less often while they do not.
+//!
 //! What differs from the paper:
 //! - **one binning grid**: the paper keeps several grids of different resolutions and predicts
 //!   with the one that has erred least; here one 10 × 10 grid, the bin's value the mean lower
@@ -66,7 +75,7 @@ use barkeep_pomdp::TabularPomdp;
 use crate::belief::{BeliefIndex, PackedBelief, SparseBelief, Successors, Workspace};
 use crate::classes::StateClasses;
 use crate::error::{Result, SolverError};
-use crate::lower::{LowerBound, Record, Snapshot};
+use crate::lower::{LowerBackup, LowerBound, Record, Snapshot};
 use crate::solver::{Solver, Stats};
 use crate::upper::UpperBound;
 use barkeep_pomdp::delayed::{delayed_size, delayed_upper_bound};
@@ -150,6 +159,15 @@ pub struct SarsopConfig {
     /// bound instead of the corners ([`UpperBound::set_base`]). Default on; at 60 CPU-s it takes
     /// Hallway2's gap from 0.415 to 0.374 and TagAvoid's from 1.35 to 0.98 (BENCHMARKS.md).
     pub refined_sawtooth: bool,
+    /// Rollouts of the lower bound's own policy between the trials ([`Sarsop`]'s `rollout`): from
+    /// the root, the action of the best vector at each belief and an observation drawn by its
+    /// probability, then the lower bound backed up along the path for the actions taken. The
+    /// trials follow the upper bound, so the beliefs the lower bound's policy reaches can stay
+    /// unvisited, and its vectors worth far less than the policy (Hallway2: a 15-s bound of 0.39
+    /// for a policy that simulates to 0.54). One runs every second trial at first, twice as often
+    /// after one that raised the root's lower bound and half as often (down to one in 64) after
+    /// one that did not. Default on (BENCHMARKS.md, "Rollouts of the lower bound's policy").
+    pub rollouts: bool,
     /// The most memory the delayed-state bound may take (default [`DELAYED_MAX_BYTES`]; a
     /// memory budget lowers it to a quarter of the budget).
     pub delayed_max_bytes: usize,
@@ -161,7 +179,8 @@ pub struct SarsopConfig {
 impl Default for SarsopConfig {
     /// Precision 1e-3, improvement factor 0.5, depth 1000, pruning every 16 trials, no extra
     /// backups (they help Hallway2's lower bound and cost RockSample's; see BENCHMARKS.md), seed 0,
-    /// the belief tree with action-branch pruning, the delayed-state upper bound.
+    /// the belief tree with action-branch pruning, the delayed-state upper bound, rollouts of the
+    /// lower bound's policy.
     fn default() -> Self {
         SarsopConfig {
             precision: 1e-3,
@@ -178,6 +197,7 @@ impl Default for SarsopConfig {
             lp_root_share: 0.0,
             delayed_upper: true,
             refined_sawtooth: true,
+            rollouts: true,
             delayed_max_bytes: DELAYED_MAX_BYTES,
             cancel: Cancel::NEVER,
         }
@@ -282,6 +302,11 @@ pub struct Sarsop<'m> {
     /// when below the sawtooth's. It is not a point of the upper bound: the trials' targets come
     /// from the sawtooth's root value, as without them.
     lp_upper: f64,
+    /// With [`SarsopConfig::rollouts`]: a rollout runs every this many trials, counted by
+    /// `rollout_due`; and how many have run.
+    rollout_every: u64,
+    rollout_due: u64,
+    rollouts: u64,
 }
 
 /// SARSOP's binning predictor of the optimal value: a grid over two features of a belief, its
@@ -589,7 +614,18 @@ impl<'m> Sarsop<'m> {
             lp_due_at: 0,
             lp_root_backups: 0,
             lp_upper: f64::INFINITY,
+            rollout_every: 2,
+            rollout_due: 0,
+            rollouts: 0,
         })
+    }
+
+    /// The longest interval, in trials, between two rollouts of the lower bound's policy.
+    const ROLLOUT_EVERY_MAX: u64 = 64;
+
+    /// Rollouts of the lower bound's policy run so far ([`SarsopConfig::rollouts`]).
+    pub fn rollouts(&self) -> u64 {
+        self.rollouts
     }
 
     /// The root's upper value with every posterior read by LP interpolation (by the sawtooth once
@@ -775,7 +811,12 @@ impl<'m> Sarsop<'m> {
     }
 
     fn remember(&mut self, node: &Node) {
-        let key = node.b.key();
+        self.remember_belief(&node.b, node.id);
+    }
+
+    /// Adds `b` (tree node `id`, with the tree) to the sampled beliefs, once.
+    fn remember_belief(&mut self, b: &SparseBelief, id: Option<usize>) {
+        let key = b.key();
         let mut h = rustc_hash::FxHasher::default();
         std::hash::Hash::hash(&key, &mut h);
         let h = std::hash::Hasher::finish(&h);
@@ -785,9 +826,9 @@ impl<'m> Sarsop<'m> {
         if seen.is_none() {
             self.sampled_keys
                 .insert_hashed(h, self.sampled.len() as u32);
-            match (&mut self.sampled, node.id) {
+            match (&mut self.sampled, id) {
                 (SampledSet::Nodes(v), Some(id)) => v.push(id as u32),
-                (SampledSet::Beliefs(v), _) => v.push(node.b.clone()),
+                (SampledSet::Beliefs(v), _) => v.push(b.clone()),
                 // a node id exists exactly when there is a tree, which samples nodes
                 (SampledSet::Nodes(_), None) => {}
             }
@@ -883,6 +924,12 @@ impl<'m> Sarsop<'m> {
             Some(snap) => self.lower.backup_since(self.m, b, succ, snap),
             None => self.lower.backup(self.m, b, succ),
         };
+        self.keep_if_better(lb, node)
+    }
+
+    /// Keeps a backup's vector if it raises the value at its belief (tree node `node`, if it has
+    /// one: with δ-dominance, the vector's own belief). Returns the value there after it.
+    fn keep_if_better(&mut self, lb: LowerBackup, node: Option<usize>) -> f64 {
         let after = lb.value.max(lb.before);
         if lb.value > lb.before + 1e-12 && self.lower.add_keeping_indices(lb.alpha) {
             if let (Some(node), Some(id), true) =
@@ -948,6 +995,53 @@ impl<'m> Sarsop<'m> {
             self.backups += 1;
         }
         self.upper.update_corners(&values)
+    }
+
+    /// One rollout of the lower bound's own policy: down from the root taking the action of the
+    /// best vector at each belief and drawing the observation by its probability, until the gap
+    /// there is small for its depth (the trials' HSVI criterion), then, deepest first, the
+    /// lower bound backed up at each belief of the path for the action taken there
+    /// ([`LowerBound::backup_action`]). The trials follow the upper bound's optimism, so the
+    /// beliefs the policy itself reaches may never be backed up; these are, and they join the
+    /// sampled beliefs, so that the vectors made there survive the pruning.
+    fn rollout(&mut self) {
+        let g = self.m.discount();
+        let (l0, u0) = self.bounds;
+        let eps = (self.kappa * (u0 - l0)).max(self.cfg.precision);
+        let mut path: Vec<(SparseBelief, usize)> = Vec::new();
+        let mut b = self.b0.clone();
+        let mut scale = 1.0;
+        while path.len() < self.cfg.max_depth && !self.cfg.cancel.requested() {
+            let (i, l_b) = self.lower.best(&b);
+            let u_b = self.upper.value(&b);
+            if u_b - l_b <= eps * scale || !(u_b - l_b).is_finite() {
+                break;
+            }
+            let a = self.lower.action(i);
+            let succ = self.ws.successors(self.m, &b, a);
+            if succ.items.is_empty() {
+                break;
+            }
+            let k = succ.sample(rand::Rng::random(&mut self.rng));
+            let next = succ.items[k].2.clone();
+            path.push((std::mem::replace(&mut b, next), a));
+            scale /= g;
+        }
+        let n_actions = self.m.n_actions();
+        for (b, a) in path.iter().rev() {
+            let id = self.cfg.belief_tree.then(|| self.tree.node(b));
+            let succ: Vec<Successors> = (0..n_actions)
+                .map(|x| match x == *a {
+                    true => self.ws.successors(self.m, b, x),
+                    false => Successors { items: Vec::new() },
+                })
+                .collect();
+            let lb = self.lower.backup_action(self.m, b, &succ, *a);
+            self.keep_if_better(lb, id);
+            self.remember_belief(b, id);
+            self.backups += 1;
+        }
+        self.rollouts += 1;
     }
 
     /// One trial: down from the root along the bounds' guidance, then back up the path.
@@ -1071,7 +1165,7 @@ impl<'m> Sarsop<'m> {
         if self.trials % self.cfg.prune_every == 0 {
             self.prune_vectors();
         }
-        let l = self.lower.value(&self.b0);
+        let mut l = self.lower.value(&self.b0);
         let mut u = self.upper.value(&self.b0);
         let mut progressed = l > l0 + 1e-12 || u < u0 - 1e-12;
         if !progressed {
@@ -1095,6 +1189,22 @@ impl<'m> Sarsop<'m> {
             (self.kappa * 0.5).max(1e-6)
         };
         self.stalled = !progressed;
+        if self.cfg.rollouts {
+            // a rollout every `rollout_every` trials: twice as often after one that raised the
+            // root's lower bound, half as often after one that did not
+            self.rollout_due += 1;
+            if self.rollout_due >= self.rollout_every {
+                self.rollout_due = 0;
+                self.rollout();
+                let after = self.lower.value(&self.b0);
+                self.rollout_every = if after > l + 1e-12 {
+                    (self.rollout_every / 2).max(1)
+                } else {
+                    (self.rollout_every * 2).min(Self::ROLLOUT_EVERY_MAX)
+                };
+                l = after;
+            }
+        }
         if self.cfg.lp_root_share > 0.0 && self.upper.work() >= self.lp_due_at {
             self.lp_upper = self.lp_upper.min(self.lp_root_backup());
         }

@@ -140,6 +140,9 @@ pub struct SolveConfig {
     /// SARSOP: complete the sawtooth's best point by the delayed bound (default on;
     /// [`SarsopConfig::refined_sawtooth`]).
     pub refined_sawtooth: bool,
+    /// SARSOP: rollouts of the lower bound's policy between the trials (default on;
+    /// [`SarsopConfig::rollouts`]).
+    pub rollouts: bool,
     /// The seed of the solvers' random draws (default 0).
     pub seed: u64,
     /// Set from another thread to stop after the current iteration (default none).
@@ -169,6 +172,7 @@ impl Default for SolveConfig {
             lp_root_share: 0.0,
             delayed_upper: true,
             refined_sawtooth: true,
+            rollouts: true,
             seed: 0,
             interrupt: None,
             cancel: Cancel::NEVER,
@@ -224,6 +228,7 @@ pub fn point_based<'m>(
                 lp_root_share: config.lp_root_share,
                 delayed_upper: config.delayed_upper,
                 refined_sawtooth: config.refined_sawtooth,
+                rollouts: config.rollouts,
                 // a quarter of a memory budget at most
                 delayed_max_bytes: config.memory_mb.map_or(DELAYED_MAX_BYTES, |mb| {
                     DELAYED_MAX_BYTES.min((mb.max(0.0) * 262_144.0) as usize)

@@ -308,7 +308,9 @@ fn the_belief_tree_and_action_pruning_change_the_work_not_the_bounds() {
     // the vectors added since): trial by trial, the bounds must be exactly those without it, the
     // policy too, for less work. A pruned action's upper Q stays below the best, so the upper
     // backups cannot change; a lower backup could, in principle, where pruning the vectors
-    // lowered the bound at a posterior since, and on these models none does.
+    // lowered the bound at a posterior since, and on these models none does. The rollouts of the
+    // lower bound's policy are left out: the beliefs they add to the sampled set change which
+    // vectors the pruning keeps, and so where that can happen (on the random model it does).
     for (name, m, trials) in [
         ("tiger", Builtin::Tiger.build().unwrap(), 150),
         (
@@ -323,18 +325,22 @@ fn the_belief_tree_and_action_pruning_change_the_work_not_the_bounds() {
             200,
         ),
     ] {
+        let pruned = SarsopConfig {
+            rollouts: false,
+            ..SarsopConfig::default()
+        };
         let flat = SarsopConfig {
             belief_tree: false,
             prune_actions: false,
-            ..SarsopConfig::default()
+            ..pruned
         };
         let tree = SarsopConfig {
             prune_actions: false,
-            ..SarsopConfig::default()
+            ..pruned
         };
         let (t0, s0) = bound_trace(&m, flat, trials);
         let (t1, s1) = bound_trace(&m, tree, trials);
-        let (t2, mut s2) = bound_trace(&m, SarsopConfig::default(), trials);
+        let (t2, mut s2) = bound_trace(&m, pruned, trials);
         assert_eq!(t0, t1, "{name}: the tree changed the bounds");
         assert_eq!(t0, t2, "{name}: action pruning changed the bounds");
         assert_eq!(s0.policy().vectors(), s2.policy().vectors(), "{name}");
@@ -568,5 +574,43 @@ fn the_refined_sawtooth_is_tighter_and_still_above_the_lower_bound() {
             checked > 20 && (tighter > 0 || name == "tiger"),
             "{name}: {checked} beliefs, {tighter} tighter"
         );
+    }
+}
+
+#[test]
+fn rollouts_of_the_lower_bounds_policy_raise_it_at_equal_trials() {
+    // The trials follow the upper bound; the rollouts back the lower bound up where its own
+    // policy goes. At the same number of trials the lower bound must be higher with them, the
+    // bounds must stay ordered, and the same seed must give the same bounds bit for bit.
+    for (name, m) in [
+        (
+            "random 30",
+            barkeep_pomdp::gen::random::random_pomdp(5, 30, 4, 5, 0.95).unwrap(),
+        ),
+        (
+            "random 60",
+            barkeep_pomdp::gen::random::random_pomdp(7, 60, 3, 6, 0.95).unwrap(),
+        ),
+    ] {
+        let off = SarsopConfig {
+            rollouts: false,
+            ..SarsopConfig::default()
+        };
+        for trials in [50, 100, 200] {
+            let (_, without) = bound_trace(&m, off, trials);
+            let (trace, with) = bound_trace(&m, SarsopConfig::default(), trials);
+            let (a, b) = (without.stats(), with.stats());
+            assert!(
+                b.lower > a.lower,
+                "{name}, {trials} trials: lower bound {} with rollouts, {} without",
+                b.lower,
+                a.lower
+            );
+            assert!(b.lower <= b.upper, "{name}: {} > {}", b.lower, b.upper);
+            assert_eq!(without.rollouts(), 0);
+            assert!(with.rollouts() > 0, "{name}: no rollout ran");
+            let (again, _) = bound_trace(&m, SarsopConfig::default(), trials);
+            assert_eq!(trace, again, "{name}: the same seed gave other bounds");
+        }
     }
 }

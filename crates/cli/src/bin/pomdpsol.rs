@@ -129,6 +129,7 @@ fn run(args: impl IntoIterator<Item = String>) -> Result<(), Fail> {
         lp_root: 0.0,
         no_delayed_upper: false,
         no_refined_sawtooth: false,
+        no_rollouts: false,
         seed: 0,
         progress: ProgressFormat::Table,
         policy_interval: o.policy_interval,

@@ -130,6 +130,10 @@ pub struct Args {
     /// delayed-state bound (`φ v_i + (1 − φ) min(corners, delayed)` at the rest of the belief).
     #[arg(long)]
     pub no_refined_sawtooth: bool,
+    /// SARSOP: no rollouts of the lower bound's own policy between the trials (by default one
+    /// runs every few trials and backs the lower bound up at the beliefs it reaches).
+    #[arg(long)]
+    pub no_rollouts: bool,
     /// Seed of the randomized solvers (PBVI's expansion, Perseus's exploration).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -379,6 +383,7 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
         lp_root_share: a.lp_root,
         delayed_upper: !a.no_delayed_upper,
         refined_sawtooth: !a.no_refined_sawtooth,
+        rollouts: !a.no_rollouts,
         seed: a.seed,
         interrupt: Some(interrupt),
         cancel: crate::stop::cancel(),
