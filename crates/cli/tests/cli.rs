@@ -429,7 +429,13 @@ fn sarsops_parts_can_be_switched_off() {
     // without the rollouts of the lower bound's policy: other trials, the same optimum
     let no_rollouts = bounds("p9.json", &["--no-rollouts"]);
     assert_ne!(no_rollouts, classes, "--no-rollouts changed nothing");
-    for b in [plain_saw, no_delayed, no_rollouts] {
+    // trials that take the largest weighted gap instead of drawing: the same optimum
+    let no_draws = bounds("p10.json", &["--no-observation-sampling"]);
+    assert_ne!(
+        no_draws, classes,
+        "--no-observation-sampling changed nothing"
+    );
+    for b in [plain_saw, no_delayed, no_rollouts, no_draws] {
         assert!(
             b.0 <= b.1 && b.0 <= classes.1 && classes.0 <= b.1,
             "{b:?} {classes:?}"

@@ -47,6 +47,11 @@
 //! less often while they do not.
 //!
 //! What differs from the paper:
+//! - **the trials draw their observation** ([`SarsopConfig::sample_observations`], on by default):
+//!   with probability proportional to its share `p(o) (U − L)` of the gap the action leaves,
+//!   where the paper, like HSVI, takes the observation of largest weighted excess uncertainty
+//!   `p(o) (U − L − ε γ^-t)` (still the choice when every share is zero, and with the option
+//!   off);
 //! - **one binning grid**: the paper keeps several grids of different resolutions and predicts
 //!   with the one that has erred least; here one 10 × 10 grid, the bin's value the mean lower
 //!   bound after backup of its beliefs, clamped to the belief's bounds (`Bins`);
@@ -168,6 +173,13 @@ pub struct SarsopConfig {
     /// after one that raised the root's lower bound and half as often (down to one in 64) after
     /// one that did not. Default on (BENCHMARKS.md, "Rollouts of the lower bound's policy").
     pub rollouts: bool,
+    /// Draw the observation a trial goes on with, with probability proportional to its share
+    /// `p(o) (U − L)` of the gap the chosen action leaves, instead of taking the largest share
+    /// less the depth's tolerance (HSVI's and the SARSOP paper's weighted excess uncertainty,
+    /// which is still the choice when every share is zero). The draws come from the seed.
+    /// Default on: at 60 CPU-s it lowered the gap on Hallway, Tag and RockSample 6,8
+    /// (BENCHMARKS.md, "Trials that draw their observation").
+    pub sample_observations: bool,
     /// The most memory the delayed-state bound may take (default [`DELAYED_MAX_BYTES`]; a
     /// memory budget lowers it to a quarter of the budget).
     pub delayed_max_bytes: usize,
@@ -198,6 +210,7 @@ impl Default for SarsopConfig {
             delayed_upper: true,
             refined_sawtooth: true,
             rollouts: true,
+            sample_observations: true,
             delayed_max_bytes: DELAYED_MAX_BYTES,
             cancel: Cancel::NEVER,
         }
@@ -997,6 +1010,31 @@ impl<'m> Sarsop<'m> {
         self.upper.update_corners(&values)
     }
 
+    /// The observation a trial goes on with, drawn with probability proportional to its share
+    /// `p_k (U_k − L_k)` of the gap that the action leaves (None when every share is zero).
+    fn gap_share_draw(
+        &mut self,
+        items: &[(usize, f64, SparseBelief)],
+        ups: &[f64],
+        lows: &[f64],
+    ) -> Option<usize> {
+        let share = |k: usize| (items[k].1 * (ups[k] - lows[k])).max(0.0);
+        let total: f64 = (0..items.len()).map(share).sum();
+        if !(total > 0.0 && total.is_finite()) {
+            return None;
+        }
+        let mut u = rand::Rng::random::<f64>(&mut self.rng) * total;
+        for k in 0..items.len() {
+            let w = share(k);
+            if u < w {
+                return Some(k);
+            }
+            u -= w;
+        }
+        // rounding left u past the end: the last branch with a share
+        (0..items.len()).rev().find(|&k| share(k) > 0.0)
+    }
+
     /// One rollout of the lower bound's own policy: down from the root taking the action of the
     /// best vector at each belief and drawing the observation by its probability, until the gap
     /// there is small for its depth (the trials' HSVI criterion), then, deepest first, the
@@ -1119,11 +1157,18 @@ impl<'m> Sarsop<'m> {
             }
             let lows = &lo[a];
             let ups = &node.up[a];
-            // the observation of largest weighted excess uncertainty (HSVI's choice)
+            // the observation drawn by its share of the gap, or the one of largest weighted excess
+            // uncertainty (HSVI's choice)
             let child_eps = eps * scale / g;
             let excess = |k: usize| items[k].1 * (ups[k] - lows[k] - child_eps);
-            let k =
-                (0..items.len()).fold(0, |best, k| if excess(k) > excess(best) { k } else { best });
+            let k = if self.cfg.sample_observations {
+                self.gap_share_draw(items, ups, lows)
+            } else {
+                None
+            }
+            .unwrap_or_else(|| {
+                (0..items.len()).fold(0, |best, k| if excess(k) > excess(best) { k } else { best })
+            });
             let r = Workspace::reward(self.m, &node.b, a);
             let (mut sum_l, mut sum_u) = (0.0, 0.0);
             for j in 0..items.len() {

@@ -143,6 +143,9 @@ pub struct SolveConfig {
     /// SARSOP: rollouts of the lower bound's policy between the trials (default on;
     /// [`SarsopConfig::rollouts`]).
     pub rollouts: bool,
+    /// SARSOP: trials draw their observation by its share of the gap (default on;
+    /// [`SarsopConfig::sample_observations`]).
+    pub sample_observations: bool,
     /// The seed of the solvers' random draws (default 0).
     pub seed: u64,
     /// Set from another thread to stop after the current iteration (default none).
@@ -173,6 +176,7 @@ impl Default for SolveConfig {
             delayed_upper: true,
             refined_sawtooth: true,
             rollouts: true,
+            sample_observations: true,
             seed: 0,
             interrupt: None,
             cancel: Cancel::NEVER,
@@ -229,6 +233,7 @@ pub fn point_based<'m>(
                 delayed_upper: config.delayed_upper,
                 refined_sawtooth: config.refined_sawtooth,
                 rollouts: config.rollouts,
+                sample_observations: config.sample_observations,
                 // a quarter of a memory budget at most
                 delayed_max_bytes: config.memory_mb.map_or(DELAYED_MAX_BYTES, |mb| {
                     DELAYED_MAX_BYTES.min((mb.max(0.0) * 262_144.0) as usize)

@@ -614,3 +614,43 @@ fn rollouts_of_the_lower_bounds_policy_raise_it_at_equal_trials() {
         }
     }
 }
+
+#[test]
+fn trials_that_draw_their_observation_are_seeded_and_bracket_the_same_optimum() {
+    // Drawing the observation by its share of the gap changes which beliefs the trials reach,
+    // not what a bound is: with and without the draws the bounds must bracket the same optimum,
+    // the same seed must give the same bounds bit for bit, and another seed other trials.
+    for (name, m, trials) in [
+        ("tag", Builtin::Tag.build().unwrap(), 150),
+        (
+            "random 60",
+            barkeep_pomdp::gen::random::random_pomdp(7, 60, 3, 6, 0.95).unwrap(),
+            150,
+        ),
+    ] {
+        let hsvi = SarsopConfig {
+            sample_observations: false,
+            ..SarsopConfig::default()
+        };
+        let (t0, s0) = bound_trace(&m, hsvi, trials);
+        let (t1, s1) = bound_trace(&m, SarsopConfig::default(), trials);
+        let (again, _) = bound_trace(&m, SarsopConfig::default(), trials);
+        let other_seed = SarsopConfig {
+            seed: 1,
+            ..SarsopConfig::default()
+        };
+        let (t2, s2) = bound_trace(&m, other_seed, trials);
+        assert_ne!(t0, t1, "{name}: the draws changed nothing");
+        assert_eq!(t1, again, "{name}: the same seed gave other bounds");
+        assert_ne!(t1, t2, "{name}: another seed gave the same trials");
+        let bounds: Vec<(f64, f64)> = [&s0, &s1, &s2]
+            .iter()
+            .map(|s| (s.stats().lower, s.stats().upper))
+            .collect();
+        for &(lo, _) in &bounds {
+            for &(_, hi) in &bounds {
+                assert!(lo <= hi, "{name}: {bounds:?} do not share an optimum");
+            }
+        }
+    }
+}

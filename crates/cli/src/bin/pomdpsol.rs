@@ -130,6 +130,7 @@ fn run(args: impl IntoIterator<Item = String>) -> Result<(), Fail> {
         no_delayed_upper: false,
         no_refined_sawtooth: false,
         no_rollouts: false,
+        no_observation_sampling: false,
         seed: 0,
         progress: ProgressFormat::Table,
         policy_interval: o.policy_interval,

@@ -134,6 +134,11 @@ pub struct Args {
     /// runs every few trials and backs the lower bound up at the beliefs it reaches).
     #[arg(long)]
     pub no_rollouts: bool,
+    /// SARSOP: a trial goes on with the observation of largest weighted excess gap (HSVI's and
+    /// the SARSOP paper's choice) instead of one drawn with probability proportional to its share
+    /// of the gap, `p(o) (U − L)`.
+    #[arg(long)]
+    pub no_observation_sampling: bool,
     /// Seed of the randomized solvers (PBVI's expansion, Perseus's exploration).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -384,6 +389,7 @@ pub fn run_cmd(a: Args) -> Result<(), Fail> {
         delayed_upper: !a.no_delayed_upper,
         refined_sawtooth: !a.no_refined_sawtooth,
         rollouts: !a.no_rollouts,
+        sample_observations: !a.no_observation_sampling,
         seed: a.seed,
         interrupt: Some(interrupt),
         cancel: crate::stop::cancel(),
