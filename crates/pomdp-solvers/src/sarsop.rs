@@ -1046,7 +1046,9 @@ impl<'m> Sarsop<'m> {
         let g = self.m.discount();
         let (l0, u0) = self.bounds;
         let eps = (self.kappa * (u0 - l0)).max(self.cfg.precision);
-        let mut path: Vec<(SparseBelief, usize)> = Vec::new();
+        // each belief of the path with its action and that action's successors, which the
+        // backups below read again
+        let mut path: Vec<(SparseBelief, usize, Successors)> = Vec::new();
         let mut b = self.b0.clone();
         let mut scale = 1.0;
         while path.len() < self.cfg.max_depth && !self.cfg.cancel.requested() {
@@ -1062,21 +1064,20 @@ impl<'m> Sarsop<'m> {
             }
             let k = succ.sample(rand::Rng::random(&mut self.rng));
             let next = succ.items[k].2.clone();
-            path.push((std::mem::replace(&mut b, next), a));
+            path.push((std::mem::replace(&mut b, next), a, succ));
             scale /= g;
         }
         let n_actions = self.m.n_actions();
-        for (b, a) in path.iter().rev() {
-            let id = self.cfg.belief_tree.then(|| self.tree.node(b));
-            let succ: Vec<Successors> = (0..n_actions)
-                .map(|x| match x == *a {
-                    true => self.ws.successors(self.m, b, x),
-                    false => Successors { items: Vec::new() },
-                })
+        for (b, a, taken) in path.into_iter().rev() {
+            let id = self.cfg.belief_tree.then(|| self.tree.node(&b));
+            // backup_action reads only the taken action's entry
+            let mut succ: Vec<Successors> = (0..n_actions)
+                .map(|_| Successors { items: Vec::new() })
                 .collect();
-            let lb = self.lower.backup_action(self.m, b, &succ, *a);
+            succ[a] = taken;
+            let lb = self.lower.backup_action(self.m, &b, &succ, a);
             self.keep_if_better(lb, id);
-            self.remember_belief(b, id);
+            self.remember_belief(&b, id);
             self.backups += 1;
         }
         self.rollouts += 1;
